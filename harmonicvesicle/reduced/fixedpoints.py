@@ -1,0 +1,199 @@
+"""Fixed points of the reduced models, solved for directly, and their linear stability.
+
+Stage: analysis of the reference models.
+
+From dpsi/dt = 0,
+
+    cos 2psi = C(Theta) = Lambda cos Theta / (1 + a2 sin Theta),
+
+and each Theta with |C| <= 1 gives two candidates sin 2psi = sigma sqrt(1 - C^2),
+sigma = +-1. Substituting into dTheta/dt = 0 leaves one equation in Theta per
+branch,
+
+    g_sigma(Theta) = -S B(Theta) sigma sqrt(1 - C(Theta)^2) + cos 3Theta = 0,
+
+whose roots are bracketed on a fine grid of Theta, refined by bisection and
+polished by Newton's method on the full two-dimensional system. Stability
+follows from the trace and determinant of the Jacobian (eigenvalues are
+coordinate invariant at a fixed point, so the polar Jacobian is exact there).
+The poles Theta = +-pi/2 are not fixed points (dn/dt = (0, S(1 +- a2), 0) there).
+
+Root brackets are found on a grid of ``GRID`` points; two roots closer than
+the grid spacing (within a distance of order (pi/GRID)^2 in parameter space
+of a saddle-node) can be missed, which bounds the accuracy of a computed
+saddle-node line at about 1e-7.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .models import dbpvm_jacobian_polar, dbpvm_polar
+
+GRID = 2001
+MAX_FP = 32
+
+# columns of the fixed-point table
+FP_THETA, FP_PSI, FP_TRACE, FP_DET = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _C(Theta, Lam, a2):
+    return Lam * math.cos(Theta) / (1.0 + a2 * math.sin(Theta))
+
+
+@njit(cache=True)
+def _g(Theta, sigma, S, Lam, a1, a2):
+    """g_sigma(Theta), with C clamped to [-1, 1] (exact at a domain edge, where sin 2psi = 0)."""
+    sT = math.sin(Theta)
+    cT = math.cos(Theta)
+    C = min(1.0, max(-1.0, Lam * cT / (1.0 + a2 * sT)))
+    c2 = 1.0 - 2.0 * sT * sT                 # cos 2Theta
+    c4 = 2.0 * c2 * c2 - 1.0                 # cos 4Theta
+    c3 = cT * (4.0 * cT * cT - 3.0)          # cos 3Theta
+    B = sT - a1 * (c4 + c2) - a2 * c2
+    return -S * B * sigma * math.sqrt(1.0 - C * C) + c3
+
+
+@njit(cache=True)
+def _psi_of(Theta, sigma, Lam, a2):
+    C = min(1.0, max(-1.0, _C(Theta, Lam, a2)))
+    return 0.5 * math.atan2(sigma * math.sqrt(1.0 - C * C), C)
+
+
+@njit(cache=True)
+def _edge(a, b, Lam, a2):
+    """The Theta in [a, b] where |C| = 1, given |C(a)| <= 1 < |C(b)| or the reverse."""
+    inside_a = abs(_C(a, Lam, a2)) <= 1.0
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        if (abs(_C(mid, Lam, a2)) <= 1.0) == inside_a:
+            a = mid
+        else:
+            b = mid
+    return a if inside_a else b
+
+
+@njit(cache=True)
+def _refine_and_add(a, b, ga, sigma, S, Lam, a1, a2, out, k):
+    """Bisect the bracket [a, b] of g_sigma, polish by Newton, append to out; returns the new count."""
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        gm = _g(mid, sigma, S, Lam, a1, a2)
+        if ga * gm <= 0.0:
+            b = mid
+        else:
+            a = mid
+            ga = gm
+    Th = 0.5 * (a + b)
+    ps = _psi_of(Th, sigma, Lam, a2)
+    for _ in range(4):
+        fT, fp = dbpvm_polar(Th, ps, S, Lam, a1, a2)
+        J_TT, J_Tp, J_pT, J_pp = dbpvm_jacobian_polar(Th, ps, S, Lam, a1, a2)
+        det = J_TT * J_pp - J_Tp * J_pT
+        if det == 0.0 or not math.isfinite(det):
+            break
+        dTh = (J_pp * fT - J_Tp * fp) / det
+        dps = (-J_pT * fT + J_TT * fp) / det
+        if abs(dTh) > 1e-3 or abs(dps) > 1e-3:
+            break
+        Th -= dTh
+        ps -= dps
+    J_TT, J_Tp, J_pT, J_pp = dbpvm_jacobian_polar(Th, ps, S, Lam, a1, a2)
+    while ps > 0.5 * math.pi:
+        ps -= math.pi
+    while ps <= -0.5 * math.pi:
+        ps += math.pi
+    for j in range(k):
+        if abs(out[j, 0] - Th) < 1e-9 and abs(out[j, 1] - ps) < 1e-9:
+            return k
+    if k < MAX_FP:
+        out[k, 0] = Th
+        out[k, 1] = ps
+        out[k, 2] = J_TT + J_pp
+        out[k, 3] = J_TT * J_pp - J_Tp * J_pT
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def fixed_points(S, Lam, a1, a2):
+    """All fixed points: an (k, 4) table of Theta, psi, trace, det (psi in (-pi/2, pi/2]).
+
+    The scan visits the grid points inside the domain |C| <= 1 and the exact
+    domain edges (where both branches meet with sin 2psi = 0), so that a root
+    next to an edge, where g varies like a square root, is bracketed too.
+    """
+    out = np.empty((MAX_FP, 4))
+    k = 0
+    lo_T = -0.5 * math.pi * (1.0 - 1e-9)
+    hi_T = -lo_T
+    dT = (hi_T - lo_T) / (GRID - 1)
+    for sgn in range(2):
+        sigma = 1.0 if sgn == 0 else -1.0
+        T_prev = lo_T
+        in_prev = abs(_C(lo_T, Lam, a2)) <= 1.0
+        g_prev = _g(lo_T, sigma, S, Lam, a1, a2)
+        for i in range(1, GRID):
+            T = lo_T + i * dT
+            inside = abs(_C(T, Lam, a2)) <= 1.0
+            g = _g(T, sigma, S, Lam, a1, a2)
+            if inside and in_prev:
+                if g_prev == 0.0 or g_prev * g < 0.0:
+                    k = _refine_and_add(T_prev, T, g_prev, sigma, S, Lam, a1, a2, out, k)
+            elif inside != in_prev:
+                Te = _edge(T_prev, T, Lam, a2)
+                ge = _g(Te, sigma, S, Lam, a1, a2)
+                if inside:          # entering the domain: bracket [Te, T]
+                    if ge == 0.0 or ge * g < 0.0:
+                        k = _refine_and_add(Te, T, ge, sigma, S, Lam, a1, a2, out, k)
+                else:               # leaving it: bracket [T_prev, Te]
+                    if g_prev == 0.0 or g_prev * ge < 0.0:
+                        k = _refine_and_add(T_prev, Te, g_prev, sigma, S, Lam, a1, a2, out, k)
+            T_prev = T
+            g_prev = g
+            in_prev = inside
+    return out[:k].copy()
+
+
+@njit(cache=True)
+def stable_mask(table):
+    m = np.zeros(table.shape[0], dtype=np.bool_)
+    for j in range(table.shape[0]):
+        m[j] = table[j, FP_TRACE] < 0.0 and table[j, FP_DET] > 0.0
+    return m
+
+
+@njit(cache=True)
+def has_stable(S, Lam, a1, a2, positive):
+    """Whether a stable fixed point with psi > 0 (positive=True) or psi <= 0 exists."""
+    t = fixed_points(S, Lam, a1, a2)
+    for j in range(t.shape[0]):
+        if t[j, FP_TRACE] < 0.0 and t[j, FP_DET] > 0.0:
+            if (t[j, FP_PSI] > 0.0) == positive:
+                return True
+    return False
+
+
+def ltv_tt_small_S(S: float, Lam: float):
+    """Closed form of the LTV tank-treading fixed point for S -> 0 (first order in S).
+
+    From dTheta/dt = 0 at S = 0: cos 3Theta = 0, the stable root Theta = pi/6;
+    dpsi/dt = 0 then gives cos 2psi = Lambda cos(pi/6) = sqrt(3) Lambda/2, so
+    psi_0 = arccos(sqrt(3) Lambda/2)/2 (requires Lambda < 2/sqrt(3)). To first
+    order, cos 3Theta = -3 (Theta - pi/6) = S sin Theta sin 2psi gives
+    Theta = pi/6 - (S/6) sin 2psi_0 = pi/6 - (S/6) sqrt(1 - 3 Lambda^2/4).
+    Linearising cos 2psi = Lambda cos Theta about (pi/6, psi_0):
+    -2 sin 2psi_0 dpsi = -Lambda sin(pi/6) dTheta, so psi = psi_0 + Lambda dTheta/(4 sin 2psi_0).
+    Returns (Theta, psi) with both O(S) corrections; the error is O(S^2).
+    """
+    s2 = math.sqrt(1.0 - 0.75 * Lam * Lam)
+    Theta = math.pi / 6.0 - S * s2 / 6.0
+    # d(cos 2psi) = Lam d(cos Theta) = -Lam sin(pi/6) dTheta;  d(cos 2psi) = -2 sin 2psi0 dpsi
+    dTheta = -S * s2 / 6.0
+    dpsi = Lam * 0.5 * dTheta / (2.0 * s2)
+    psi = 0.5 * math.acos(math.sqrt(3.0) * Lam / 2.0) + dpsi
+    return Theta, psi
