@@ -167,13 +167,31 @@ def stable_mask(table):
     return m
 
 
+# classes of stable fixed points (quadrants of the (Theta, psi) plane)
+FP_CLASS_TT = 0            # psi > 0, Theta > 0: tank treading, the in-plane branch
+FP_CLASS_NEGATIVE_PSI = 1  # psi <= 0
+FP_CLASS_THETA_NEGATIVE = 2  # psi > 0, Theta < 0: shapes elongated along the vorticity axis
+FP_CLASS_NAMES = {FP_CLASS_TT: "stable fixed point with psi > 0, Theta > 0 (TT)",
+                  FP_CLASS_NEGATIVE_PSI: "stable fixed point with psi < 0",
+                  FP_CLASS_THETA_NEGATIVE: "stable fixed point with psi > 0, Theta < 0"}
+
+
 @njit(cache=True)
-def has_stable(S, Lam, a1, a2, positive):
-    """Whether a stable fixed point with psi > 0 (positive=True) or psi <= 0 exists."""
+def fixed_point_class(Theta, psi):
+    if psi <= 0.0:
+        return FP_CLASS_NEGATIVE_PSI
+    if Theta > 0.0:
+        return FP_CLASS_TT
+    return FP_CLASS_THETA_NEGATIVE
+
+
+@njit(cache=True)
+def has_stable(S, Lam, a1, a2, fp_class):
+    """Whether a stable fixed point of the given class exists."""
     t = fixed_points(S, Lam, a1, a2)
     for j in range(t.shape[0]):
         if t[j, FP_TRACE] < 0.0 and t[j, FP_DET] > 0.0:
-            if (t[j, FP_PSI] > 0.0) == positive:
+            if fixed_point_class(t[j, FP_THETA], t[j, FP_PSI]) == fp_class:
                 return True
     return False
 

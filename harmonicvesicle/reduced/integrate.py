@@ -346,6 +346,7 @@ N_RESULTS = 10
 
 MAX_SECTIONS = 64  # ring buffer of Poincare returns kept for the periodicity test
 MAX_PERIOD_MULTIPLICITY = 4
+FOCUS_RADIUS = 1e-2  # within this distance of a stable focus, linear contraction counts as arrival
 
 
 @njit(cache=True)
@@ -353,8 +354,11 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
                     n_meas_periods, n_samples, samples, res):
     """Integrate until the attractor is identified; measure psi on it.
 
-    fps: (m, 3) solved stable fixed points. The run stops at a fixed point
-    when the state comes within fp_tol of one of them; at a limit cycle when
+    fps: (m, 4) solved stable fixed points (n_x, n_y, n_z, trace). The run
+    stops at a fixed point when the state comes within fp_tol of one of them,
+    or when, within FOCUS_RADIUS of a stable focus, successive Poincare returns
+    contract at the rate exp(trace T / 2) its linearisation predicts (within
+    10%); at a limit cycle when
     the Poincare returns (maxima of n_z) repeat with period multiplicity
     k <= 4: |x_j - x_{j-k}| < cycle_tol, the extrapolated remaining drift
     |x_j - x_{j-k}| / (1 - mu) < cycle_tol (mu the measured contraction per
@@ -387,6 +391,8 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
     sec_lon = np.empty(MAX_SECTIONS)
     sec_path = np.empty(MAX_SECTIONS)
     sec_steps = np.empty(MAX_SECTIONS)
+    sec_dfp = np.empty(MAX_SECTIONS)
+    sec_ifp = np.empty(MAX_SECTIONS, dtype=np.int64)
     nsec = 0
     period = math.nan
     winding = math.nan
@@ -430,9 +436,31 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
             sec_lon[slot] = lon + _wrap(math.atan2(ysec[1], ysec[0]) - math.atan2(y[1], y[0]))
             sec_path[slot] = path + th * dpath
             sec_steps[slot] = steps
+            # distance to the nearest stable fixed point
+            best = 1e300
+            jb = -1
+            for j in range(m):
+                d = 0.0
+                for i in range(3):
+                    d += (ysec[i] - fps[j, i]) ** 2
+                d = math.sqrt(d)
+                if d < best:
+                    best = d
+                    jb = j
+            sec_dfp[slot] = best
+            sec_ifp[slot] = jb
             nsec += 1
+            # a spiral into a stable focus, contracting as its linearisation predicts: arrival
+            if nsec >= 2 and jb >= 0 and best < FOCUS_RADIUS:
+                jp = (nsec - 2) % MAX_SECTIONS
+                if sec_ifp[jp] == jb and best < sec_dfp[jp]:
+                    ln_meas = math.log(best / sec_dfp[jp])
+                    ln_pred = 0.5 * fps[jb, 3] * (sec_t[slot] - sec_t[jp])
+                    if ln_pred < 0.0 and abs(ln_meas - ln_pred) < 0.1 * abs(ln_pred):
+                        fp_index = jb
+                        status = ST_FIXED_POINT
             for k in range(1, MAX_PERIOD_MULTIPLICITY + 1):
-                if nsec < 2 * k + 1:
+                if status == ST_FIXED_POINT or nsec < 2 * k + 1:
                     break
                 j0 = (nsec - 1) % MAX_SECTIONS
                 j1 = (nsec - 1 - k) % MAX_SECTIONS
@@ -446,9 +474,9 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
                 d2 = math.sqrt(d2)
                 if d1 >= cycle_tol:
                     continue
-                # below the noise floor of the integration (10 rtol per step of the period) the
+                # below the noise floor of the integration (rtol per step of the period) the
                 # returns are equal; above it, demand contraction and extrapolate the remaining drift
-                noise = 10.0 * rtol * max(1.0, sec_steps[j0] - sec_steps[j1])
+                noise = rtol * max(1.0, sec_steps[j0] - sec_steps[j1])
                 if d1 > noise and d2 > 0.0:
                     mu = d1 / d2
                     if mu >= 1.0 or d1 / (1.0 - mu) >= cycle_tol:
@@ -470,6 +498,8 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
         h = _new_step(h, err)
         if found_cycle:
             status = ST_CYCLE
+            break
+        if status == ST_FIXED_POINT:
             break
         for j in range(m):
             d = 0.0

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import integrate as _int
-from .fixedpoints import FP_PSI, FP_THETA, fixed_points, stable_mask
+from .fixedpoints import FP_PSI, FP_THETA, FP_TRACE, fixed_points, stable_mask
 
 UNDETERMINED, TT, TR, TU, TT_NEGATIVE_PSI = -1, 0, 1, 2, 3
 REGIME_FLAG_VALUES = np.array([-1, 0, 1, 2, 3], dtype=np.int8)
@@ -93,7 +93,7 @@ def classify_core(p, opts, row):
             n_st += 1
             if table[j, FP_PSI] > 0.0:
                 n_pos += 1
-    fps = np.empty((n_st, 3))
+    fps = np.empty((n_st, 4))
     fp_rows = np.empty(n_st, dtype=np.int64)
     k = 0
     for j in range(table.shape[0]):
@@ -103,6 +103,7 @@ def classify_core(p, opts, row):
             fps[k, 0] = math.cos(Th) * math.cos(2.0 * ps)
             fps[k, 1] = math.cos(Th) * math.sin(2.0 * ps)
             fps[k, 2] = math.sin(Th)
+            fps[k, 3] = table[j, FP_TRACE]
             fp_rows[k] = j
             k += 1
     n0 = np.array([math.cos(Theta0) * math.cos(2.0 * psi0), math.cos(Theta0) * math.sin(2.0 * psi0),

@@ -1,0 +1,95 @@
+"""Command line: ``harmonicvesicle sweep ...`` (and ``harmonicvesicle codegen ...``).
+
+Stage: front end. Parses arguments, validates everything before computing,
+and reports errors as one line naming the field (exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from .errors import ParameterError
+
+
+def _cmd_sweep(args) -> int:
+    from . import sweep as sw
+
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError("--workers", args.workers, "integer >= 1")
+    spec = sw.load_sweep(args.sweep_file)
+    out = sw.check_writable(args.output, "-o")
+    if args.plot:
+        sw.check_writable(args.plot, "--plot")
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise ParameterError("--plot", args.plot, None,
+                                 "--plot needs matplotlib: pip install 'harmonicvesicle[plot]'") from None
+    n = 1
+    for a in spec.axes:
+        n *= a.values.size
+    print(f"sweep: {spec.model.upper()} over {' x '.join(f'{a.name}[{a.values.size}]' for a in spec.axes)} "
+          f"= {n} points", flush=True)
+    t0 = time.perf_counter()
+    ds = sw.run_sweep(spec, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+    sw.write_atomic(ds, out)
+    elapsed = time.perf_counter() - t0
+    counts = {}
+    names = {-1: "undetermined", 0: "TT", 1: "TR", 2: "TU", 3: "TT_negative_psi"}
+    for code in ds["regime"].values.ravel():
+        counts[names[int(code)]] = counts.get(names[int(code)], 0) + 1
+    print(f"wrote {out} in {elapsed:.1f} s; regimes: "
+          + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    if args.plot:
+        sw.plot_sweep(ds, args.plot, empirical=args.empirical_plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _cmd_codegen(argv) -> int:
+    try:
+        from codegen.__main__ import main as codegen_main
+    except ImportError as e:
+        print(f"harmonicvesicle codegen: the codegen package is not available ({e})", file=sys.stderr)
+        return 2
+    return int(codegen_main(argv) or 0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="harmonicvesicle",
+                                description="Vesicles in shear and planar linear flows.")
+    p.add_argument("--version", action="version", version=f"harmonicvesicle {__import__('harmonicvesicle').__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("sweep", help="phase sweep of a reduced model over one or two parameter axes")
+    s.add_argument("sweep_file", help="sweep description (TOML)")
+    s.add_argument("-o", "--output", required=True, help="output netCDF file")
+    s.add_argument("--plot", help="also write a phase diagram (PNG)")
+    s.add_argument("--empirical-plot", action="store_true",
+                   help="colour the plot by the empirical rule instead of the dynamical regime")
+    s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    s.add_argument("--scheduler", default=None,
+                   help="dask.distributed scheduler address (e.g. tcp://host:8786); default: local pool")
+    s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
+    sub.add_parser("codegen", help="generate a spectral-model truncation (see: harmonicvesicle codegen --help)",
+                   add_help=False)
+    return p
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "codegen":
+        return _cmd_codegen(argv[1:])
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParameterError as e:
+        print(f"harmonicvesicle {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,582 @@
+"""Parameter sweeps of the reduced models: a grid of one or two axes -> netCDF (+ phase diagram).
+
+Stage: studies front end. A sweep file (TOML) names the model, the fixed
+parameters and the axes; every grid point is resolved to the model's
+dimensionless parameters before anything is computed (so bad input fails
+first and writes nothing), the points are classified in parallel (a local
+process pool, or a dask.distributed cluster), the TT boundaries are located
+by bisection along the grid lines, and the result is written atomically.
+
+Sweep file::
+
+    model = "ltv"            # ltv | kfm | dbpvm
+    flow = "shear"           # optional: simple shear, i.e. omega_over_s = 1
+    [fixed]
+    chi = 10.0
+    excess_area = 0.43
+    [axes]                   # one or two; the first is the horizontal axis of the plot
+    Lambda = { start = 1.35, stop = 1.65, num = 31 }            # linear
+    # S = { start = 0.1, stop = 1000, num = 200, spacing = "log" }
+    # viscosity_contrast = [5.5, 6.0, 6.5]                       # explicit values
+    [initial]                # optional initial state of every trajectory
+    Theta = 0.1
+    psi = 0.7853981633974483
+    [numerics]               # optional, see ClassifyOptions
+    rtol = 1e-8
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import ParameterError
+from .parameters import FIELDS, INPUT_NAMES, resolve
+from .reduced import regimes as _cl
+from .reduced.bifurcation import bifurcation_lines, boundary_by_bisection
+from .reduced.fixedpoints import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
+                                  has_stable)
+from .reduced.models import MODELS, model_parameters, required_parameters
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore
+
+TOP_KEYS = {"model", "flow", "fixed", "axes", "initial", "numerics"}
+MAX_AXES = 2
+MAX_POINTS = 4_000_000
+
+
+@dataclass(frozen=True)
+class Axis:
+    name: str
+    values: np.ndarray
+    log: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "values", np.asarray(self.values, dtype=float))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: model, fixed parameters, axes, initial state and numerics."""
+
+    model: str
+    fixed: Mapping[str, float]
+    axes: tuple[Axis, ...]
+    options: _cl.ClassifyOptions = field(default_factory=_cl.ClassifyOptions)
+    flow: str = "planar"
+    source: str = ""
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.values.size for a in self.axes)
+
+    def point_inputs(self, index: tuple[int, ...]) -> dict[str, float]:
+        d = dict(self.fixed)
+        for a, i in zip(self.axes, index):
+            d[a.name] = float(a.values[i])
+        return d
+
+    def inputs_with(self, base_index: tuple[int, ...], axis: int, value: float) -> dict[str, float]:
+        d = self.point_inputs(base_index)
+        d[self.axes[axis].name] = float(value)
+        return d
+
+
+# ------------------------------------------------------------------ parsing
+def _axis_from_spec(name: str, spec: Any) -> Axis:
+    where = f"axes.{name}"
+    if name not in FIELDS or FIELDS[name].derived_only:
+        raise ParameterError(where, name, None,
+                             f"unknown axis parameter {name!r}; allowed: {', '.join(INPUT_NAMES)}")
+    if isinstance(spec, (list, tuple)):
+        if len(spec) == 0:
+            raise ParameterError(where, spec, "a non-empty list", f"{where} is empty; give at least one value")
+        vals = [FIELDS[name].check(v, origin=where) for v in spec]
+        return Axis(name, np.array(vals), log=False)
+    if isinstance(spec, dict):
+        unknown = set(spec) - {"start", "stop", "num", "spacing"}
+        if unknown:
+            raise ParameterError(f"{where}.{sorted(unknown)[0]}", None, None,
+                                 f"unknown key(s) {sorted(unknown)} in {where}; allowed: start, stop, num, spacing")
+        for k in ("start", "stop", "num"):
+            if k not in spec:
+                raise ParameterError(f"{where}.{k}", None, None, f"{where} needs start, stop and num; {k} is missing")
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ParameterError(f"{where}.num", num, "integer >= 1",
+                                 f"{where}.num = {num!r} must be an integer >= 1 (an empty axis computes nothing)")
+        start = FIELDS[name].check(spec["start"], origin=f"{where}.start")
+        stop = FIELDS[name].check(spec["stop"], origin=f"{where}.stop")
+        spacing = spec.get("spacing", "linear")
+        if spacing not in ("linear", "log"):
+            raise ParameterError(f"{where}.spacing", spacing, "'linear' or 'log'")
+        if spacing == "log":
+            if start <= 0 or stop <= 0:
+                raise ParameterError(f"{where}.start", start, "> 0 for log spacing")
+            vals = np.geomspace(start, stop, num)
+        else:
+            vals = np.linspace(start, stop, num)
+        return Axis(name, vals, log=spacing == "log")
+    raise ParameterError(where, spec, None,
+                         f"{where} must be a list of values or a table {{start, stop, num[, spacing]}}")
+
+
+def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
+    """Validate a sweep description (the parsed TOML) and resolve every grid point."""
+    unknown = set(d) - TOP_KEYS
+    if unknown:
+        raise ParameterError(sorted(unknown)[0], None, None,
+                             f"unknown key(s) {sorted(unknown)} in the sweep file; allowed: {', '.join(sorted(TOP_KEYS))}")
+    model = d.get("model")
+    if model not in MODELS:
+        raise ParameterError("model", model, " | ".join(MODELS))
+    flow = d.get("flow", "planar")
+    if flow not in ("planar", "shear"):
+        raise ParameterError("flow", flow, "'planar' or 'shear'")
+    fixed_raw = d.get("fixed", {})
+    if not isinstance(fixed_raw, dict):
+        raise ParameterError("fixed", fixed_raw, "a table of parameter = value")
+    fixed = {}
+    for k, v in fixed_raw.items():
+        if k not in FIELDS or FIELDS[k].derived_only:
+            raise ParameterError(f"fixed.{k}", v, None,
+                                 f"unknown parameter fixed.{k}; allowed: {', '.join(INPUT_NAMES)}")
+        fixed[k] = FIELDS[k].check(v, origin=f"fixed.{k}")
+    if flow == "shear":
+        if "omega_over_s" in fixed and fixed["omega_over_s"] != 1.0:
+            raise ParameterError("fixed.omega_over_s", fixed["omega_over_s"], "1 in simple shear",
+                                 f"contradictory parameters: flow = 'shear' has omega_over_s = 1, "
+                                 f"but fixed.omega_over_s = {fixed['omega_over_s']:g}")
+        fixed["omega_over_s"] = 1.0
+    axes_raw = d.get("axes")
+    if not isinstance(axes_raw, dict) or not axes_raw:
+        raise ParameterError("axes", axes_raw, f"1 to {MAX_AXES} axes",
+                             "the sweep needs an [axes] table with one or two axes")
+    if len(axes_raw) > MAX_AXES:
+        raise ParameterError("axes", list(axes_raw), f"1 to {MAX_AXES} axes",
+                             f"{len(axes_raw)} axes given ({', '.join(axes_raw)}); a sweep has 1 or 2")
+    axes = tuple(_axis_from_spec(k, v) for k, v in axes_raw.items())
+    for a in axes:
+        if a.name in fixed:
+            raise ParameterError(f"axes.{a.name}", None, None,
+                                 f"contradictory parameters: {a.name} is both fixed and an axis")
+    n_points = int(np.prod([a.values.size for a in axes]))
+    if n_points > MAX_POINTS:
+        raise ParameterError("axes", n_points, f"<= {MAX_POINTS} grid points")
+    opts = _cl.ClassifyOptions()
+    init = d.get("initial", {})
+    if init:
+        unknown = set(init) - {"Theta", "psi"}
+        if unknown:
+            raise ParameterError(f"initial.{sorted(unknown)[0]}", None, None,
+                                 f"unknown key(s) {sorted(unknown)} in [initial]; allowed: Theta, psi")
+        th = init.get("Theta", opts.Theta0)
+        ps = init.get("psi", opts.psi0)
+        for nm, v, lim in (("initial.Theta", th, math.pi / 2), ("initial.psi", ps, math.pi / 2)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or abs(v) > lim:
+                raise ParameterError(nm, v, f"finite number in [-{lim:g}, {lim:g}]")
+        opts = replace(opts, Theta0=float(th), psi0=float(ps))
+    num = d.get("numerics", {})
+    if num:
+        names = {f.name for f in fields(_cl.ClassifyOptions)} - {"Theta0", "psi0"}
+        for k, v in num.items():
+            if k not in names:
+                raise ParameterError(f"numerics.{k}", v, None,
+                                     f"unknown key numerics.{k}; allowed: {', '.join(sorted(names))}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ParameterError(f"numerics.{k}", v, "finite number > 0")
+        opts = replace(opts, **{k: (int(v) if k in ("max_steps", "n_samples") else float(v))
+                                for k, v in num.items()})
+    sw = Sweep(model=model, fixed=fixed, axes=axes, options=opts, flow=flow, source=source)
+    model_parameter_grid(sw)  # resolves every point: fails here, before any computing
+    return sw
+
+
+def load_sweep(path: str | os.PathLike) -> Sweep:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ParameterError("sweep file", str(path), None, f"cannot read sweep file {path}: {e.strerror}") from None
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ParameterError("sweep file", str(path), None, f"{path} is not valid TOML: {e}") from None
+    return sweep_from_dict(d, source=text)
+
+
+# ------------------------------------------------------------------ grid
+def _point_parameters(model: str, inputs: Mapping[str, float], where: str) -> tuple[np.ndarray, dict]:
+    try:
+        r = resolve(inputs, require=required_parameters(model))
+    except ParameterError as e:
+        raise ParameterError(e.field, e.value, e.allowed, f"{e} (at {where})") from None
+    p = model_parameters(model, r["S"], r["Lambda"], r.get("excess_area"), r.get("Lambda1"), r.get("Lambda2"))
+    return p, r
+
+
+def model_parameter_grid(sw: Sweep) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """[S, Lambda, a1, a2] at every grid point (shape + (4,)), and the derived quantities on the grid."""
+    shape = sw.shape
+    P = np.empty(shape + (4,))
+    derived: dict[str, np.ndarray] = {}
+    for index in np.ndindex(*shape):
+        where = ", ".join(f"{a.name} = {a.values[i]:g}" for a, i in zip(sw.axes, index))
+        p, r = _point_parameters(sw.model, sw.point_inputs(index), where)
+        P[index] = p
+        for k, v in r.items():
+            if k not in derived:
+                derived[k] = np.full(shape, np.nan)
+            derived[k][index] = v
+    return P, derived
+
+
+# ------------------------------------------------------------------ parallel work
+def _init_worker():
+    import numba
+
+    numba.set_num_threads(1)
+
+
+def _work(args):
+    P_chunk, opts = args
+    return _cl.classify_batch(P_chunk, opts)
+
+
+def _chunks(P_flat: np.ndarray, n: int):
+    n = max(1, min(n, P_flat.shape[0]))
+    return np.array_split(P_flat, n)
+
+
+def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int | None = None,
+                  scheduler: str | None = None, progress: bool = False) -> np.ndarray:
+    """Classify every row of P_flat, in a local process pool or on a dask.distributed cluster."""
+    workers = workers or os.cpu_count() or 1
+    # interleave the rows so that each chunk gets a similar mix of cheap and expensive points
+    order = np.arange(P_flat.shape[0])
+    n_chunks = 8 * workers
+    chunks_idx = [order[i::n_chunks] for i in range(min(n_chunks, len(order)))]
+    tasks = [(P_flat[idx], opts) for idx in chunks_idx]
+    results: list[np.ndarray]
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(tasks), unit="chunk", desc="sweep")
+        except ImportError:
+            bar = None
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ParameterError("--scheduler", scheduler, None,
+                                 "a scheduler address needs dask.distributed: pip install 'harmonicvesicle[distributed]'")
+        with Client(scheduler) as client:
+            futures = client.map(_work, tasks, pure=False)
+            results = []
+            for f in futures:
+                results.append(f.result())
+                if bar:
+                    bar.update()
+    elif workers == 1:
+        results = []
+        for t in tasks:
+            results.append(_work(t))
+            if bar:
+                bar.update()
+    else:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as ex:
+            results = []
+            for r in ex.map(_work, tasks):
+                results.append(r)
+                if bar:
+                    bar.update()
+    if bar:
+        bar.close()
+    out = np.empty((P_flat.shape[0], _cl.N_COLUMNS))
+    for idx, r in zip(chunks_idx, results):
+        out[idx] = r
+    return out
+
+
+# ------------------------------------------------------------------ boundaries
+def tt_boundaries(sw: Sweep, refine: int = 2) -> dict[str, np.ndarray]:
+    """Boundaries of existence of stable fixed points of each class, by bisection along grid lines.
+
+    Returns, per class, an (k, n_axes) array of points on the boundary. Along
+    every grid line of every axis (and, with ``refine`` > 1, on lines between
+    the grid values of the other axis) the class predicate is evaluated on the
+    grid and each change is bisected to relative precision 1e-12.
+    """
+    out = {}
+    for cls in (FP_CLASS_TT, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE):
+        pts = []
+        for axis in range(len(sw.axes)):
+            other = [i for i in range(len(sw.axes)) if i != axis]
+            if other:
+                o = other[0]
+                ov = sw.axes[o].values
+                if refine > 1 and ov.size > 1:
+                    if sw.axes[o].log:
+                        lines = np.geomspace(ov[0], ov[-1], refine * (ov.size - 1) + 1)
+                    else:
+                        lines = np.linspace(ov[0], ov[-1], refine * (ov.size - 1) + 1)
+                else:
+                    lines = ov
+            else:
+                lines = [None]
+            for lv in lines:
+                def pred(x, lv=lv):
+                    inputs = dict(sw.fixed)
+                    inputs[sw.axes[axis].name] = float(x)
+                    if lv is not None:
+                        inputs[sw.axes[other[0]].name] = float(lv)
+                    p, _ = _point_parameters(sw.model, inputs, "boundary search")
+                    return has_stable(p[0], p[1], p[2], p[3], cls)
+                for x in boundary_by_bisection(pred, sw.axes[axis].values, log=sw.axes[axis].log):
+                    pt = [0.0] * len(sw.axes)
+                    pt[axis] = x
+                    if lv is not None:
+                        pt[other[0]] = lv
+                    pts.append(pt)
+        out[FP_CLASS_KEYS[cls]] = np.array(pts).reshape(-1, len(sw.axes))
+    return out
+
+
+FP_CLASS_KEYS = {FP_CLASS_TT: "tt", FP_CLASS_NEGATIVE_PSI: "negative_psi", FP_CLASS_THETA_NEGATIVE: "theta_negative"}
+
+
+def _constant_coefficients(sw: Sweep, P: np.ndarray) -> bool:
+    names = {a.name for a in sw.axes}
+    a = P[..., 2:].reshape(-1, 2)
+    return names == {"S", "Lambda"} and np.allclose(a, a[0], rtol=0, atol=0)
+
+
+# ------------------------------------------------------------------ run & write
+def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = False):
+    """Compute the sweep; returns an xarray.Dataset."""
+    import xarray as xr
+
+    t0 = time.perf_counter()
+    P, derived = model_parameter_grid(sw)
+    shape = sw.shape
+    table = classify_grid(P.reshape(-1, 4), sw.options, workers=workers, scheduler=scheduler,
+                          progress=progress).reshape(shape + (_cl.N_COLUMNS,))
+    t_classify = time.perf_counter() - t0
+    bounds = tt_boundaries(sw)
+    dims = tuple(a.name for a in sw.axes)
+    coords = {}
+    for a in sw.axes:
+        f = FIELDS[a.name]
+        coords[a.name] = (a.name, a.values, {"units": f.unit, "long_name": f.long_name,
+                                             "spacing": "log" if a.log else "linear"})
+    flag_attrs = {"flag_values": _cl.REGIME_FLAG_VALUES, "flag_meanings": _cl.REGIME_FLAG_MEANINGS}
+    col = lambda c: table[..., c]
+    data = {
+        "regime": (dims, col(_cl.C_REGIME).astype(np.int8),
+                   {"long_name": "regime of the attractor reached from the initial state "
+                                 "(fixed points solved, cycles told apart by winding of psi)",
+                    "units": "1", **flag_attrs}),
+        "regime_empirical": (dims, col(_cl.C_REGIME_EMP).astype(np.int8),
+                             {"long_name": "regime by the experiments' rule on psi(t): rms > pi/5 TU, "
+                                           "else mean > rms TT, else TR", "units": "1", **flag_attrs}),
+        "psi_mean": (dims, col(_cl.C_PSI_MEAN), {"long_name": "mean inclination psi on the attractor",
+                                                 "units": "rad"}),
+        "psi_rms": (dims, col(_cl.C_PSI_RMS), {"long_name": "rms deviation of psi from its mean on the attractor",
+                                               "units": "rad"}),
+        "Theta_mean": (dims, col(_cl.C_THETA_MEAN), {"long_name": "mean shape angle Theta on the attractor",
+                                                     "units": "rad"}),
+        "period": (dims, col(_cl.C_PERIOD), {"long_name": "period of the limit cycle (NaN at fixed points)",
+                                             "units": "tau"}),
+        "winding": (dims, col(_cl.C_WINDING), {"long_name": "turns of the longitude 2 psi per period",
+                                               "units": "1"}),
+        "status": (dims, col(_cl.C_STATUS).astype(np.int8),
+                   {"long_name": "how the attractor search ended", "units": "1",
+                    "flag_values": np.array([0, 1, 2, 3, 4], dtype=np.int8),
+                    "flag_meanings": "fixed_point limit_cycle time_limit step_limit failed"}),
+        "t_end": (dims, col(_cl.C_T_END), {"long_name": "integration time used", "units": "tau"}),
+        "n_steps": (dims, col(_cl.C_STEPS).astype(np.int64), {"long_name": "accepted integration steps",
+                                                              "units": "1"}),
+        "n_stable_psi_positive": (dims, col(_cl.C_N_STABLE_POS).astype(np.int8),
+                                  {"long_name": "number of stable fixed points with psi > 0", "units": "1"}),
+        "n_stable_psi_negative": (dims, col(_cl.C_N_STABLE_NEG).astype(np.int8),
+                                  {"long_name": "number of stable fixed points with psi <= 0", "units": "1"}),
+        "S": (dims, P[..., 0], {"long_name": FIELDS["S"].long_name, "units": "1"}),
+        "Lambda": (dims, P[..., 1], {"long_name": FIELDS["Lambda"].long_name, "units": "1"}),
+        "a1": (dims, P[..., 2], {"long_name": "sqrt(Delta) Lambda1", "units": "1"}),
+        "a2": (dims, P[..., 3], {"long_name": "sqrt(Delta) Lambda2", "units": "1"}),
+    }
+    if "tau_s" in derived and np.all(np.isfinite(derived["tau_s"])):
+        data["period_s"] = (dims, col(_cl.C_PERIOD) * derived["tau_s"],
+                            {"long_name": "period of the limit cycle, tau = S Lambda/(2 omega)", "units": "s"})
+    for a in sw.axes:          # an axis is a coordinate, not a data variable
+        data.pop(a.name, None)
+    for key, pts in bounds.items():
+        dim = f"boundary_{key}"
+        cls = {v: k for k, v in FP_CLASS_KEYS.items()}[key]
+        for j, a in enumerate(sw.axes):
+            data[f"{dim}_{a.name}"] = (dim, pts[:, j],
+                                       {"long_name": f"{a.name} on the boundary of existence of a "
+                                                     f"{FP_CLASS_NAMES[cls]} (bisection, rtol 1e-12)",
+                                        "units": FIELDS[a.name].unit})
+    if _constant_coefficients(sw, P):
+        iS = [a.name for a in sw.axes].index("S")
+        Sv = sw.axes[iS].values
+        S_fine = np.geomspace(Sv.min(), Sv.max(), 4 * Sv.size) if sw.axes[iS].log else \
+            np.linspace(Sv.min(), Sv.max(), 4 * Sv.size)
+        lines = bifurcation_lines(S_fine, P.reshape(-1, 4)[0, 2], P.reshape(-1, 4)[0, 3])
+        for kind, (Ss, Ls) in lines.items():
+            dim = f"{kind}_line"
+            data[f"{dim}_S"] = (dim, Ss, {"long_name": f"S on the {kind.replace('_', '-')} line "
+                                                       f"(trace = 0)" if kind == "hopf" else
+                                          f"S on the saddle-node line (det = 0)", "units": "1"})
+            data[f"{dim}_Lambda"] = (dim, Ls, {"long_name": f"Lambda on the {kind.replace('_', '-')} line",
+                                               "units": "1"})
+    attrs = {
+        "title": f"harmonicvesicle sweep of the {sw.model.upper()} model",
+        "model": sw.model,
+        "flow": sw.flow,
+        "fixed_parameters": json.dumps(dict(sw.fixed)),
+        "axes": json.dumps([a.name for a in sw.axes]),
+        "options": json.dumps({f.name: getattr(sw.options, f.name) for f in fields(sw.options)}),
+        "sweep_file": sw.source,
+        "time_unit": "tau = S Lambda / (2 omega) (leading-order mode equations)",
+        "harmonicvesicle_version": __version__,
+        "Conventions": "CF-1.10",
+        "compute_time_s": t_classify,
+        "history": f"harmonicvesicle sweep ({time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})",
+    }
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def check_writable(path: str | os.PathLike, field_name: str = "-o") -> Path:
+    """Fail early (before computing) when the output cannot be written."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ParameterError(field_name, str(path), None, f"output directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ParameterError(field_name, str(path), None, f"output directory {parent} is not writable")
+    if path.exists() and path.is_dir():
+        raise ParameterError(field_name, str(path), None, f"output path {path} is a directory")
+    return path
+
+
+def write_atomic(ds, path: str | os.PathLike) -> Path:
+    """Write a dataset to netCDF through a temporary file in the same directory, then rename."""
+    path = check_writable(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+# ------------------------------------------------------------------ plot
+REGIME_COLORS = {-1: "#bbbbbb", 0: "#4477aa", 1: "#ee7733", 2: "#228833", 3: "#aa3377"}
+
+
+def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
+    """Phase diagram (2 axes) or regime/psi profile (1 axis) with the computed boundaries."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    axes = json.loads(ds.attrs["axes"])
+    var = "regime_empirical" if empirical else "regime"
+    codes = [-1, 0, 1, 2, 3]
+    names = _cl.REGIME_FLAG_MEANINGS.split()
+    cmap = ListedColormap([REGIME_COLORS[c] for c in codes])
+    norm = BoundaryNorm(np.arange(-1.5, 4.5, 1.0), cmap.N)
+    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    markers = {"tt": ("k", "TT boundary (stable psi>0, Theta>0 fixed point)"),
+               "negative_psi": ("m", "boundary of stable psi<0 fixed points"),
+               "theta_negative": ("c", "boundary of stable psi>0, Theta<0 fixed points")}
+    if len(axes) == 2:
+        x, y = axes
+        X = ds[x].values
+        Y = ds[y].values
+        Z = ds[var].transpose(y, x).values
+        ax.pcolormesh(X, Y, Z, cmap=cmap, norm=norm, shading="nearest")
+        if ds[x].attrs.get("spacing") == "log":
+            ax.set_xscale("log")
+        if ds[y].attrs.get("spacing") == "log":
+            ax.set_yscale("log")
+        for kind, (c, label) in markers.items():
+            kx, ky = f"boundary_{kind}_{x}", f"boundary_{kind}_{y}"
+            if kx in ds and ds[kx].size:
+                ax.plot(ds[kx].values, ds[ky].values, ".", color=c, ms=1.5, label=label)
+        for kind, style, label in (("hopf", "w-", "Hopf line (trace = 0)"),
+                                   ("saddle_node", "y-", "saddle-node line (det = 0)")):
+            if f"{kind}_line_S" in ds and ds[f"{kind}_line_S"].size:
+                Ss, Ls = ds[f"{kind}_line_S"].values, ds[f"{kind}_line_Lambda"].values
+                sel = (Ls >= Y.min()) & (Ls <= Y.max()) if y == "Lambda" else (Ls >= X.min()) & (Ls <= X.max())
+                px, py = (Ss, Ls) if x == "S" else (Ls, Ss)
+                ax.plot(px[sel], py[sel], style[0] + ".", ms=1.0, label=label)
+        ax.set_xlabel(f"{x} [{ds[x].attrs['units']}]")
+        ax.set_ylabel(f"{y} [{ds[y].attrs['units']}]")
+    else:
+        x = axes[0]
+        X = ds[x].values
+        R = ds[var].values
+        ax.plot(X, ds["psi_mean"].values, "k-", lw=1, label="mean psi")
+        ax.fill_between(X, ds["psi_mean"] - ds["psi_rms"], ds["psi_mean"] + ds["psi_rms"], color="k", alpha=0.15,
+                        label="mean +- rms")
+        for i in range(X.size):
+            lo = X[i] if i == 0 else 0.5 * (X[i - 1] + X[i])
+            hi = X[i] if i == X.size - 1 else 0.5 * (X[i] + X[i + 1])
+            ax.axvspan(lo, hi, color=REGIME_COLORS[int(R[i])], alpha=0.35, lw=0)
+        for kind, (c, label) in markers.items():
+            kx = f"boundary_{kind}_{x}"
+            if kx in ds:
+                for v in ds[kx].values:
+                    ax.axvline(v, color=c, lw=1)
+        if ds[x].attrs.get("spacing") == "log":
+            ax.set_xscale("log")
+        ax.set_xlabel(f"{x} [{ds[x].attrs['units']}]")
+        ax.set_ylabel("psi [rad]")
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=REGIME_COLORS[c], label=n) for c, n in zip(codes, names)]
+    h2, l2 = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + h2, fontsize=7, loc="best", markerscale=6)
+    fixed = json.loads(ds.attrs["fixed_parameters"])
+    ax.set_title(f"{ds.attrs['model'].upper()} ({'empirical rule' if empirical else 'dynamical'}); "
+                 + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()), fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=130)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
