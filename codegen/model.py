@@ -1,0 +1,187 @@
+"""The spectral model of a truncation: exact coefficients, tension, drift and noise.
+
+Stage: codegen (symbolic layer). Assembles ``basis``, ``geometry`` and ``hydro``
+into the data that ``emit`` writes out, and a sympy form of the drift for
+small truncations (used by the reduction test).
+
+Equations (real orthonormal modes a_i = u_lm, radius r0, dimensionless F~ = F/kappa,
+A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
+
+    da_i/dt = omega (R a)_i + s c(lambda) e_i - m Gamma_{l_i}(lambda) [dF~/da_i + sigma_bar dA~/da_i]
+
+* rotation: the membrane turns with the imposed angular velocity Omega_z
+  (hydro.rotation_rate = 1), the shape is advected, da/dt = -Omega_z d/dphi f.
+  Convention: the flow is u = s (y, x, 0) + omega (y, -x, 0), so simple shear
+  gammadot y e_x has s = omega = gammadot/2 and Omega_z = -omega: positive
+  omega turns the shape clockwise, from x towards -y, i.e. psi decreases.
+  With d/dphi Y_{l,m} = -m Y_{l,-m}: (R a)_{l,m} = m a_{l,-m}.
+* strain: E = s (e_x e_y + e_y e_x) (extensional axis at +45 degrees),
+  e_i = int Y_i x.E.x / s (only (2,-2): 4 sqrt(pi/15)), c = 60/(23 lambda+32).
+* sigma_bar = sigma r0^2/kappa: Lagrange multiplier of the area A~ expanded
+  to the energy order (cubic), fixed by dA~/dt = 0. For any unconstrained
+  rates v (flow, and noise in an integrator) it is affine in v::
+
+      sigma_bar = [gA . v - m sum Gamma_i gA_i gF_i] / [m sum Gamma_i gA_i^2]
+
+  Keeping the cubic area term matters at leading order: its product with the
+  bending part sigma_bar ~ -6 of the tension is a tangential force of the
+  same order as the cubic bending force (it turns the bare cubic coefficient
+  -(3/7) sqrt(10/pi) into the oracle's -(2/7) sqrt(10/pi)).
+* noise (fluctuation-dissipation, real modes): <xi_i xi_j> = 2 kT m Gamma_i / kappa delta_ij,
+  i.e. amplitude sqrt(2 kT Gamma_l / (eta r0^3)) per mode.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from functools import lru_cache
+from itertools import permutations
+
+import sympy as sp
+
+from . import CODEGEN_VERSION
+from .basis import Mode, Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
+from .geometry import L, L1, L2, L3, expand_functional
+from .hydro import mobility, rotation_rate, strain_coefficient, viscosity_contrast
+
+__all__ = ["TruncationKey", "TruncationError", "SpectralModel", "build_model", "symbolic_drift"]
+
+HYDRODYNAMICS = ("leading", "second")
+ENERGY_ORDERS = (3, 4)
+
+
+class TruncationError(ValueError):
+    """A truncation key field is invalid or not derived; the message names the option and the range."""
+
+    def __init__(self, option: str, value, allowed: str, extra: str = ""):
+        self.option, self.value, self.allowed = option, value, allowed
+        msg = f"{option} = {value!r} is not allowed; allowed: {allowed}"
+        super().__init__(msg + (f" ({extra})" if extra else ""))
+
+
+@dataclass(frozen=True)
+class TruncationKey:
+    """Which modes exist and which term families are derived."""
+
+    q_max: int
+    odd: bool = True
+    symmetric_only: bool = False
+    hydrodynamics: str = "leading"
+    energy_order: int = 3
+
+    def validate(self) -> "TruncationKey":
+        if isinstance(self.q_max, bool) or not isinstance(self.q_max, int):
+            raise TruncationError("--q-max", self.q_max, "an integer >= 2")
+        if self.q_max < 2:
+            raise TruncationError("--q-max", self.q_max, "an integer >= 2 (l = 0 is the volume, l = 1 the centroid)")
+        if self.hydrodynamics not in HYDRODYNAMICS:
+            raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading|second")
+        if self.hydrodynamics == "second":
+            raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading",
+                                  "second-order hydrodynamics is not derived yet")
+        if self.energy_order not in ENERGY_ORDERS:
+            raise TruncationError("--energy-order", self.energy_order, "3|4")
+        if self.energy_order == 4:
+            raise TruncationError("--energy-order", self.energy_order, "3",
+                                  "the quartic energy is not derived yet")
+        return self
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["codegen_version"] = CODEGEN_VERSION
+        return d
+
+    def canonical_json(self) -> str:
+        return json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
+
+
+@dataclass
+class SpectralModel:
+    """Exact data of the generated model (no floats)."""
+
+    key: TruncationKey
+    modes: tuple
+    energy_quadratic: list          # coefficient of a_i^2 in F~ (Fraction)
+    area_quadratic: list            # coefficient of a_i^2 in A~ (Fraction)
+    cubic: list                     # [(i, j, k, energy_coef: Surd, area_coef: Surd)] monomial coefficients, i<=j<=k
+    rotation: list                  # [(i, j, coef)]: (R a)_i += coef a_j (integer)
+    strain: dict                    # i -> Surd (int Y_i x.E.x per unit s)
+    strain_coef: sp.Expr            # c(lambda)
+    mobility_by_degree: dict        # l -> Gamma_l(lambda)
+    energy_constant: sp.Expr = sp.Integer(0)
+    area_constant: sp.Expr = sp.Integer(0)
+
+    @property
+    def degrees(self):
+        return sorted({m.l for m in self.modes})
+
+
+def _frac(expr) -> Fraction:
+    r = sp.Rational(expr)
+    return Fraction(int(r.p), int(r.q))
+
+
+@lru_cache(maxsize=None)
+def build_model(key: TruncationKey) -> SpectralModel:
+    """Derive every coefficient of the model for a truncation key (exact)."""
+    key.validate()
+    modes = mode_table(key.q_max, odd=key.odd, symmetric_only=key.symmetric_only)
+    area, energy = expand_functional("area", key.energy_order), expand_functional("energy", key.energy_order)
+    eq = [_frac(energy.quadratic.subs(L, degree_eigenvalue(m.l))) for m in modes]
+    aq = [_frac(area.quadratic.subs(L, degree_eigenvalue(m.l))) for m in modes]
+    kern_e = sp.lambdify((L1, L2, L3), energy.cubic, modules=[{"Rational": sp.Rational}, "sympy"])
+    kern_a = sp.lambdify((L1, L2, L3), area.cubic, modules="sympy")
+    cache_e, cache_a = {}, {}
+    cubic = []
+    for (i, j, k), g in sorted(cubic_couplings(modes).items()):
+        Ls = tuple(sorted(degree_eigenvalue(modes[x].l) for x in (i, j, k)))
+        if Ls not in cache_e:
+            cache_e[Ls] = _frac(sp.nsimplify(kern_e(*[sp.Integer(v) for v in Ls])))
+            cache_a[Ls] = _frac(sp.nsimplify(kern_a(*[sp.Integer(v) for v in Ls])))
+        mult = len(set(permutations((i, j, k))))
+        ce, ca = g * (mult * cache_e[Ls]), g * (mult * cache_a[Ls])
+        if not (ce.is_zero() and ca.is_zero()):
+            cubic.append((i, j, k, ce, ca))
+    index = {m: n for n, m in enumerate(modes)}
+    rate = rotation_rate()
+    assert rate == 1
+    rotation = []
+    for n, m in enumerate(modes):
+        c, target = phi_derivative(m)       # d/dphi Y_m = c Y_target
+        if c and target in index:
+            # da/dt = -Omega_z d/dphi f = omega d/dphi f: coefficient of a_m in (R a)_target is c
+            rotation.append((index[target], n, int(c)))
+    rotation.sort()
+    strain = {n: strain_projection(m) for n, m in enumerate(modes) if not strain_projection(m).is_zero()}
+    mob = {l: mobility(l) for l in sorted({m.l for m in modes})}
+    return SpectralModel(key, modes, eq, aq, cubic, rotation, strain, strain_coefficient(), mob,
+                         energy.constant, area.constant)
+
+
+def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta=1, r0=1):
+    """Sympy drift da/dt and tension sigma_bar for symbols/expressions ``a`` (small truncations)."""
+    n = len(model.modes)
+    lam = viscosity_contrast
+    gF = [2 * sp.Rational(model.energy_quadratic[i].numerator, model.energy_quadratic[i].denominator) * a[i]
+          for i in range(n)]
+    gA = [2 * sp.Rational(model.area_quadratic[i].numerator, model.area_quadratic[i].denominator) * a[i]
+          for i in range(n)]
+    for (i, j, k, ce, ca) in model.cubic:
+        for coef, g in ((ce.to_sympy(), gF), (ca.to_sympy(), gA)):
+            g[i] += coef * a[j] * a[k]
+            g[j] += coef * a[i] * a[k]
+            g[k] += coef * a[i] * a[j]
+    v0 = [sp.Integer(0)] * n
+    for (i, j, c) in model.rotation:
+        v0[i] += vorticity * c * a[j]
+    for i, e in model.strain.items():
+        v0[i] += strain_rate * model.strain_coef * e.to_sympy()
+    m = sp.sympify(kappa) / (sp.sympify(eta) * sp.sympify(r0) ** 3)
+    Gam = [model.mobility_by_degree[md.l] for md in model.modes]
+    num = sum(gA[i] * v0[i] for i in range(n)) - m * sum(Gam[i] * gA[i] * gF[i] for i in range(n))
+    den = m * sum(Gam[i] * gA[i] ** 2 for i in range(n))
+    sigma = num / den
+    drift = [v0[i] - m * Gam[i] * (gF[i] + sigma * gA[i]) for i in range(n)]
+    return sp.Matrix(drift), sigma
