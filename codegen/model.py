@@ -33,69 +33,19 @@ A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
 from functools import lru_cache
 from itertools import permutations
 
 import sympy as sp
 
-from . import CODEGEN_VERSION
+from .keys import ENERGY_ORDERS, HYDRODYNAMICS, TruncationError, TruncationKey
 from .basis import Mode, Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
 from .geometry import L, L1, L2, L3, expand_functional
 from .hydro import mobility, rotation_rate, strain_coefficient, viscosity_contrast
 
 __all__ = ["TruncationKey", "TruncationError", "SpectralModel", "build_model", "symbolic_drift"]
-
-HYDRODYNAMICS = ("leading", "second")
-ENERGY_ORDERS = (3, 4)
-
-
-class TruncationError(ValueError):
-    """A truncation key field is invalid or not derived; the message names the option and the range."""
-
-    def __init__(self, option: str, value, allowed: str, extra: str = ""):
-        self.option, self.value, self.allowed = option, value, allowed
-        msg = f"{option} = {value!r} is not allowed; allowed: {allowed}"
-        super().__init__(msg + (f" ({extra})" if extra else ""))
-
-
-@dataclass(frozen=True)
-class TruncationKey:
-    """Which modes exist and which term families are derived."""
-
-    q_max: int
-    odd: bool = True
-    symmetric_only: bool = False
-    hydrodynamics: str = "leading"
-    energy_order: int = 3
-
-    def validate(self) -> "TruncationKey":
-        if isinstance(self.q_max, bool) or not isinstance(self.q_max, int):
-            raise TruncationError("--q-max", self.q_max, "an integer >= 2")
-        if self.q_max < 2:
-            raise TruncationError("--q-max", self.q_max, "an integer >= 2 (l = 0 is the volume, l = 1 the centroid)")
-        if self.hydrodynamics not in HYDRODYNAMICS:
-            raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading|second")
-        if self.hydrodynamics == "second":
-            raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading",
-                                  "second-order hydrodynamics is not derived yet")
-        if self.energy_order not in ENERGY_ORDERS:
-            raise TruncationError("--energy-order", self.energy_order, "3|4")
-        if self.energy_order == 4:
-            raise TruncationError("--energy-order", self.energy_order, "3",
-                                  "the quartic energy is not derived yet")
-        return self
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["codegen_version"] = CODEGEN_VERSION
-        return d
-
-    def canonical_json(self) -> str:
-        return json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
-
 
 @dataclass
 class SpectralModel:
