@@ -91,3 +91,38 @@ def test_l2_tension_formula(reduced):
     diff = sp.simplify(reduced["sigma"] - expected)
     # sigma ~ S/sqrt(Delta); the difference is O(1), i.e. relative O(sqrt Delta)
     leading(diff * eps, 1)  # asserts the eps^-1 and eps^0 terms of diff*eps (i.e. O(1/eps) in diff) vanish
+
+
+def _trajectory_errors(Delta, S_val, Lam_val, lam_val, t_end, outdir):
+    import numpy as np
+    from scipy.integrate import solve_ivp
+    from codegen.emit import emit
+    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.reduced.models import ltv_polar
+    k = load_kernel(emit(TruncationKey(2, symmetric_only=True), outdir))
+    e = np.sqrt(Delta)
+    s = 3 * np.sqrt(3) * Delta * S_val / (14 * np.pi)                         # kappa = eta = r0 = 1
+    om = s * Lam_val * 8 * np.sqrt(30 * np.pi) / ((23 * lam_val + 32) * e)
+    tau = S_val * Lam_val / (2 * om)
+    Th0, ps0 = 0.3, 0.2
+    u0 = e / np.sqrt(2) * np.array([np.cos(Th0) * np.sin(2 * ps0), -np.sin(Th0), np.cos(Th0) * np.cos(2 * ps0)])
+    ts = np.linspace(0, t_end, 41)
+    sol = solve_ivp(lambda t, u: k.drift(u, s, om, lam_val, 1.0, 1.0, 1.0), (0, t_end * tau), u0,
+                    t_eval=ts * tau, rtol=1e-11, atol=1e-14 * e, method="DOP853")
+    ref = solve_ivp(lambda t, y: ltv_polar(y[0], y[1], S_val, Lam_val), (0, t_end), [Th0, ps0], t_eval=ts,
+                    rtol=1e-11, atol=1e-13, method="DOP853")
+    u = sol.y
+    Th = np.arcsin(-u[1] / np.linalg.norm(u, axis=0))
+    ps = np.unwrap(np.arctan2(u[0], u[2])) / 2
+    return max(np.max(np.abs(Th - ref.y[0])), np.max(np.abs(ps - ref.y[1])))
+
+
+def test_kernel_trajectory_follows_LTV(tmp_path):
+    """A trajectory of the emitted kernel (time in units of tau = S Lambda/(2 omega)) follows the LTV model of
+    harmonicvesicle.reduced over 4 tau; the difference is the O(sqrt Delta) correction of the full model
+    (cubic area times flow tension), so it halves when Delta is divided by 4 (ratio 2 +- 30%, the
+    O(Delta) remainder at sqrt(Delta) <= 0.02) and is below 5 sqrt(Delta) rad."""
+    pytest.importorskip("harmonicvesicle.reduced.models")
+    errs = [_trajectory_errors(D, 1.5, 0.8, 1.0, 4.0, str(tmp_path)) for D in (4e-4, 1e-4)]
+    assert errs[0] < 5 * 2e-2 and errs[1] < 5 * 1e-2
+    assert abs(errs[0] / errs[1] / 2 - 1) < 0.3, errs
