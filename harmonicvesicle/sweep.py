@@ -513,7 +513,7 @@ def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
     names = _cl.REGIME_FLAG_MEANINGS.split()
     cmap = ListedColormap([REGIME_COLORS[c] for c in codes])
     norm = BoundaryNorm(np.arange(-1.5, 4.5, 1.0), cmap.N)
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = plt.subplots(figsize=(10, 5.5))
     markers = {"tt": ("k", "TT boundary (stable psi>0, Theta>0 fixed point)"),
                "negative_psi": ("m", "boundary of stable psi<0 fixed points"),
                "theta_negative": ("c", "boundary of stable psi>0, Theta<0 fixed points")}
@@ -564,7 +564,7 @@ def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
 
     handles = [Patch(color=REGIME_COLORS[c], label=n) for c, n in zip(codes, names)]
     h2, l2 = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + h2, fontsize=7, loc="best", markerscale=6)
+    ax.legend(handles=handles + h2, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), markerscale=6)
     fixed = json.loads(ds.attrs["fixed_parameters"])
     ax.set_title(f"{ds.attrs['model'].upper()} ({'empirical rule' if empirical else 'dynamical'}); "
                  + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()), fontsize=9)

@@ -18,10 +18,12 @@ follows from the trace and determinant of the Jacobian (eigenvalues are
 coordinate invariant at a fixed point, so the polar Jacobian is exact there).
 The poles Theta = +-pi/2 are not fixed points (dn/dt = (0, S(1 +- a2), 0) there).
 
-Root brackets are found on a grid of ``GRID`` points; two roots closer than
-the grid spacing (within a distance of order (pi/GRID)^2 in parameter space
-of a saddle-node) can be missed, which bounds the accuracy of a computed
-saddle-node line at about 1e-7.
+Root brackets are found on a grid of ``GRID`` points in Theta; where |g| has a
+local minimum between grid points without a sign change, the extremum is
+located (golden section) and, if g changes sign there, both roots are
+bracketed, so that pairs of roots closer than the grid spacing (next to a
+saddle-node) are found too. At a domain edge |C| = 1, where g varies like a
+square root, the edge cell is scanned on a quadratic sub-grid.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from numba import njit
 from .models import dbpvm_jacobian_polar, dbpvm_polar
 
 GRID = 2001
+EDGE_SUBGRID = 64
 MAX_FP = 32
 
 # columns of the fixed-point table
@@ -75,6 +78,30 @@ def _edge(a, b, Lam, a2):
         else:
             b = mid
     return a if inside_a else b
+
+
+@njit(cache=True)
+def _extremum(a, b, sign, sigma, S, Lam, a1, a2):
+    """Golden-section search for the minimum of sign * g_sigma on [a, b] (the extremum towards zero)."""
+    gr = 0.5 * (math.sqrt(5.0) - 1.0)
+    c = b - gr * (b - a)
+    d = a + gr * (b - a)
+    fc = sign * _g(c, sigma, S, Lam, a1, a2)
+    fd = sign * _g(d, sigma, S, Lam, a1, a2)
+    for _ in range(80):
+        if fc < fd:
+            b = d
+            d = c
+            fd = fc
+            c = b - gr * (b - a)
+            fc = sign * _g(c, sigma, S, Lam, a1, a2)
+        else:
+            a = c
+            c = d
+            fc = fd
+            d = a + gr * (b - a)
+            fd = sign * _g(d, sigma, S, Lam, a1, a2)
+    return 0.5 * (a + b)
 
 
 @njit(cache=True)
@@ -137,6 +164,8 @@ def fixed_points(S, Lam, a1, a2):
         T_prev = lo_T
         in_prev = abs(_C(lo_T, Lam, a2)) <= 1.0
         g_prev = _g(lo_T, sigma, S, Lam, a1, a2)
+        T_prev2 = lo_T
+        g_prev2 = math.nan
         for i in range(1, GRID):
             T = lo_T + i * dT
             inside = abs(_C(T, Lam, a2)) <= 1.0
@@ -144,15 +173,34 @@ def fixed_points(S, Lam, a1, a2):
             if inside and in_prev:
                 if g_prev == 0.0 or g_prev * g < 0.0:
                     k = _refine_and_add(T_prev, T, g_prev, sigma, S, Lam, a1, a2, out, k)
+                elif (math.isfinite(g_prev2) and g_prev2 * g_prev > 0.0 and abs(g_prev) < abs(g_prev2)
+                      and abs(g_prev) < abs(g)):
+                    # |g| has a local minimum near T_prev without a sign change on the grid: two roots
+                    # closer than the grid spacing (near a saddle-node) hide there if g changes sign
+                    # at the extremum; locate it by golden section and bracket both sides
+                    Tm = _extremum(T_prev2, T, 1.0 if g_prev > 0.0 else -1.0, sigma, S, Lam, a1, a2)
+                    gm = _g(Tm, sigma, S, Lam, a1, a2)
+                    if gm * g_prev < 0.0:
+                        k = _refine_and_add(T_prev2, Tm, g_prev2, sigma, S, Lam, a1, a2, out, k)
+                        k = _refine_and_add(Tm, T, gm, sigma, S, Lam, a1, a2, out, k)
             elif inside != in_prev:
+                # the cell between the domain edge Te and the inside grid point: g varies like
+                # sqrt(|Theta - Te|) there, so scan it uniformly in u with Theta = Te + (Tin - Te) u^2
                 Te = _edge(T_prev, T, Lam, a2)
-                ge = _g(Te, sigma, S, Lam, a1, a2)
-                if inside:          # entering the domain: bracket [Te, T]
-                    if ge == 0.0 or ge * g < 0.0:
-                        k = _refine_and_add(Te, T, ge, sigma, S, Lam, a1, a2, out, k)
-                else:               # leaving it: bracket [T_prev, Te]
-                    if g_prev == 0.0 or g_prev * ge < 0.0:
-                        k = _refine_and_add(T_prev, Te, g_prev, sigma, S, Lam, a1, a2, out, k)
+                Tin = T if inside else T_prev
+                ua = Te
+                ga = _g(Te, sigma, S, Lam, a1, a2)
+                for j in range(1, EDGE_SUBGRID + 1):
+                    u = j / EDGE_SUBGRID
+                    ub = Te + (Tin - Te) * u * u
+                    gb = _g(ub, sigma, S, Lam, a1, a2)
+                    if ga == 0.0 or ga * gb < 0.0:
+                        lo_, hi_, glo = (ua, ub, ga) if ua < ub else (ub, ua, gb)
+                        k = _refine_and_add(lo_, hi_, glo, sigma, S, Lam, a1, a2, out, k)
+                    ua = ub
+                    ga = gb
+            T_prev2 = T_prev
+            g_prev2 = g_prev if (inside and in_prev) else math.nan
             T_prev = T
             g_prev = g
             in_prev = inside

@@ -346,6 +346,7 @@ N_RESULTS = 10
 
 MAX_SECTIONS = 64  # ring buffer of Poincare returns kept for the periodicity test
 MAX_PERIOD_MULTIPLICITY = 4
+MAX_TIME_EXTENSION = 64.0
 FOCUS_RADIUS = 1e-2  # within this distance of a stable focus, linear contraction counts as arrival
 
 
@@ -398,15 +399,21 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
     winding = math.nan
     fp_index = -1
     m = fps.shape[0]
+    t_limit = t_max
     while True:
-        if t >= t_max:
-            status = ST_TIME_LIMIT
-            break
+        if t >= t_limit:
+            # a slow cycle (e.g. near an infinite-period bifurcation) gets time for enough
+            # Poincare returns to be judged, up to MAX_TIME_EXTENSION times the nominal limit
+            if nsec < 2 * MAX_PERIOD_MULTIPLICITY + 1 and nsec >= 1 and t_limit < MAX_TIME_EXTENSION * t_max:
+                t_limit *= 2.0
+            else:
+                status = ST_TIME_LIMIT
+                break
         if steps >= max_steps:
             status = ST_STEP_LIMIT
             break
-        if t + h > t_max:
-            h = t_max - t
+        if t + h > t_limit:
+            h = t_limit - t
         err = _dopri_step(y, f0, h, p, K, ynew, rtol, atol)
         nfev += 6
         if not math.isfinite(err):
