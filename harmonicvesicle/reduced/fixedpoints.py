@@ -147,63 +147,92 @@ def _refine_and_add(a, b, ga, sigma, S, Lam, a1, a2, out, k):
 
 
 @njit(cache=True)
-def fixed_points(S, Lam, a1, a2):
-    """All fixed points: an (k, 4) table of Theta, psi, trace, det (psi in (-pi/2, pi/2]).
+def _samples(Lam, a2):
+    """Sample points of Theta inside the domain |C| <= 1, with a segment label per point.
 
-    The scan visits the grid points inside the domain |C| <= 1 and the exact
-    domain edges (where both branches meet with sin 2psi = 0), so that a root
-    next to an edge, where g varies like a square root, is bracketed too.
+    Interior grid points, plus in each cell that contains a domain edge Te a
+    sub-grid Te + (Tin - Te) u^2, u uniform, so that the square-root behaviour
+    of g next to an edge is resolved. Points of one segment are contiguous and
+    increasing; a new segment starts at every entry into the domain.
     """
-    out = np.empty((MAX_FP, 4))
-    k = 0
     lo_T = -0.5 * math.pi * (1.0 - 1e-9)
     hi_T = -lo_T
     dT = (hi_T - lo_T) / (GRID - 1)
+    cap = GRID + 16 * (EDGE_SUBGRID + 1)
+    Ts = np.empty(cap)
+    seg = np.empty(cap, dtype=np.int64)
+    n = 0
+    sid = 0
+    T_prev = lo_T
+    in_prev = abs(_C(lo_T, Lam, a2)) <= 1.0
+    if in_prev:
+        Ts[0] = lo_T
+        seg[0] = 0
+        n = 1
+    for i in range(1, GRID):
+        T = lo_T + i * dT
+        inside = abs(_C(T, Lam, a2)) <= 1.0
+        if inside != in_prev and n + EDGE_SUBGRID + 2 < cap:
+            Te = _edge(T_prev, T, Lam, a2)
+            if inside:                       # entering: Te, ..., up to T (excluded; added below)
+                sid += 1
+                for j in range(EDGE_SUBGRID):
+                    u = j / EDGE_SUBGRID
+                    Ts[n] = Te + (T - Te) * u * u
+                    seg[n] = sid
+                    n += 1
+            else:                            # leaving: from T_prev (already in) down to Te
+                for j in range(EDGE_SUBGRID - 1, -1, -1):
+                    u = j / EDGE_SUBGRID
+                    Ts[n] = Te + (T_prev - Te) * u * u
+                    seg[n] = sid
+                    n += 1
+        if inside and n < cap:
+            Ts[n] = T
+            seg[n] = sid
+            n += 1
+        T_prev = T
+        in_prev = inside
+    return Ts[:n].copy(), seg[:n].copy()
+
+
+@njit(cache=True)
+def fixed_points(S, Lam, a1, a2):
+    """All fixed points: an (k, 4) table of Theta, psi, trace, det (psi in (-pi/2, pi/2]).
+
+    On the samples of :func:`_samples`, each branch g_sigma is scanned for
+    sign changes and for extrema of g towards zero (golden section) that
+    hide a pair of roots between two samples.
+    """
+    out = np.empty((MAX_FP, 4))
+    k = 0
+    Ts, seg = _samples(Lam, a2)
+    n = Ts.shape[0]
     for sgn in range(2):
         sigma = 1.0 if sgn == 0 else -1.0
-        T_prev = lo_T
-        in_prev = abs(_C(lo_T, Lam, a2)) <= 1.0
-        g_prev = _g(lo_T, sigma, S, Lam, a1, a2)
-        T_prev2 = lo_T
-        g_prev2 = math.nan
-        for i in range(1, GRID):
-            T = lo_T + i * dT
-            inside = abs(_C(T, Lam, a2)) <= 1.0
-            g = _g(T, sigma, S, Lam, a1, a2)
-            if inside and in_prev:
-                if g_prev == 0.0 or g_prev * g < 0.0:
-                    k = _refine_and_add(T_prev, T, g_prev, sigma, S, Lam, a1, a2, out, k)
-                elif (math.isfinite(g_prev2) and g_prev2 * g_prev > 0.0 and abs(g_prev) < abs(g_prev2)
-                      and abs(g_prev) < abs(g)):
-                    # |g| has a local minimum near T_prev without a sign change on the grid: two roots
-                    # closer than the grid spacing (near a saddle-node) hide there if g changes sign
-                    # at the extremum; locate it by golden section and bracket both sides
-                    Tm = _extremum(T_prev2, T, 1.0 if g_prev > 0.0 else -1.0, sigma, S, Lam, a1, a2)
-                    gm = _g(Tm, sigma, S, Lam, a1, a2)
-                    if gm * g_prev < 0.0:
-                        k = _refine_and_add(T_prev2, Tm, g_prev2, sigma, S, Lam, a1, a2, out, k)
-                        k = _refine_and_add(Tm, T, gm, sigma, S, Lam, a1, a2, out, k)
-            elif inside != in_prev:
-                # the cell between the domain edge Te and the inside grid point: g varies like
-                # sqrt(|Theta - Te|) there, so scan it uniformly in u with Theta = Te + (Tin - Te) u^2
-                Te = _edge(T_prev, T, Lam, a2)
-                Tin = T if inside else T_prev
-                ua = Te
-                ga = _g(Te, sigma, S, Lam, a1, a2)
-                for j in range(1, EDGE_SUBGRID + 1):
-                    u = j / EDGE_SUBGRID
-                    ub = Te + (Tin - Te) * u * u
-                    gb = _g(ub, sigma, S, Lam, a1, a2)
-                    if ga == 0.0 or ga * gb < 0.0:
-                        lo_, hi_, glo = (ua, ub, ga) if ua < ub else (ub, ua, gb)
-                        k = _refine_and_add(lo_, hi_, glo, sigma, S, Lam, a1, a2, out, k)
-                    ua = ub
-                    ga = gb
-            T_prev2 = T_prev
-            g_prev2 = g_prev if (inside and in_prev) else math.nan
-            T_prev = T
-            g_prev = g
-            in_prev = inside
+        gs = np.empty(n)
+        for i in range(n):
+            gs[i] = _g(Ts[i], sigma, S, Lam, a1, a2)
+        for i in range(1, n):
+            if seg[i] != seg[i - 1]:
+                continue
+            a, b, ga, gb = Ts[i - 1], Ts[i], gs[i - 1], gs[i]
+            if a > b:
+                a, b, ga, gb = b, a, gb, ga
+            if ga == 0.0 or ga * gb < 0.0:
+                k = _refine_and_add(a, b, ga, sigma, S, Lam, a1, a2, out, k)
+            elif (i >= 2 and seg[i - 2] == seg[i] and gs[i - 2] * gs[i - 1] > 0.0
+                  and abs(gs[i - 1]) < abs(gs[i - 2]) and abs(gs[i - 1]) < abs(gs[i])):
+                # |g| has a local minimum at sample i-1 without a sign change: two roots closer
+                # than the sampling (next to a saddle-node) hide there if g changes sign at the
+                # extremum; locate it and bracket both sides
+                lo_, hi_ = min(Ts[i - 2], Ts[i]), max(Ts[i - 2], Ts[i])
+                Tm = _extremum(lo_, hi_, 1.0 if gs[i - 1] > 0.0 else -1.0, sigma, S, Lam, a1, a2)
+                gm = _g(Tm, sigma, S, Lam, a1, a2)
+                if gm * gs[i - 1] < 0.0:
+                    glo = _g(lo_, sigma, S, Lam, a1, a2)
+                    k = _refine_and_add(lo_, Tm, glo, sigma, S, Lam, a1, a2, out, k)
+                    k = _refine_and_add(Tm, hi_, gm, sigma, S, Lam, a1, a2, out, k)
     return out[:k].copy()
 
 
