@@ -1,0 +1,99 @@
+"""Benchmark of the code generator: markdown table of derivation, size, compile, import and run times.
+
+Stage: codegen tooling. Each measurement runs in a fresh Python process, so
+that in-process caches (lru_cache, imported modules) do not hide costs; the
+on-disk Gaunt cache is disabled for the derivation timing by pointing
+HARMONICVESICLE_CACHE at an empty directory.
+
+    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--style table|straight]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+_DERIVE = r"""
+import time, json, os, sys
+t0 = time.perf_counter()
+from codegen.keys import TruncationKey
+from codegen.model import build_model
+from codegen.emit import emit
+key = TruncationKey({q})
+m = build_model(key)
+t1 = time.perf_counter()
+p = emit(key, {out!r}, {style!r})
+t2 = time.perf_counter()
+print(json.dumps(dict(path=p, derive=t1 - t0, emit=t2 - t1, size=os.path.getsize(p), n=len(m.modes),
+                      nc=len(m.cubic))))
+"""
+
+_RUN = r"""
+import time, json
+t0 = time.perf_counter()
+import numpy as np
+from codegen.runtime_loader import load_kernel
+k = load_kernel({path!r})
+u = 0.01 * np.cos(np.arange(len(k.modes)))
+k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0); k.tension(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+k.area(u); k.area_gradient(u); k.energy(u); k.noise_amplitudes(1.0, 1.0, 1.0, 1.0)
+t1 = time.perf_counter()
+mod, tb = k.module, k.tables
+n = 2000 if len(k.modes) < 60 else 200
+t2 = time.perf_counter()
+for _ in range(n):
+    mod.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, *tb)
+t3 = time.perf_counter()
+print(json.dumps(dict(first=t1 - t0, drift=(t3 - t2) / n)))
+"""
+
+
+def _py(code: str, env) -> dict:
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    if r.returncode:
+        raise RuntimeError(r.stderr)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def measure(q: int, style: str = "table") -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, HARMONICVESICLE_CACHE=os.path.join(tmp, "cache"),
+                   NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), style=style), env)
+        compile_run = _py(_RUN.format(path=d["path"]), env)     # compiles and writes the numba cache
+        cached = _py(_RUN.format(path=d["path"]), env)          # imports from the caches
+        return dict(q_max=q, style=style, modes=d["n"], cubic=d["nc"], derive=d["derive"] + d["emit"],
+                    size=d["size"], compile=compile_run["first"] - cached["first"] + 0.0,
+                    first_call_cold=compile_run["first"], import_cached=cached["first"], drift=cached["drift"])
+
+
+def table(rows) -> str:
+    out = ["| q_max | style | modes | cubic couplings | derive+emit (s) | file (kB) | compile (s) | "
+           "import from cache (s) | drift (us) |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['q_max']} | {r['style']} | {r['modes']} | {r['cubic']} | {r['derive']:.1f} | "
+                   f"{r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | {r['import_cached']:.2f} | "
+                   f"{r['drift'] * 1e6:.1f} |")
+    return "\n".join(out)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser()
+    p.add_argument("--q", type=int, nargs="+", default=[2, 3, 4, 6, 8, 10, 12])
+    p.add_argument("--style", choices=("table", "straight"), default="table")
+    args = p.parse_args(argv)
+    rows = []
+    for q in args.q:
+        rows.append(measure(q, args.style))
+        print(json.dumps(rows[-1]), file=sys.stderr)
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()
