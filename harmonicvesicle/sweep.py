@@ -404,8 +404,11 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
                                                "units": "rad"}),
         "Theta_mean": (dims, col(_cl.C_THETA_MEAN), {"long_name": "mean shape angle Theta on the attractor",
                                                      "units": "rad"}),
-        "period": (dims, col(_cl.C_PERIOD), {"long_name": "period of the limit cycle (NaN at fixed points)",
-                                             "units": "tau"}),
+        "period": (dims, col(_cl.C_PERIOD), {"long_name": "oscillation period as in the experiments: TR the "
+                                                          "cycle's period, TU one full revolution (psi through "
+                                                          "2 pi); NaN at fixed points", "units": "tau"}),
+        "cycle_period": (dims, col(_cl.C_CYCLE_PERIOD), {"long_name": "time after which the state repeats "
+                                                                      "(NaN at fixed points)", "units": "tau"}),
         "winding": (dims, col(_cl.C_WINDING), {"long_name": "turns of the longitude 2 psi per period",
                                                "units": "1"}),
         "status": (dims, col(_cl.C_STATUS).astype(np.int8),
@@ -426,7 +429,8 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
     }
     if "tau_s" in derived and np.all(np.isfinite(derived["tau_s"])):
         data["period_s"] = (dims, col(_cl.C_PERIOD) * derived["tau_s"],
-                            {"long_name": "period of the limit cycle, tau = S Lambda/(2 omega)", "units": "s"})
+                            {"long_name": "oscillation period (as `period`) in seconds, tau = S Lambda/(2 omega)",
+                             "units": "s"})
     for a in sw.axes:          # an axis is a coordinate, not a data variable
         data.pop(a.name, None)
     for key, pts in bounds.items():
@@ -480,11 +484,20 @@ def check_writable(path: str | os.PathLike, field_name: str = "-o") -> Path:
     return path
 
 
+def _temp_beside(path: Path, suffix: str) -> str:
+    """A new temporary file next to ``path`` with the permissions an ordinary new file gets."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent or ".")
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    return tmp
+
+
 def write_atomic(ds, path: str | os.PathLike) -> Path:
     """Write a dataset to netCDF through a temporary file in the same directory, then rename."""
     path = check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent or ".")
-    os.close(fd)
+    tmp = _temp_beside(path, ".part")
     try:
         ds.to_netcdf(tmp, engine="netcdf4")
         os.replace(tmp, path)
@@ -570,8 +583,7 @@ def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
                  + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()), fontsize=9)
     fig.tight_layout()
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent or ".")
-    os.close(fd)
+    tmp = _temp_beside(path, path.suffix)
     try:
         fig.savefig(tmp, dpi=130)
         os.replace(tmp, path)

@@ -68,12 +68,15 @@ def test_known_attractors_are_classified():
 
 def test_tumbling_period_tends_to_the_rotation_period():
     """For Lambda >> 1, dpsi/dt ~ -S Lambda/2 + (S/2) cos 2psi / cos Theta: psi turns through pi in
-    2 pi / (S sqrt(Lambda^2 - 1/cos^2 Theta)), i.e. T S Lambda/(2 pi) = 1 + O(Lambda^-2). At Lambda = 20,
-    with 1/cos Theta <~ 1.3, the correction is below 0.3 %."""
+    2 pi / (S sqrt(Lambda^2 - 1/cos^2 Theta)) tau, so one revolution (psi through 2 pi, the period
+    the experiments report for TU) takes 4 pi/(S Lambda) tau (1 + O(Lambda^-2)) = 2 pi/omega, with
+    tau = S Lambda/(2 omega). At Lambda = 20, with 1/cos Theta <~ 1.3, the correction is below 0.3 %."""
     S, L = 1.0, 20.0
     c = classify(np.array([S, L, 0, 0]))
     assert c.regime == TU
-    assert c.period_tau * S * L / (2 * math.pi) == pytest.approx(1.0, abs=3e-3)
+    assert c.cycle_period_tau * S * L / (2 * math.pi) == pytest.approx(1.0, abs=3e-3)
+    omega = S * L / 2                  # vorticity in units of 1/tau, from tau = S Lambda/(2 omega)
+    assert c.period_tau == pytest.approx(2 * math.pi / omega, rel=3e-3)
 
 
 def test_classification_does_not_depend_on_the_initial_state_inside_a_basin():
@@ -113,3 +116,11 @@ def test_ltv_tt_boundary_is_exact():
         # near a saddle-node the two roots merge like sqrt(Lambda_SN - Lambda): a bisection precision
         # of 1e-12 in Lambda locates Theta to ~1e-6, which the scan's extremum search resolves
         assert min(abs(bn[-1] - x) for x in lines) < 1e-9 * bn[-1]
+
+
+@pytest.mark.parametrize("S,a1,a2", [(1.0, 0.2, 0.05), (10.0, 0.2, 0.05), (100.0, 0.3, -0.04)])
+def test_kfm_dbpvm_tt_boundary_closed_form(S, a1, a2):
+    """With sin 2psi = 0, dTheta/dt = 0 reduces to cos 3Theta = 0 whatever a1 and S: the TT point
+    crosses psi = 0 at Theta = pi/6, where dpsi/dt = 0 gives Lambda = (1 + a2/2) 2/sqrt3."""
+    b = boundary_by_bisection(lambda L: has_stable(S, L, a1, a2, FP_CLASS_TT), np.linspace(0.5, 2.5, 41))
+    assert b == [pytest.approx((1 + a2 / 2) * 2 / math.sqrt(3), rel=1e-11)]

@@ -38,8 +38,8 @@ REGIME_NAMES = {UNDETERMINED: "undetermined", TT: "TT", TR: "TR", TU: "TU", TT_N
 
 # columns of the classification table
 (C_REGIME, C_REGIME_EMP, C_PSI_MEAN, C_PSI_RMS, C_THETA_MEAN, C_PERIOD, C_WINDING, C_STATUS, C_T_END,
- C_STEPS, C_N_STABLE_POS, C_N_STABLE_NEG) = range(12)
-N_COLUMNS = 12
+ C_STEPS, C_N_STABLE_POS, C_N_STABLE_NEG, C_CYCLE_PERIOD) = range(13)
+N_COLUMNS = 13
 
 
 @dataclass(frozen=True)
@@ -135,7 +135,11 @@ def classify_core(p, opts, row):
     row[C_PSI_MEAN] = psi_mean
     row[C_PSI_RMS] = psi_rms
     row[C_THETA_MEAN] = Theta_mean
-    row[C_PERIOD] = res[_int.R_PERIOD] if status == _int.ST_CYCLE else math.nan
+    # the oscillation period as the experiments define it: the cycle's period in TR, the time of one
+    # full revolution (psi through 2 pi, i.e. two turns of the longitude 2 psi) in TU
+    T = res[_int.R_PERIOD] if status == _int.ST_CYCLE else math.nan
+    row[C_CYCLE_PERIOD] = T
+    row[C_PERIOD] = 2.0 * T / abs(res[_int.R_WINDING]) if regime == TU else T
     row[C_WINDING] = res[_int.R_WINDING] if status == _int.ST_CYCLE else 0.0
     row[C_STATUS] = status
     row[C_T_END] = res[_int.R_T_END]
@@ -165,8 +169,9 @@ class Classification:
     psi_mean: float
     psi_rms: float
     Theta_mean: float
-    period_tau: float
+    period_tau: float        # TR: period of the cycle; TU: one full revolution (psi through 2 pi)
     winding: float
+    cycle_period_tau: float  # time after which the state repeats
     status: int
     message: str
     t_end_tau: float
@@ -188,6 +193,6 @@ def classify(p: np.ndarray, options: ClassifyOptions = ClassifyOptions()) -> Cla
     row = classify_batch(np.asarray(p, dtype=float)[None, :], options)[0]
     status = int(row[C_STATUS])
     return Classification(int(row[C_REGIME]), int(row[C_REGIME_EMP]), row[C_PSI_MEAN], row[C_PSI_RMS],
-                          row[C_THETA_MEAN], row[C_PERIOD], row[C_WINDING], status,
+                          row[C_THETA_MEAN], row[C_PERIOD], row[C_WINDING], row[C_CYCLE_PERIOD], status,
                           _int.STATUS_MESSAGES[status], row[C_T_END], int(row[C_STEPS]),
                           int(row[C_N_STABLE_POS]), int(row[C_N_STABLE_NEG]))
