@@ -367,3 +367,91 @@ def cubic_couplings(modes: tuple[Mode, ...], use_disk_cache: bool = True) -> dic
         except OSError:
             pass
     return table
+
+
+# ------------------------------------------------- four-harmonic (quartic) couplings
+def normalisation_weight(mode: Mode) -> Fraction:
+    """n~ = 4 pi N_lm^2 * (2 if m != 0 else 1): Y_mode = sqrt(n~/(4 pi)) P_l^|m|(cos theta) T_m(phi)."""
+    return _norm_sq(mode.l, mode.m) * (2 if mode.m else 1)
+
+
+@lru_cache(maxsize=None)
+def _theta_integral_sorted(t1, t2, t3) -> Fraction:
+    a, b, c = sorted((t1, t2, t3))
+    return _theta_integral(a[0], a[1], b[0], b[1], c[0], c[1])
+
+
+def reduced_gaunt(a: Mode, b: Mode, c: Mode) -> Fraction:
+    """Rational r with gaunt(a, b, c) = sqrt(n~_a n~_b n~_c) r / (8 sqrt(pi)) (see normalisation_weight).
+
+    r = (theta integral of the three P_l^|m|) * (1/pi) (phi integral of the three T_m).
+    Factoring the normalisations out keeps sums over an intermediate harmonic rational:
+    G_abL G_cdL = sqrt(n~_a n~_b n~_c n~_d) n~_L r_abL r_cdL / (64 pi).
+    """
+    l1, l2, l3 = a.l, b.l, c.l
+    if (l1 + l2 + l3) % 2 or l3 > l1 + l2 or l3 < abs(l1 - l2):
+        return Fraction(0)
+    if sum(1 for x in (a.m, b.m, c.m) if x < 0) % 2:
+        return Fraction(0)
+    m1, m2, m3 = abs(a.m), abs(b.m), abs(c.m)
+    if not (m1 + m2 == m3 or m1 + m3 == m2 or m2 + m3 == m1):
+        return Fraction(0)
+    rphi = _phi_integral(tuple(sorted((a.m, b.m, c.m))))
+    if rphi == 0:
+        return Fraction(0)
+    return _theta_integral_sorted((l1, m1), (l2, m2), (l3, m3)) * rphi
+
+
+def pair_products(modes: tuple[Mode, ...]) -> dict:
+    """Y_x Y_y = sum_L G_xyL Y_L for every index pair x <= y of ``modes``, as reduced Gaunt numbers.
+
+    Returns {L_mode: [((x, y), r_xyL), ...]} (lists in increasing (x, y)), the
+    intermediate harmonics L ranging over all real (l, m) with
+    |l_x - l_y| <= l <= l_x + l_y (l = 0 and 1 included): the expansion is complete
+    (a product of two harmonics of degrees l_x, l_y is a polynomial of degree l_x + l_y).
+    """
+    out: dict = {}
+    n = len(modes)
+    for x in range(n):
+        a = modes[x]
+        for y in range(x, n):
+            b = modes[y]
+            ms = {abs(a.m) + abs(b.m), abs(abs(a.m) - abs(b.m))}
+            for l in range(abs(a.l - b.l), a.l + b.l + 1, 2):
+                for mabs in sorted(ms):
+                    if mabs > l:
+                        continue
+                    for m in ((0,) if mabs == 0 else (-mabs, mabs)):
+                        lam = Mode(l, m)
+                        r = reduced_gaunt(a, b, lam)
+                        if r:
+                            out.setdefault(lam, []).append(((x, y), r))
+    return out
+
+
+def quadruple_integral(a: Mode, b: Mode, c: Mode, d: Mode) -> Surd:
+    """Exact int Y_a Y_b Y_c Y_d over the unit sphere, directly (product of four Legendre polynomials).
+
+    Independent of the Gaunt route (sum over an intermediate harmonic); used to check it.
+    Value = sqrt(prod n~) / (16 pi^2) * pi * (theta integral) * (phi integral / pi).
+    """
+    modes = (a, b, c, d)
+    if sum(md.l for md in modes) % 2 or sum(1 for md in modes if md.m < 0) % 2:
+        return Surd(0, Fraction(0), Fraction(-1))
+    rphi = _phi_integral(tuple(sorted(md.m for md in modes)))
+    if rphi == 0:
+        return Surd(0, Fraction(0), Fraction(-1))
+    s = sum(abs(md.m) for md in modes)
+    poly = [Fraction(1)]
+    for md in modes:
+        poly = _poly_mul(poly, list(legendre_poly(md.l, abs(md.m))))
+    w = [1]
+    for _ in range(s // 2):
+        w = _poly_mul(w, [1, 0, -1])
+    poly = _poly_mul(poly, w)
+    rth = sum((c_ * Fraction(2, k + 1) for k, c_ in enumerate(poly) if k % 2 == 0 and c_), Fraction(0))
+    if rth == 0:
+        return Surd(0, Fraction(0), Fraction(-1))
+    val = rth * rphi
+    q = math.prod(normalisation_weight(md) for md in modes) * val * val / 256
+    return Surd(1 if val > 0 else -1, q, Fraction(-1))
