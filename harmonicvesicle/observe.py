@@ -66,7 +66,7 @@ __all__ = [
     "ContourObservables", "contour_observables", "section_observables",
     "regime_from_inclination", "stretch_spectra",
     "large_S_tension", "thermal_spectrum", "thermal_spectrum_large_q", "equilibrium_mode_variances",
-    "section_map", "projected_section_spectrum",
+    "section_map", "projected_section_spectrum", "equilibrium_section_spectrum",
     "burg_spectrum", "dominant_frequency", "oscillation_period",
 ]
 
@@ -334,7 +334,9 @@ def regime_from_inclination(theta, axis: int = -1):
 
     rms(theta) > pi/5 -> TU (2); else mean(theta) > rms(theta) -> TT (0); else TR (1). rms is the
     standard deviation about the mean (ddof = 0; the root-mean-square of theta itself would make
-    every steady state TR). Fewer than two samples or any non-finite value: UNDETERMINED (-1).
+    every steady state TR). theta is taken as measured, in [-pi/2, pi/2], without unwrapping (as in the
+    experiments: a rotating major axis then has std pi/sqrt(12) > pi/5). Fewer than two samples or any
+    non-finite value: UNDETERMINED (-1).
     Reduces along ``axis``; returns an int for a 1-d stretch, else an int8 array.
     """
     th = np.asarray(theta, dtype=np.float64)
@@ -439,6 +441,15 @@ def projected_section_spectrum(modes_lm, mode_variances, r0: float, q_obs: int,
     if about == "centroid" and q_obs >= 1:
         out[1] = 0.0
     return out
+
+
+def equilibrium_section_spectrum(modes_lm, r0: float, kT: float, kappa: float, sigma_bar: float, q_obs: int,
+                                 about: str = "centroid") -> np.ndarray:
+    """:func:`projected_section_spectrum` of the equilibrium mode variances (independent modes) of the
+    truncation ``modes_lm``; pass a table to higher l for the untruncated membrane (the sum over l
+    converges as l^-4 K_lq^2)."""
+    return projected_section_spectrum(modes_lm, equilibrium_mode_variances(modes_lm, kT, kappa, sigma_bar),
+                                      r0, q_obs, about)
 
 
 # ------------------------------------------------------------------ periods

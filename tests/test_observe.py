@@ -202,6 +202,34 @@ def test_contour_observables_keep_leading_axes_and_validate():
         ob.contour_observables(r, 32)
 
 
+def test_tumbling_l2_shape_gives_rotating_theta_and_TU():
+    """Chain modes -> section -> theta -> regime: the in-plane l = 2 shape rotated by psi
+    (a_{2,2} = e cos 2psi, a_{2,-2} = e sin 2psi, i.e. cos 2(phi - psi)) has theta = psi wrapped into
+    [-pi/2, pi/2] (exact by symmetry), a rotation-invariant A_2 and, rotating steadily, the TU code."""
+    modes = _all_modes(2)
+    psi = np.linspace(0, 3 * np.pi, 301)
+    u = np.zeros((psi.size, 5))
+    u[:, 4] = 0.1 * np.cos(2 * psi)
+    u[:, 0] = 0.1 * np.sin(2 * psi)
+    o = ob.section_observables(modes, u, R0, 4)
+    wrapped = (psi + np.pi / 2) % np.pi - np.pi / 2
+    diff = (o.theta - wrapped + np.pi / 2) % np.pi - np.pi / 2      # +-pi/2 are the same axis
+    assert np.abs(diff).max() < 1e-12
+    assert np.ptp(o.amplitudes[:, 2]) < 1e-14
+    assert ob.regime_from_inclination(o.theta) == ob.TU
+
+
+def test_nan_contour_gives_nan_not_an_error():
+    """A diverged state (NaN modes) yields NaN observables and does not stop the other states."""
+    modes = _all_modes(3)
+    u = np.zeros((2, modes.shape[0]))
+    u[0, 0] = np.nan
+    u[1, 3] = 0.05
+    o = ob.section_observables(modes, u, R0, 6)
+    assert np.all(np.isnan(o.amplitudes[0])) and np.isnan(o.theta[0])
+    assert np.all(np.isfinite(o.amplitudes[1])) and np.isfinite(o.theta[1])
+
+
 # ------------------------------------------------------------------ regimes
 def test_regime_rule_on_synthetic_inclinations():
     """physics.md section 4: rms > pi/5 -> TU; else mean > rms -> TT; else TR, rms = standard deviation.
@@ -289,6 +317,7 @@ def test_projected_section_spectrum_against_monte_carlo():
     for q in range(1, 7):
         se_o = p_origin[:, q].std() / math.sqrt(n)
         assert abs(p_origin[:, q].mean() - pred_o[q]) <= 5 * se_o, q
+    assert np.allclose(ob.equilibrium_section_spectrum(modes, R0, 2e-3, 1.0, 10.0, 8), pred, rtol=1e-15)
     # full covariance form, diagonal case, gives the same
     assert np.allclose(ob.projected_section_spectrum(modes, np.diag(v), R0, 8), pred, rtol=1e-12)
 
@@ -305,12 +334,29 @@ def test_burg_period_of_noisy_sinusoid():
         t = np.arange(480) * dt
         x = 2.0 + np.sin(2 * np.pi * f0 * t + seed) + 0.5 * rng.standard_normal(t.size)
         assert abs(ob.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
-        assert ob.oscillation_period(x, dt, ob.TR) == pytest.approx(1 / f0, rel=0.25 / 8 / 0.9)
+        assert abs(1 / ob.oscillation_period(x, dt, ob.TR) - f0) < 0.25 / (t.size * dt)
     rng = np.random.default_rng(9)
     t = np.arange(6000) * dt
     f0 = 1 / 100.0
     x = np.cos(2 * np.pi * f0 * t) + 0.3 * rng.standard_normal(t.size)
     assert abs(ob.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
+
+
+def test_burg_sign_convention_on_ar2():
+    """statsmodels' burg returns rho with x_t = sum rho_i x_{t-i}: on a simulated AR(2)
+    x_t = 1.5 x_{t-1} - 0.9 x_{t-2} + e_t the spectrum peaks where |1 - rho_1 z^-1 - rho_2 z^-2| is
+    smallest, cos(w) = -rho_1 (1 - rho_2)/(4 rho_2) (w = 0.6566 rad per sample). The opposite sign would
+    put it at pi - w. Coefficient errors ~ 1/sqrt(n) = 0.005 move the peak by less than 0.02 rad."""
+    rng = np.random.default_rng(12)
+    n = 40000
+    e = rng.standard_normal(n)
+    x = np.zeros(n)
+    for i in range(2, n):
+        x[i] = 1.5 * x[i - 1] - 0.9 * x[i - 2] + e[i]
+    f, psd, order, D = ob.burg_spectrum(x, 1.0, order=2, max_samples=n)
+    assert order == 2 and D == 1
+    w_peak = 2 * np.pi * f[np.argmax(psd)]
+    assert abs(w_peak - math.acos(-1.5 * 1.9 / (4 * -0.9))) < 0.02
 
 
 def test_burg_period_halved_in_tumbling():
@@ -331,7 +377,7 @@ def test_burg_honest_failure():
     linear drift, too few points, or NaN in the data all give NaN, not a number."""
     dt = 0.1
     assert math.isnan(ob.dominant_frequency(np.full(500, 0.3), dt))
-    assert math.isnan(ob.dominant_frequency(0.3 + 1e-17 * np.arange(500) % 3, dt))
+    assert math.isnan(ob.dominant_frequency(0.3 + 1e-17 * (np.arange(500) % 3), dt))
     assert math.isnan(ob.dominant_frequency(0.3 + 0.01 * np.arange(500), dt))
     assert math.isnan(ob.dominant_frequency(np.sin(np.arange(6)), dt))
     x = np.sin(np.arange(500) * 0.3)
