@@ -45,7 +45,9 @@ to 1e-14 rad): exact to rounding for band-limited contours with K < N/2, else
 the trigonometric-interpolation error. The A_q about the centroid are the FFT
 of that re-sampled radius; it is not band-limited, but its coefficients decay
 geometrically, so the aliasing error at q <= q_obs is of the size of its
-coefficients near M - q_obs (negligible for M >= 4 q_obs on smooth shapes).
+coefficients near M - q_obs (negligible for M >= 4 q_obs on smooth shapes). Measured on a 1.3 x 0.8
+ellipse shifted by (0.3, 0.2), not band-limited about the origin: max error of A_q (q <= 15) 2e-6 at
+N = 32, 4e-12 at N = 64, rounding at N = 128 (tests/test_observe.py).
 """
 
 from __future__ import annotations

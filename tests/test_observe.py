@@ -25,9 +25,8 @@ def _real_y(l, m, theta, phi):
     return math.sqrt(2) * y.real if m > 0 else (math.sqrt(2) * y.imag if m < 0 else y.real)
 
 
-def _ellipse(a, b, tilt, phi, centre=(0.0, 0.0)):
+def _ellipse(a, b, tilt, phi):
     """Polar radius about the centre of an ellipse with semi-axes a (at angle tilt) and b."""
-    assert centre == (0.0, 0.0)
     return a * b / np.sqrt((b * np.cos(phi - tilt)) ** 2 + (a * np.sin(phi - tilt)) ** 2)
 
 
@@ -179,6 +178,27 @@ def test_shifted_contour_has_same_Aq_about_centroid():
     assert o2.area == pytest.approx(o1.area, rel=1e-12)
     # the re-sampled radius about the centroid lies on the contour: both give the same curve
     assert np.abs(o1.radius - o2.radius).max() < 1e-12 * R0
+
+
+def test_resampling_converges_geometrically_for_non_band_limited_contour():
+    """Stated accuracy of the re-sampling about the centroid: an ellipse (1.3 x 0.8) translated by
+    (0.3, 0.2) is analytic but not band-limited about the origin; A_q (q <= 15), centroid and theta
+    converge geometrically in N to the centred ellipse's values (from N = 1024): error below 1e-4 at
+    N = 32, 1e-9 at N = 64, rounding (1e-14) at N = 128."""
+    a, b, dx, dy = 1.3, 0.8, 0.3, 0.2
+    ref = ob.contour_observables(_ellipse(a, b, 0.0, ob.uniform_phi(1024)), 15).amplitudes
+
+    def shifted(t):
+        def f(s):
+            x, y = _ellipse(a, b, 0.0, s) * np.cos(s) + dx, _ellipse(a, b, 0.0, s) * np.sin(s) + dy
+            return np.angle(np.exp(1j * (np.arctan2(y, x) - t)))
+        s = brentq(f, t - 1.5, t + 1.5, xtol=1e-15)
+        return np.hypot(_ellipse(a, b, 0.0, s) * np.cos(s) + dx, _ellipse(a, b, 0.0, s) * np.sin(s) + dy)
+
+    for N, tol in ((32, 1e-4), (64, 1e-9), (128, 1e-14)):
+        o = ob.contour_observables(np.array([shifted(t) for t in ob.uniform_phi(N)]), 15)
+        assert np.abs(o.amplitudes - ref).max() < tol, N
+        assert np.abs(o.centroid - [dx, dy]).max() < tol and abs(o.theta) < tol, N
 
 
 def test_trilobed_contour_gives_A3():
