@@ -69,7 +69,7 @@ __all__ = [
     "regime_from_inclination", "stretch_spectra",
     "large_S_tension", "thermal_spectrum", "thermal_spectrum_large_q", "equilibrium_mode_variances",
     "section_map", "projected_section_spectrum", "equilibrium_section_spectrum",
-    "burg_spectrum", "dominant_frequency", "oscillation_period",
+    "burg_spectrum", "dominant_frequency", "oscillation_period", "StretchSummary", "summarize_stretch",
 ]
 
 
@@ -521,3 +521,32 @@ def oscillation_period(a2, dt: float, regime: int | None = None, order: int | No
     if not math.isfinite(f):
         return math.nan
     return (2.0 if regime == TU else 1.0) / f
+
+
+# ------------------------------------------------------------------ one stretch
+class StretchSummary(NamedTuple):
+    """What the experiments report for one stretch of constant flow (one realisation)."""
+
+    regime: int                       # -1 undetermined, 0 TT, 1 TR, 2 TU
+    theta_mean: float
+    theta_rms: float                  # standard deviation about the mean
+    period: float                     # NaN where Burg's method finds no oscillation
+    mean_spectrum: np.ndarray         # <A_q>, q = 0..q_obs
+    fluctuation_spectrum: np.ndarray  # <(A_q - <A_q>)^2>
+
+
+def summarize_stretch(theta, amplitudes, dt: float, order: int | None = None) -> StretchSummary:
+    """Regime, mean/rms of theta, period (Burg on A_2, halved frequency in TU) and spectra of a stretch.
+
+    ``theta`` (n_time,), ``amplitudes`` (n_time, q_obs+1) with q_obs >= 2, sampled at interval dt.
+    """
+    th = np.asarray(theta, dtype=np.float64)
+    A = np.asarray(amplitudes, dtype=np.float64)
+    if th.ndim != 1 or A.ndim != 2 or A.shape[0] != th.size or A.shape[1] < 3:
+        raise ParameterError("amplitudes", A.shape, f"shape ({th.size}, q_obs+1) with q_obs >= 2")
+    regime = regime_from_inclination(th)
+    mean, fluct = stretch_spectra(A, axis=0)
+    return StretchSummary(regime=regime, theta_mean=float(th.mean()) if th.size else math.nan,
+                          theta_rms=float(th.std()) if th.size else math.nan,
+                          period=oscillation_period(A[:, 2], dt, regime, order),
+                          mean_spectrum=mean, fluctuation_spectrum=fluct)

@@ -403,3 +403,22 @@ def test_burg_honest_failure():
     x = np.sin(np.arange(500) * 0.3)
     x[10] = np.nan
     assert math.isnan(ob.oscillation_period(x, dt, ob.TU))
+
+
+def test_summarize_stretch_of_a_trembling_signal():
+    """One stretch: theta oscillating about a small mean is TR; the period is the A_2 period (not halved
+    outside TU, within a quarter Rayleigh resolution); spectra are the time mean and variance."""
+    dt, T = 0.1, 12.0
+    t = np.arange(1200) * dt
+    rng = np.random.default_rng(8)
+    theta = 0.05 + 0.3 * np.sin(2 * np.pi * t / T)
+    A = np.empty((t.size, 5))
+    A[:, 0] = 1.0
+    A[:, 1] = 0.0
+    A[:, 2] = 0.2 + 0.05 * np.cos(2 * np.pi * t / T) + 0.005 * rng.standard_normal(t.size)
+    A[:, 3:] = 0.02
+    s = ob.summarize_stretch(theta, A, dt)
+    assert s.regime == ob.TR
+    assert abs(1 / s.period - 1 / T) < 0.25 / (t.size * dt)
+    assert s.theta_rms == pytest.approx(0.3 / math.sqrt(2), rel=1e-3)
+    assert np.allclose(s.mean_spectrum, A.mean(axis=0)) and np.allclose(s.fluctuation_spectrum, A.var(axis=0))
