@@ -32,7 +32,13 @@ Conventions
   a zero-phase FIR anti-alias filter to at most ``max_samples`` points), AR
   order ``n // 3`` by default (``n`` the number of points fitted). Low orders
   fail on oversampled noisy data: the white noise then dominates and the AR
-  spectrum peaks at f = 0. In TU the A_2 frequency is halved.
+  spectrum peaks at f = 0. In TU the A_2 frequency is halved. NaN (honest
+  failure) for flat, too short or non-finite stretches, a peak at f = 0, or a
+  peak below one cycle per stretch.
+* Projection of the 3D spectrum: ``r_q = r0 sum_l K_lq c_lq`` (K_lq =
+  N_lq P_l^q(0), c_lq the complex mode), so independent modes give
+  ``<|r_q|^2> = r0^2 sum_l K_lq^2 (<a_{l,q}^2> + <a_{l,-q}^2>)/2``; compare it
+  with ``<A_q^2>`` (two-sided, as measured), not with ``eps(q)`` alone.
 
 Accuracy of the contour observables (``contour_observables``): the area,
 centroid and second moments are trapezoidal sums over the N uniform samples,
@@ -45,9 +51,11 @@ to 1e-14 rad): exact to rounding for band-limited contours with K < N/2, else
 the trigonometric-interpolation error. The A_q about the centroid are the FFT
 of that re-sampled radius; it is not band-limited, but its coefficients decay
 geometrically, so the aliasing error at q <= q_obs is of the size of its
-coefficients near M - q_obs (negligible for M >= 4 q_obs on smooth shapes). Measured on a 1.3 x 0.8
-ellipse shifted by (0.3, 0.2), not band-limited about the origin: max error of A_q (q <= 15) 2e-6 at
-N = 32, 4e-12 at N = 64, rounding at N = 128 (tests/test_observe.py).
+coefficients near M - q_obs (negligible for M >= 4 q_obs on smooth shapes).
+Measured on a 1.3 x 0.8 ellipse shifted by (0.3, 0.2), not band-limited about
+the origin: max error of A_q (q <= 15) 2e-6 at N = 32, 4e-12 at N = 64,
+rounding at N = 128 (tests/test_observe.py). Cost: about 50 us per 64-point
+contour (numba; 24000 sections of a q_max = 6 state in 1.5 s on 2 cores).
 """
 
 from __future__ import annotations
