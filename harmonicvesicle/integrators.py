@@ -1,0 +1,613 @@
+"""Integrators for the spectral model, registered by name with their declared orders.
+
+Stage: integrator. Input: a :class:`~harmonicvesicle.spectral.SpectralProblem`
+(tables and numbers; no spherical harmonics), a piecewise-constant flow
+protocol, initial states and random streams. Output: recorded states, tensions
+and a status per realisation.
+
+Steppers (``STEPPERS``):
+
+``exp_euler`` (stochastic, fixed step; strong order 0.5, weak order 1)
+    Exponential Euler for du = [L u + N(u)] dt + B dW with the stiff diagonal
+    L_i = -Gamma_i (l-1)(l+2) [l(l+1) + sigma_n] (the quadratic energy and the
+    tension of the step's start) integrated exactly, including the exact
+    Ornstein-Uhlenbeck increment of each mode: a mode relaxing much faster
+    than the step keeps its equilibrium variance at any step size. N holds the
+    flow, the cubic (quartic) forces and the correction drift below. After the
+    step the state is projected back onto A(u) = A0 along Gamma grad A(u_n)
+    (the Lagrange-multiplier direction of the mobility metric; a scalar Newton
+    solve), so the constraint holds to round-off at every step.
+
+    Invariant law. A projected scheme samples exp(-F/kT) times the surface
+    measure of its own metric (here the inverse mobility); the physical
+    fixed-area ensemble is Z = int delta(A - A0) exp(-F/kT) du, whose density
+    with respect to that surface measure carries the extra factor
+    1/|grad A|_Gamma, |grad A|_Gamma^2 = grad A . Gamma grad A. The scheme therefore
+    adds the correction drift -(kT/kappa) Gamma grad ln |grad A|_Gamma =
+    -(kT/kappa) Gamma H_A Gamma grad A / |grad A|_Gamma^2 (H_A the Hessian of the
+    area). With only l = 2 and the quadratic area it vanishes on the constraint
+    sphere; with several degrees it does not (Gamma_l differs between degrees).
+    Projection makes the noise multiplicative and non-commuting, hence strong
+    order 0.5; the weak order is 1.
+
+``lawson_dp5`` (deterministic, adaptive; order 5 with an embedded 4)
+    Integrating-factor (Lawson) Dormand-Prince 5(4): the same stiff diagonal,
+    frozen per step, is integrated exactly and the rest by the explicit pair,
+    so the step is limited by the accuracy of the slow dynamics, not by the
+    fastest relaxation rate (which grows like l^4). Projection onto the area
+    constraint after every accepted step.
+
+Validity monitor: after every step the shape's largest relative radius
+deviation max |r/r0 - 1 - u_00| over a set of directions is compared with
+``max_deformation`` (default 0.5); beyond it the small-deformation expansion
+is meaningless (budding, pinching) and the realisation stops with status
+``left_small_deformation``, the time and the value. Non-finite states stop
+with status ``non_finite``.
+
+Random numbers: every realisation has its own ``numpy.random.Generator``
+(``SeedSequence(seed).spawn``); noise blocks are drawn outside the compiled
+loop, so the same seed gives the same bits whatever the thread count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit, prange
+
+from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, functional, gradients,
+                       project_to_area, tension)
+
+
+@dataclass(frozen=True)
+class Stepper:
+    name: str
+    stochastic: bool
+    adaptive: bool
+    strong_order: float | None
+    weak_order: float | None
+    deterministic_order: int
+    description: str
+
+
+STEPPERS: dict[str, Stepper] = {}
+
+
+def register(st: Stepper) -> Stepper:
+    STEPPERS[st.name] = st
+    return st
+
+
+register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
+                 "exponential Euler, exact OU increments of the stiff diagonal, projection on the area, "
+                 "correction drift for the fixed-area law"))
+register(Stepper("lawson_dp5", False, True, None, None, 5,
+                 "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area"))
+
+# status codes per realisation
+OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED = 0, 1, 2, 3, 4
+STATUS_NAMES = {OK: "ok", LEFT_SMALL_DEFORMATION: "left_small_deformation", NON_FINITE: "non_finite",
+                STEP_SIZE_UNDERFLOW: "step_size_underflow", CONSTRAINT_FAILED: "constraint_failed"}
+
+DEFAULT_MAX_DEFORMATION = 0.5
+AREA_TOL = 1e-14
+
+
+@dataclass(frozen=True)
+class FlowProtocol:
+    """Piecewise-constant flow: segment start times (first 0) with strain rate and vorticity (1/t_kappa)."""
+
+    starts: np.ndarray
+    strain_rate: np.ndarray
+    vorticity: np.ndarray
+
+    @classmethod
+    def constant(cls, strain_rate: float, vorticity: float) -> "FlowProtocol":
+        return cls(np.array([0.0]), np.array([float(strain_rate)]), np.array([float(vorticity)]))
+
+    @classmethod
+    def segments(cls, durations, strain_rates, vorticities) -> "FlowProtocol":
+        starts = np.concatenate([[0.0], np.cumsum(np.asarray(durations, dtype=float))[:-1]])
+        return cls(starts, np.asarray(strain_rates, dtype=float), np.asarray(vorticities, dtype=float))
+
+
+# ------------------------------------------------------------------ compiled steppers
+@njit(cache=True)
+def _flow_at(t, starts, ss, ws):
+    k = 0
+    for j in range(starts.shape[0]):
+        if t >= starts[j] - 1e-12 * max(1.0, abs(t)):
+            k = j
+    return ss[k], ws[k]
+
+
+@njit(cache=True)
+def _shape_deviation(u, ygrid):
+    """max over the directions of |sum u_i Y_i(x)|."""
+    best = 0.0
+    for p in range(ygrid.shape[0]):
+        s = 0.0
+        for i in range(u.shape[0]):
+            s += u[i] * ygrid[p, i]
+        if abs(s) > best:
+            best = abs(s)
+    return best
+
+
+@njit(cache=True)
+def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad, ci, cc, qi, qc, ri, rc, si, sv,
+                    area_constant, area0, xi, work):
+    """One exponential-Euler step in place; returns the tension of the step's start."""
+    n = u.shape[0]
+    ge = work[0]
+    ga = work[1]
+    f = work[2]
+    v = work[3]
+    hv = work[4]
+    gradients(u, quad, ci, cc, qi, qc, ge, ga)
+    flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
+    sig = tension(f, gamma, ge, ga)
+    g = 0.0
+    for i in range(n):
+        f[i] -= gamma[i] * (ge[i] + sig * ga[i])
+        v[i] = gamma[i] * ga[i]
+        g += ga[i] * v[i]
+    # tension of the exact diagonal: the deterministic tension plus the Ito part of the constraint
+    # force, sigma_Ito = (kT/kappa) [sum_i Gamma_i H_ii - v.H v / g] / g (v = Gamma grad A,
+    # g = grad A . v, H the area Hessian, its diagonal taken from the quadratic area): the normal
+    # drift that keeps A constant against the noise (Ito's formula for dA = 0). It is applied through
+    # the integrating factor (not compensated in N), so the stiff modes relax at the rate they
+    # actually see; the projection only corrects the remainder. A normal drift does not change the
+    # limit of a projected scheme (the projection fixes the normal motion), so consistency holds.
+    sig_ref = sig
+    if thermal > 0.0 and g > 0.0:
+        area_hessian_times(u, v, quad, ci, cc, qi, qc, hv)
+        vhv = 0.0
+        tr = 0.0
+        for i in range(n):
+            vhv += v[i] * hv[i]
+            tr += gamma[i] * 2.0 * quad[i, 1]
+        sig_ref = sig + thermal * (tr - vhv / g) / g
+        if correction:
+            for i in range(n):
+                f[i] -= thermal * gamma[i] * hv[i] / g
+    for i in range(n):
+        L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref * quad[i, 1])
+        L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1])
+        x = L * h
+        if abs(x) < 1e-12:
+            E = 1.0 + x
+            phi1 = 1.0 + 0.5 * x
+            var = h * (1.0 + x)
+        else:
+            em1 = math.expm1(x)
+            E = em1 + 1.0
+            phi1 = em1 / x
+            var = math.expm1(2.0 * x) / (2.0 * L)
+        N = f[i] - L_det * u[i]
+        u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * xi[i]
+    if not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
+        return math.nan
+    return sig
+
+
+@njit(cache=True)
+def _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, dirv):
+    """Project onto A = A0 along v; if that line misses the surface (a step too large for the
+    shape), along Gamma grad A at the new point, then radially. False if all fail."""
+    save = u.copy()
+    res = project_to_area(u, v, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    if abs(res) <= 1e-12 * area0:
+        return True
+    for i in range(u.shape[0]):
+        u[i] = save[i]
+    gradients(u, quad, ci, cc, qi, qc, ge, ga)
+    for i in range(u.shape[0]):
+        dirv[i] = ga[i]
+    res = project_to_area(u, dirv, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    if abs(res) <= 1e-12 * area0:
+        return True
+    for i in range(u.shape[0]):
+        u[i] = save[i]
+    res = project_to_area(u, save, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    return abs(res) <= 1e-12 * area0
+
+
+@njit(cache=True)
+def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
+                   quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
+                   rec_u, rec_sigma, status):
+    """n_steps steps from time t0, recording every record_every-th state; status = [code, step, value]."""
+    n = u.shape[0]
+    work = np.empty((5, n))
+    r = 0
+    for k in range(n_steps):
+        t = t0 + k * h
+        s, w = _flow_at(t, starts, ss, ws)
+        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad, ci, cc, qi, qc,
+                              ri, rc, si, sv, area_constant, area0, xi[k], work)
+        finite = True
+        for i in range(n):
+            if not math.isfinite(u[i]):
+                finite = False
+        if not math.isfinite(sig) and finite:
+            status[0] = CONSTRAINT_FAILED
+            status[1] = k
+            status[2] = math.nan
+            return
+        if not finite:
+            status[0] = NON_FINITE
+            status[1] = k
+            status[2] = math.nan
+            return
+        if (k + 1) % record_every == 0:
+            dev = _shape_deviation(u, ygrid)
+            if dev > max_def:
+                status[0] = LEFT_SMALL_DEFORMATION
+                status[1] = k
+                status[2] = dev
+                return
+            for i in range(n):
+                rec_u[r, i] = u[i]
+            rec_sigma[r] = sig
+            r += 1
+    status[0] = OK
+    status[1] = n_steps
+    status[2] = 0.0
+
+
+@njit(parallel=True, cache=True)
+def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
+                        quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
+                        REC_U, REC_SIG, STATUS):
+    for e in prange(U.shape[0]):
+        if STATUS[e, 0] != OK:
+            continue
+        _exp_euler_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
+                       correction, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e], ygrid,
+                       max_def, REC_U[e], REC_SIG[e], STATUS[e])
+
+
+# Dormand-Prince 5(4) tableau for the Lawson scheme
+_DP_C = np.array([0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0])
+_DP_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+])
+_DP_B = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0])
+_DP_BHAT = np.array([5179.0 / 57600.0, 0.0, 7571.0 / 16695.0, 393.0 / 640.0, -92097.0 / 339200.0, 187.0 / 2100.0,
+                     1.0 / 40.0])
+
+
+@njit(cache=True)
+def _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, out):
+    """N(u) = f(u) - L u for the frozen diagonal L."""
+    drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out)
+    for i in range(u.shape[0]):
+        out[i] -= Ldiag[i] * u[i]
+
+
+@njit(cache=True)
+def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv,
+                area_constant, area0, rtol, atol, h0, max_steps, ygrid, max_def, rec_u, rec_sigma, status,
+                counters):
+    """Adaptive Lawson-DP5 from t0 through the output times t_out (non-decreasing, >= t0)."""
+    n = u.shape[0]
+    K = np.empty((7, n))
+    Y = np.empty(n)
+    unew = np.empty(n)
+    err = np.empty(n)
+    Ldiag = np.empty(n)
+    ge = np.empty(n)
+    ga = np.empty(n)
+    f = np.empty(n)
+    dirv = np.empty(n)
+    ex = np.empty((7, 7, n))   # exp((c_i - c_j) h L)
+    t = t0
+    h = h0
+    steps = 0
+    rejected = 0
+    j = 0
+    while j < t_out.shape[0] and t_out[j] <= t:
+        for i in range(n):
+            rec_u[j, i] = u[i]
+        rec_sigma[j] = math.nan
+        j += 1
+    while j < t_out.shape[0]:
+        if steps >= max_steps:
+            status[0] = STEP_SIZE_UNDERFLOW
+            status[1] = steps
+            status[2] = t
+            return
+        # the next stop: an output time or a change of the flow
+        t_stop = t_out[j]
+        for q in range(starts.shape[0]):
+            if starts[q] > t * (1.0 + 1e-15) and starts[q] < t_stop:
+                t_stop = starts[q]
+        hh = min(h, t_stop - t)
+        s, w = _flow_at(t, starts, ss, ws)
+        gradients(u, quad, ci, cc, qi, qc, ge, ga)
+        flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
+        sig = tension(f, gamma, ge, ga)
+        for i in range(n):
+            Ldiag[i] = -gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1])
+            dirv[i] = gamma[i] * ga[i]
+        for a in range(7):
+            for b in range(7):
+                dc = _DP_C[a] - _DP_C[b]
+                for i in range(n):
+                    ex[a, b, i] = math.exp(dc * hh * Ldiag[i]) if dc != 0.0 else 1.0
+        # stages in the original variables: Y_a = e^{c_a h L} u + h sum_b A_ab e^{(c_a - c_b) h L} K_b
+        _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, K[0])
+        for a in range(1, 7):
+            for i in range(n):
+                acc = ex[a, 0, i] * u[i]
+                for b in range(a):
+                    acc += hh * _DP_A[a, b] * ex[a, b, i] * K[b, i]
+                Y[i] = acc
+            _nonlinear(Y, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, K[a])
+        enorm = 0.0
+        for i in range(n):
+            y5 = ex[6, 0, i] * u[i]
+            y4 = y5
+            for b in range(7):
+                y5 += hh * _DP_B[b] * ex[6, b, i] * K[b, i]
+                y4 += hh * _DP_BHAT[b] * ex[6, b, i] * K[b, i]
+            unew[i] = y5
+            err[i] = y5 - y4
+            sc = atol + rtol * max(abs(u[i]), abs(y5))
+            enorm += (err[i] / sc) ** 2
+        enorm = math.sqrt(enorm / n)
+        if not math.isfinite(enorm):
+            h = hh * 0.2
+            rejected += 1
+            if h < 1e-14 * max(1.0, abs(t)):
+                status[0] = NON_FINITE
+                status[1] = steps
+                status[2] = t
+                return
+            continue
+        if enorm > 1.0:
+            h = hh * max(0.2, 0.9 * enorm ** -0.2)
+            rejected += 1
+            if h < 1e-14 * max(1.0, abs(t)):
+                status[0] = STEP_SIZE_UNDERFLOW
+                status[1] = steps
+                status[2] = t
+                return
+            continue
+        project_to_area(unew, dirv, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+        for i in range(n):
+            u[i] = unew[i]
+        t = t + hh
+        if abs(t - t_stop) <= 1e-13 * max(1.0, abs(t_stop)):
+            t = t_stop
+        steps += 1
+        dev = _shape_deviation(u, ygrid)
+        if dev > max_def or not math.isfinite(dev):
+            status[0] = LEFT_SMALL_DEFORMATION if math.isfinite(dev) else NON_FINITE
+            status[1] = steps
+            status[2] = t
+            counters[0] = steps
+            counters[1] = rejected
+            return
+        h = hh * min(5.0, max(0.2, 0.9 * enorm ** -0.2)) if enorm > 0 else hh * 5.0
+        while j < t_out.shape[0] and t_out[j] <= t:
+            for i in range(n):
+                rec_u[j, i] = u[i]
+            s2, w2 = _flow_at(t, starts, ss, ws)
+            rec_sigma[j] = drift(u, s2, w2, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, f)
+            j += 1
+    status[0] = OK
+    status[1] = steps
+    status[2] = t
+    counters[0] = steps
+    counters[1] = rejected
+
+
+# ------------------------------------------------------------------ drivers
+def direction_grid(n_points: int = 642) -> np.ndarray:
+    """Nearly uniform directions on the sphere (Fibonacci lattice), as (theta, phi)."""
+    k = np.arange(n_points) + 0.5
+    theta = np.arccos(1 - 2 * k / n_points)
+    phi = math.pi * (1 + 5 ** 0.5) * k
+    return theta, np.mod(phi, 2 * math.pi)
+
+
+def real_harmonics(modes: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Real orthonormal harmonics (Condon-Shortley phase): Y_{l,m} = sqrt2 Re Y_l^m, Y_{l,-m} = sqrt2 Im Y_l^m."""
+    from scipy.special import sph_harm_y
+
+    out = np.empty((theta.size, modes.shape[0]))
+    for i, (l, m) in enumerate(modes):
+        y = sph_harm_y(int(l), abs(int(m)), theta, phi)
+        if m == 0:
+            out[:, i] = y.real
+        elif m > 0:
+            out[:, i] = math.sqrt(2.0) * y.real
+        else:
+            out[:, i] = math.sqrt(2.0) * y.imag
+    return out
+
+
+@dataclass
+class EnsembleResult:
+    """Recorded states of an ensemble: u[realization, record, mode], sigma[realization, record]."""
+
+    t: np.ndarray
+    u: np.ndarray
+    sigma: np.ndarray
+    status: np.ndarray        # per realisation: (code, step, value)
+    stepper: str
+    step: float
+    messages: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(self.status[:, 0] == OK))
+
+
+def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
+    """One independent generator per realisation (SeedSequence(seed).spawn(n))."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
+
+
+def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float, step: float,
+                      record_every: int = 1, flow: FlowProtocol | None = None, seed: int = 0,
+                      streams: list | None = None, correction: bool = True,
+                      max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
+                      noise: np.ndarray | None = None) -> EnsembleResult:
+    """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
+
+    u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
+    Times in t_kappa. ``noise`` (optional, (n_real, n_steps, n_modes)) replaces the
+    generated standard normals, for convergence studies on common Brownian paths.
+    """
+    if not (step > 0 and math.isfinite(step)):
+        raise ValueError(f"step = {step!r} must be a finite number > 0")
+    if record_every < 1:
+        raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
+    flow = flow or FlowProtocol.constant(0.0, 0.0)
+    U = np.array(np.atleast_2d(u0), dtype=np.float64, copy=True)
+    n_real, n = U.shape
+    if n != problem.n_modes:
+        raise ValueError(f"u0 has {n} modes; the truncation has {problem.n_modes}")
+    tabs = problem.tables()
+    for e in range(n_real):
+        g = np.empty(n)
+        ge = np.empty(n)
+        gradients(U[e], *tabs, ge, g)
+        project_to_area(U[e], problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+    n_steps = int(round(t_end / step))
+    if abs(n_steps * step - t_end) > 1e-9 * max(1.0, t_end):
+        raise ValueError(f"t_end = {t_end} is not a whole number of steps of {step}")
+    n_rec = n_steps // record_every
+    REC_U = np.zeros((n_real, n_rec, n))
+    REC_S = np.zeros((n_real, n_rec))
+    STATUS = np.zeros((n_real, 3))
+    amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
+    theta, phi = direction_grid()
+    ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
+    if streams is None:
+        streams = realization_streams(seed, n_real)
+    chunk = max(record_every, (chunk_steps // record_every) * record_every)
+    done = 0
+    while done < n_steps:
+        k = min(chunk, n_steps - done)
+        if noise is not None:
+            XI = np.ascontiguousarray(noise[:, done:done + k, :])
+        elif problem.thermal > 0:
+            XI = np.stack([g.standard_normal((k, n)) for g in streams])
+        else:
+            XI = np.zeros((n_real, k, n))
+        r0, r1 = done // record_every, (done + k) // record_every
+        sub_u = np.zeros((n_real, r1 - r0, n))
+        sub_s = np.zeros((n_real, r1 - r0))
+        _exp_euler_ensemble(U, done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
+                            problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
+                            *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
+                            max_deformation, sub_u, sub_s, STATUS)
+        REC_U[:, r0:r1] = sub_u
+        REC_S[:, r0:r1] = sub_s
+        for e in range(n_real):
+            if STATUS[e, 0] != OK and STATUS[e, 1] < k:
+                STATUS[e, 1] += done          # global step index of the stop
+        done += k
+        if np.all(STATUS[:, 0] != OK):
+            break
+    t = step * record_every * (np.arange(n_rec) + 1)
+    msgs = [status_message(STATUS[e], step, max_deformation, e) for e in range(n_real)]
+    return EnsembleResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m])
+
+
+def status_message(st, step, max_deformation, realization=0) -> str:
+    code = int(st[0])
+    if code == OK:
+        return ""
+    t = (st[1] + 1) * step
+    if code == LEFT_SMALL_DEFORMATION:
+        return (f"realization {realization} stopped at t = {t:.6g} t_kappa: the shape left the small-deformation "
+                f"regime (max |r/r0 - 1| = {st[2]:.3g} > max_deformation = {max_deformation:g}; "
+                f"budding or pinching is beyond this model)")
+    if code == NON_FINITE:
+        return f"realization {realization} stopped at t = {t:.6g} t_kappa: the state became non-finite"
+    if code == CONSTRAINT_FAILED:
+        return (f"realization {realization} stopped at t = {t:.6g} t_kappa: no projection onto the area "
+                f"constraint exists (the step {step:g} is too large for this excess area and temperature; "
+                f"see max_stable_step)")
+    return f"realization {realization} stopped at step {int(st[1])}: {STATUS_NAMES.get(code, code)}"
+
+
+def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.ndarray, *,
+                            flow: FlowProtocol | None = None, rtol: float = 1e-8, atol: float = 1e-12,
+                            max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION):
+    """Adaptive ``lawson_dp5`` integration of one noise-free trajectory; states at the times t_out.
+
+    Returns (u (len(t_out), n), sigma (len(t_out),), status (code, steps, t), counters (steps, rejected)).
+    """
+    flow = flow or FlowProtocol.constant(0.0, 0.0)
+    u = np.array(u0, dtype=np.float64, copy=True)
+    t_out = np.ascontiguousarray(t_out, dtype=np.float64)
+    tabs = problem.tables()
+    ge = np.empty(u.size)
+    g = np.empty(u.size)
+    gradients(u, *tabs, ge, g)
+    project_to_area(u, problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+    rec_u = np.full((t_out.size, u.size), np.nan)
+    rec_s = np.full(t_out.size, np.nan)
+    status = np.zeros(3)
+    counters = np.zeros(2, dtype=np.int64)
+    theta, phi = direction_grid()
+    ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
+    h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
+    _lawson_run(u, 0.0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
+                problem.gamma, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, rtol, atol,
+                h0, max_steps, ygrid, max_deformation, rec_u, rec_s, status, counters)
+    return rec_u, rec_s, status, counters
+
+
+def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticity: float = 0.0,
+                    area_fraction: float = 0.5) -> float:
+    """Largest step of ``exp_euler`` that keeps one step's displacement small against the shape.
+
+    Two limits: (i) the mean area that the noise of one step adds,
+    h (kT/kappa) sum_i Gamma_i (l-1)(l+2) min(1, 1/(|L_i| h)) (a mode relaxing within the step
+    adds at most its equilibrium share), must stay below ``area_fraction`` times the excess area,
+    so that the projection line always meets the constraint surface; (ii) the explicit flow terms:
+    h max(|omega|, s) <= 0.2. Units t_kappa.
+    """
+    l = problem.degrees.astype(float)
+    rate = problem.gamma * (l - 1) * (l + 2) * (l * (l + 1) - 6.0)
+    w = problem.gamma * (l - 1) * (l + 2)
+    dA = problem.area0 - problem.area_constant
+
+    def area_added(h):
+        return problem.thermal * float(np.sum(w * np.minimum(h, 1.0 / np.maximum(rate, 1e-300))))
+
+    h_noise = math.inf
+    if problem.thermal > 0:
+        lo, hi = 1e-12, 1e6
+        if area_added(hi) > area_fraction * dA:
+            for _ in range(200):
+                mid = math.sqrt(lo * hi)
+                if area_added(mid) > area_fraction * dA:
+                    hi = mid
+                else:
+                    lo = mid
+            h_noise = lo
+    flow = max(abs(strain_rate), abs(vorticity))
+    h_flow = 0.2 / flow if flow > 0 else math.inf
+    return min(h_noise, h_flow)
+
+
+def equilibrium_variance_quadratic(problem: SpectralProblem, sigma_bar: float) -> np.ndarray:
+    """<u_i^2> = (kT/kappa) / ((l-1)(l+2)[l(l+1) + sigma_bar]) of the unconstrained quadratic model."""
+    l = problem.degrees.astype(float)
+    return problem.thermal / ((l - 1) * (l + 2) * (l * (l + 1) + sigma_bar))

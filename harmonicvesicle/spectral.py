@@ -1,0 +1,304 @@
+"""The spectral model at run time: a generated kernel's tables bound to a vesicle.
+
+Stage: kernel -> integrator interface. The integrator sees only what is here:
+coefficient tables of the energy and area functionals (quadratic, cubic and,
+for energy order 4, quartic), the rotation and strain tables, the mobility
+per mode, and dimensionless numbers. No spherical harmonics, no sympy.
+
+Units: time in t_kappa = eta r0^3 / kappa, energies in kappa, areas in r0^2.
+In these units the drift of physics.md section 3 reads
+
+    du/dt = omega R u + s c(lambda) e - Gamma (grad F + sigma_bar grad A) + xi,
+    <xi_i(t) xi_j(t')> = 2 (kT/kappa) Gamma_i delta_ij delta(t - t'),
+
+with s, omega the strain rate and vorticity times t_kappa, and sigma_bar the
+Lagrange multiplier that keeps the area at A0 = 4 pi + Delta.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
+EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class SpectralProblem:
+    """Everything the integrators need of a truncation and a vesicle (dimensionless)."""
+
+    modes: np.ndarray          # (n, 2) (l, m) of every real mode
+    quad: np.ndarray           # (n, 2) coefficient of u_i^2 in F/kappa and A/r0^2
+    cubic_index: np.ndarray    # (nc, 3)
+    cubic_coef: np.ndarray     # (nc, 2) coefficient of u_i u_j u_k in F/kappa and A/r0^2
+    rot_index: np.ndarray      # (nr, 2)
+    rot_coef: np.ndarray       # (nr,)
+    strain_index: np.ndarray
+    strain_value: np.ndarray
+    gamma: np.ndarray          # (n,) mobility Gamma_l(lambda) per mode
+    strain_coefficient: float  # c(lambda)
+    thermal: float             # kT / kappa (0: no noise)
+    area0: float               # target A/r0^2
+    area_constant: float = 4.0 * math.pi
+    energy_constant: float = 8.0 * math.pi
+    quartic_index: np.ndarray = field(default_factory=lambda: EMPTY_INDEX4)
+    quartic_coef: np.ndarray = field(default_factory=lambda: EMPTY_COEF2)
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.modes.shape[0])
+
+    @property
+    def degrees(self) -> np.ndarray:
+        return self.modes[:, 0]
+
+    def tables(self):
+        """The arrays in the order the compiled functions take them."""
+        return (self.quad, self.cubic_index, self.cubic_coef, self.quartic_index, self.quartic_coef)
+
+    def flow_tables(self):
+        return (self.rot_index, self.rot_coef, self.strain_index, self.strain_value)
+
+    def with_energy(self, *, cubic_energy: bool = True, cubic_area: bool = True,
+                    effective_cubic: bool = False) -> "SpectralProblem":
+        """A copy with term families switched off (for tests against closed-form laws).
+
+        ``cubic_area=False`` keeps the area quadratic (the constraint surface is then an
+        ellipsoid); ``effective_cubic=True`` moves the l = 2 bending tension times the cubic
+        area into the energy (F3 - 6 A3), which with ``cubic_area=False`` is the l = 2
+        model of physics.md's oracle on the exact 4-sphere.
+        """
+        cc = self.cubic_coef.copy()
+        if effective_cubic:
+            cc[:, 0] = cc[:, 0] - 6.0 * cc[:, 1]
+        if not cubic_energy:
+            cc[:, 0] = 0.0
+        if not cubic_area:
+            cc[:, 1] = 0.0
+        qc = self.quartic_coef.copy()
+        if not cubic_energy:
+            qc[:, 0] = 0.0
+        if not cubic_area:
+            qc[:, 1] = 0.0
+        keep3 = np.any(cc != 0.0, axis=1)     # terms switched off cost nothing
+        keep4 = np.any(qc != 0.0, axis=1)
+        return _replace(self, cubic_index=np.ascontiguousarray(self.cubic_index[keep3]),
+                        cubic_coef=np.ascontiguousarray(cc[keep3]),
+                        quartic_index=np.ascontiguousarray(self.quartic_index[keep4]),
+                        quartic_coef=np.ascontiguousarray(qc[keep4]))
+
+    def with_thermal(self, thermal: float) -> "SpectralProblem":
+        return _replace(self, thermal=float(thermal))
+
+    def with_area(self, area0: float) -> "SpectralProblem":
+        return _replace(self, area0=float(area0))
+
+
+def _replace(p, **kw):
+    from dataclasses import replace
+
+    return replace(p, **kw)
+
+
+def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, excess_area: float) -> SpectralProblem:
+    """Bind a loaded kernel (codegen.runtime_loader.Kernel) to a vesicle."""
+    t = kernel.tables
+    quad, ci, cc, ri, rc, si, sv = t[:7]
+    qi, qc = (t[7], t[8]) if len(t) >= 9 else (EMPTY_INDEX4, EMPTY_COEF2)
+    mod = kernel.module
+    gamma = np.asarray(mod.mobility(float(viscosity_contrast)), dtype=np.float64)
+    return SpectralProblem(
+        modes=np.asarray(kernel.modes, dtype=np.int64), quad=quad, cubic_index=ci, cubic_coef=cc,
+        rot_index=ri, rot_coef=rc, strain_index=si, strain_value=sv, gamma=gamma,
+        strain_coefficient=float(mod.strain_coefficient(float(viscosity_contrast))),
+        thermal=float(thermal), area0=4.0 * math.pi + float(excess_area),
+        quartic_index=np.ascontiguousarray(qi, dtype=np.int64), quartic_coef=np.ascontiguousarray(qc))
+
+
+# ------------------------------------------------------------------ compiled pieces
+@njit(cache=True)
+def gradients(u, quad, ci, cc, qi, qc, ge, ga):
+    """grad (F/kappa) and grad (A/r0^2) at fixed volume."""
+    n = u.shape[0]
+    for i in range(n):
+        ge[i] = 2.0 * quad[i, 0] * u[i]
+        ga[i] = 2.0 * quad[i, 1] * u[i]
+    for t in range(ci.shape[0]):
+        i = ci[t, 0]
+        j = ci[t, 1]
+        k = ci[t, 2]
+        ujk = u[j] * u[k]
+        uik = u[i] * u[k]
+        uij = u[i] * u[j]
+        ge[i] += cc[t, 0] * ujk
+        ge[j] += cc[t, 0] * uik
+        ge[k] += cc[t, 0] * uij
+        ga[i] += cc[t, 1] * ujk
+        ga[j] += cc[t, 1] * uik
+        ga[k] += cc[t, 1] * uij
+    for t in range(qi.shape[0]):
+        i = qi[t, 0]
+        j = qi[t, 1]
+        k = qi[t, 2]
+        m = qi[t, 3]
+        a = u[j] * u[k] * u[m]
+        b = u[i] * u[k] * u[m]
+        c = u[i] * u[j] * u[m]
+        d = u[i] * u[j] * u[k]
+        ge[i] += qc[t, 0] * a
+        ge[j] += qc[t, 0] * b
+        ge[k] += qc[t, 0] * c
+        ge[m] += qc[t, 0] * d
+        ga[i] += qc[t, 1] * a
+        ga[j] += qc[t, 1] * b
+        ga[k] += qc[t, 1] * c
+        ga[m] += qc[t, 1] * d
+
+
+@njit(cache=True)
+def functional(u, quad, ci, cc, qi, qc, col, constant):
+    """F/kappa (col 0) or A/r0^2 (col 1)."""
+    s = constant
+    for i in range(u.shape[0]):
+        s += quad[i, col] * u[i] * u[i]
+    for t in range(ci.shape[0]):
+        s += cc[t, col] * u[ci[t, 0]] * u[ci[t, 1]] * u[ci[t, 2]]
+    for t in range(qi.shape[0]):
+        s += qc[t, col] * u[qi[t, 0]] * u[qi[t, 1]] * u[qi[t, 2]] * u[qi[t, 3]]
+    return s
+
+
+@njit(cache=True)
+def area_hessian_times(u, v, quad, ci, cc, qi, qc, out):
+    """(Hessian of A/r0^2) v."""
+    for i in range(u.shape[0]):
+        out[i] = 2.0 * quad[i, 1] * v[i]
+    for t in range(ci.shape[0]):
+        c = cc[t, 1]
+        if c == 0.0:
+            continue
+        i = ci[t, 0]
+        j = ci[t, 1]
+        k = ci[t, 2]
+        out[i] += c * (v[j] * u[k] + u[j] * v[k])
+        out[j] += c * (v[i] * u[k] + u[i] * v[k])
+        out[k] += c * (v[i] * u[j] + u[i] * v[j])
+    for t in range(qi.shape[0]):
+        c = qc[t, 1]
+        if c == 0.0:
+            continue
+        i = qi[t, 0]
+        j = qi[t, 1]
+        k = qi[t, 2]
+        m = qi[t, 3]
+        out[i] += c * (v[j] * u[k] * u[m] + u[j] * v[k] * u[m] + u[j] * u[k] * v[m])
+        out[j] += c * (v[i] * u[k] * u[m] + u[i] * v[k] * u[m] + u[i] * u[k] * v[m])
+        out[k] += c * (v[i] * u[j] * u[m] + u[i] * v[j] * u[m] + u[i] * u[j] * v[m])
+        out[m] += c * (v[i] * u[j] * u[k] + u[i] * v[j] * u[k] + u[i] * u[j] * v[k])
+
+
+@njit(cache=True)
+def flow_rates(u, s, w, strain_c, ri, rc, si, sv, out):
+    """Rotation by the vorticity plus the strain forcing (unconstrained rates)."""
+    for i in range(u.shape[0]):
+        out[i] = 0.0
+    for t in range(ri.shape[0]):
+        out[ri[t, 0]] += w * rc[t] * u[ri[t, 1]]
+    c = s * strain_c
+    for t in range(si.shape[0]):
+        out[si[t]] += c * sv[t]
+
+
+@njit(cache=True)
+def tension(rates, gamma, ge, ga):
+    """sigma_bar making grad A . (rates - Gamma (grad F + sigma grad A)) = 0."""
+    num = 0.0
+    den = 0.0
+    for i in range(rates.shape[0]):
+        num += ga[i] * (rates[i] - gamma[i] * ge[i])
+        den += gamma[i] * ga[i] * ga[i]
+    if den == 0.0:
+        return 0.0
+    return num / den
+
+
+@njit(cache=True)
+def drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out):
+    """Deterministic du/dt (units 1/t_kappa) into out; returns sigma_bar."""
+    n = u.shape[0]
+    ge = np.empty(n)
+    ga = np.empty(n)
+    gradients(u, quad, ci, cc, qi, qc, ge, ga)
+    flow_rates(u, s, w, strain_c, ri, rc, si, sv, out)
+    sig = tension(out, gamma, ge, ga)
+    for i in range(n):
+        out[i] -= gamma[i] * (ge[i] + sig * ga[i])
+    return sig
+
+
+@njit(cache=True)
+def project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol):
+    """Move u along ``direction`` until A(u) = area0 (Newton on the scalar step); returns the residual."""
+    n = u.shape[0]
+    ge = np.empty(n)
+    ga = np.empty(n)
+    mu = 0.0
+    trial = np.empty(n)
+    res = 0.0
+    for _ in range(30):
+        for i in range(n):
+            trial[i] = u[i] + mu * direction[i]
+        res = functional(trial, quad, ci, cc, qi, qc, 1, area_constant) - area0
+        if abs(res) <= tol * area0:
+            break
+        gradients(trial, quad, ci, cc, qi, qc, ge, ga)
+        d = 0.0
+        for i in range(n):
+            d += ga[i] * direction[i]
+        if d == 0.0:
+            break
+        mu -= res / d
+    for i in range(n):
+        u[i] = u[i] + mu * direction[i]
+    return res
+
+
+@njit(cache=True)
+def deformation_bound(u, ymax):
+    """Upper bound of max |r/r0 - 1 - u_00| over the sphere: sum |u_i| max|Y_i|."""
+    s = 0.0
+    for i in range(u.shape[0]):
+        s += abs(u[i]) * ymax[i]
+    return s
+
+
+def harmonic_maxima(modes: np.ndarray) -> np.ndarray:
+    """max over the sphere of |Y_lm| for the real orthonormal harmonics (bound: sqrt(2(2l+1)/(4 pi)))."""
+    l = modes[:, 0].astype(float)
+    m = modes[:, 1]
+    base = np.sqrt((2 * l + 1) / (4 * math.pi))
+    return np.where(m == 0, base, math.sqrt(2.0) * base)
+
+
+def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = None, amplitude: float = 1.0):
+    """A state on the area constraint: a random shape (or the l = 2 prolate along x) scaled onto A = A0."""
+    n = problem.n_modes
+    u = np.zeros(n)
+    if rng is None:
+        # prolate ellipsoid along x in the flow plane: u_20 < 0 and u_22 > 0 (Theta = pi/6 of the mapping)
+        for i, (l, m) in enumerate(problem.modes):
+            if l == 2 and m == 0:
+                u[i] = -0.5
+            if l == 2 and m == 2:
+                u[i] = math.sqrt(3.0) / 2.0
+    else:
+        u = rng.normal(size=n) * amplitude / (problem.degrees.astype(float) ** 2)
+    # scale onto the quadratic area, then project exactly
+    a2 = float(np.sum(problem.quad[:, 1] * u * u))
+    u *= math.sqrt((problem.area0 - problem.area_constant) / a2)
+    project_to_area(u, u.copy(), *problem.tables(), problem.area_constant, problem.area0, 1e-15)
+    return u
