@@ -70,6 +70,7 @@ class Stepper:
     weak_order: float | None
     deterministic_order: int
     description: str
+    strong_order_additive: float | None = None   # without the constraint (additive noise)
 
 
 STEPPERS: dict[str, Stepper] = {}
@@ -82,7 +83,8 @@ def register(st: Stepper) -> Stepper:
 
 register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
                  "exponential Euler, exact OU increments of the stiff diagonal, projection on the area, "
-                 "correction drift for the fixed-area law"))
+                 "correction drift for the fixed-area law; strong order 1 on unconstrained problems with "
+                 "additive noise", strong_order_additive=1.0))
 register(Stepper("lawson_dp5", False, True, None, None, 5,
                  "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area"))
 
@@ -137,9 +139,12 @@ def _shape_deviation(u, ygrid):
 
 
 @njit(cache=True)
-def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad, ci, cc, qi, qc, ri, rc, si, sv,
-                    area_constant, area0, xi, work):
-    """One exponential-Euler step in place; returns the tension of the step's start."""
+def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, constrained, quad, ci, cc, qi, qc, ri,
+                    rc, si, sv, area_constant, area0, xi, work):
+    """One exponential-Euler step in place; returns the tension of the step's start.
+
+    constrained=False drops the tension, the projection and the correction (a linear test problem
+    when the cubic tables are empty: additive noise, exact OU diagonal, explicit rotation)."""
     n = u.shape[0]
     ge = work[0]
     ga = work[1]
@@ -148,7 +153,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad,
     hv = work[4]
     gradients(u, quad, ci, cc, qi, qc, ge, ga)
     flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
-    sig = tension(f, gamma, ge, ga)
+    sig = tension(f, gamma, ge, ga) if constrained else 0.0
     g = 0.0
     for i in range(n):
         f[i] -= gamma[i] * (ge[i] + sig * ga[i])
@@ -162,7 +167,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad,
     # actually see; the projection only corrects the remainder. A normal drift does not change the
     # limit of a projected scheme (the projection fixes the normal motion), so consistency holds.
     sig_ref = sig
-    if thermal > 0.0 and g > 0.0:
+    if constrained and thermal > 0.0 and g > 0.0:
         area_hessian_times(u, v, quad, ci, cc, qi, qc, hv)
         vhv = 0.0
         tr = 0.0
@@ -188,7 +193,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad,
             var = math.expm1(2.0 * x) / (2.0 * L)
         N = f[i] - L_det * u[i]
         u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * xi[i]
-    if not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
+    if constrained and not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
         return math.nan
     return sig
 
@@ -217,7 +222,7 @@ def _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, di
 
 @njit(cache=True)
 def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
-                   quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
+                   constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
                    rec_u, rec_sigma, status):
     """n_steps steps from time t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
@@ -226,8 +231,8 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
     for k in range(n_steps):
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
-        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, quad, ci, cc, qi, qc,
-                              ri, rc, si, sv, area_constant, area0, xi[k], work)
+        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, constrained, quad, ci, cc,
+                              qi, qc, ri, rc, si, sv, area_constant, area0, xi[k], work)
         finite = True
         for i in range(n):
             if not math.isfinite(u[i]):
@@ -260,14 +265,14 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
 
 @njit(parallel=True, cache=True)
 def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
-                        quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
+                        constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
                         REC_U, REC_SIG, STATUS):
     for e in prange(U.shape[0]):
         if STATUS[e, 0] != OK:
             continue
         _exp_euler_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                       correction, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e], ygrid,
-                       max_def, REC_U[e], REC_SIG[e], STATUS[e])
+                       correction, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
+                       ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
 # Dormand-Prince 5(4) tableau for the Lawson scheme
@@ -463,7 +468,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       record_every: int = 1, flow: FlowProtocol | None = None, seed: int = 0,
                       streams: list | None = None, correction: bool = True,
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
-                      noise: np.ndarray | None = None) -> EnsembleResult:
+                      noise: np.ndarray | None = None, constrained: bool = True) -> EnsembleResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
@@ -480,7 +485,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     if n != problem.n_modes:
         raise ValueError(f"u0 has {n} modes; the truncation has {problem.n_modes}")
     tabs = problem.tables()
-    for e in range(n_real):
+    for e in range(n_real if constrained else 0):
         g = np.empty(n)
         ge = np.empty(n)
         gradients(U[e], *tabs, ge, g)
@@ -512,7 +517,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         sub_s = np.zeros((n_real, r1 - r0))
         _exp_euler_ensemble(U, done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                             problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
-                            *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
+                            constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
                             max_deformation, sub_u, sub_s, STATUS)
         REC_U[:, r0:r1] = sub_u
         REC_S[:, r0:r1] = sub_s
