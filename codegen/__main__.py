@@ -70,9 +70,13 @@ def main(argv=None) -> int:
     except TruncationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except ValueError as exc:   # e.g. --style straight with --energy-order 4
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(path)
+    quartic = f"{len(model.quartic)} quartic couplings, " if key.energy_order == 4 else ""
     print(f"cost: derivation {t1 - t0:.2f} s, emission {t2 - t1:.2f} s, {len(model.modes)} modes, "
-          f"{len(model.cubic)} cubic couplings, {os.path.getsize(path)} bytes")
+          f"{len(model.cubic)} cubic couplings, {quartic}{os.path.getsize(path)} bytes")
     return 0
 
 

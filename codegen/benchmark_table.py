@@ -5,7 +5,7 @@ that in-process caches (lru_cache, imported modules) do not hide costs; the
 on-disk Gaunt cache is disabled for the derivation timing by pointing
 HARMONICVESICLE_CACHE at an empty directory.
 
-    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--style table|straight]
+    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--style table|straight] [--energy-order 3|4]
 """
 
 from __future__ import annotations
@@ -23,13 +23,13 @@ t0 = time.perf_counter()
 from codegen.keys import TruncationKey
 from codegen.model import build_model
 from codegen.emit import emit
-key = TruncationKey({q})
+key = TruncationKey({q}, energy_order={order})
 m = build_model(key)
 t1 = time.perf_counter()
 p = emit(key, {out!r}, {style!r})
 t2 = time.perf_counter()
 print(json.dumps(dict(path=p, derive=t1 - t0, emit=t2 - t1, size=os.path.getsize(p), n=len(m.modes),
-                      nc=len(m.cubic))))
+                      nc=len(m.cubic), nq=len(m.quartic))))
 """
 
 _RUN = r"""
@@ -60,19 +60,29 @@ def _py(code: str, env) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def measure(q: int, style: str = "table") -> dict:
+def measure(q: int, style: str = "table", energy_order: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, HARMONICVESICLE_CACHE=os.path.join(tmp, "cache"),
                    NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
-        d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), style=style), env)
+        d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), style=style, order=energy_order), env)
         compile_run = _py(_RUN.format(path=d["path"]), env)     # compiles and writes the numba cache
         cached = _py(_RUN.format(path=d["path"]), env)          # imports from the caches
-        return dict(q_max=q, style=style, modes=d["n"], cubic=d["nc"], derive=d["derive"] + d["emit"],
+        return dict(q_max=q, style=style, energy_order=energy_order, modes=d["n"], cubic=d["nc"], quartic=d["nq"],
+                    derive=d["derive"] + d["emit"],
                     size=d["size"], compile=compile_run["first"] - cached["first"] + 0.0,
                     first_call_cold=compile_run["first"], import_cached=cached["first"], drift=cached["drift"])
 
 
 def table(rows) -> str:
+    if any(r.get("energy_order", 3) == 4 for r in rows):
+        out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | file (kB) | "
+               "compile (s) | import from cache (s) | drift (us) |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            out.append(f"| {r['q_max']} | {r['energy_order']} | {r['modes']} | {r['cubic']} | {r['quartic']} | "
+                       f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | "
+                       f"{r['import_cached']:.2f} | {r['drift'] * 1e6:.1f} |")
+        return "\n".join(out)
     out = ["| q_max | style | modes | cubic couplings | derive+emit (s) | file (kB) | compile (s) | "
            "import from cache (s) | drift (us) |",
            "|---|---|---|---|---|---|---|---|---|"]
@@ -87,10 +97,11 @@ def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--q", type=int, nargs="+", default=[2, 3, 4, 6, 8, 10, 12])
     p.add_argument("--style", choices=("table", "straight"), default="table")
+    p.add_argument("--energy-order", type=int, choices=(3, 4), default=3)
     args = p.parse_args(argv)
     rows = []
     for q in args.q:
-        rows.append(measure(q, args.style))
+        rows.append(measure(q, args.style, args.energy_order))
         print(json.dumps(rows[-1]), file=sys.stderr)
     print(table(rows))
 

@@ -54,6 +54,12 @@ def render(model: SpectralModel, style: str = "table") -> str:
     if style not in ("table", "straight"):
         raise ValueError(f"style = {style!r}; allowed: table, straight")
     key = model.key
+    q4 = key.energy_order == 4
+    if q4 and style != "table":
+        raise ValueError("style = 'straight' is emitted for energy order 3 only (tables are faster to compile)")
+    # energy order 4: quartic tables appended to tables() and to the functional signatures;
+    # everything below is unchanged (byte for byte) for energy order 3
+    qa = ", quartic_index, quartic_coef" if q4 else ""
     n = len(model.modes)
     ls = [m.l for m in model.modes]
     ms = [m.m for m in model.modes]
@@ -72,14 +78,17 @@ def render(model: SpectralModel, style: str = "table") -> str:
     B = []
     w = B.append
     w("import math\n\nimport numpy as np\nfrom numba import njit\n\n")
-    w(f"N_MODES = {n}\nN_CUBIC = {len(model.cubic)}\nQ_MAX = {key.q_max}\nSTYLE = {style!r}\n\n\n")
+    w(f"N_MODES = {n}\nN_CUBIC = {len(model.cubic)}\n" + (f"N_QUARTIC = {len(model.quartic)}\nENERGY_ORDER = 4\n" if q4 else "")
+      + f"Q_MAX = {key.q_max}\nSTYLE = {style!r}\n\n\n")
     w("def mode_table():\n    \"\"\"(l, m) of every real mode, in state-vector order.\"\"\"\n")
     w("    return np.array((\n" + _tuple_lines([v for p in zip(ls, ms) for v in p], 16) +
       "\n    ), dtype=np.int64).reshape(-1, 2)\n\n\n")
     w("def tables():\n    \"\"\"Coefficient tables, passed as arguments to the jitted functions:\n\n"
       "    (quad (n,2): coefficient of u_i^2 in F/kappa and A/r0^2; cubic_index (nc,3) i<=j<=k;\n"
       "     cubic_coef (nc,2): coefficient of u_i u_j u_k in F/kappa and A/r0^2;\n"
-      "     rot_index (nr,2), rot_coef (nr,): (R u)_i += c u_j; strain_index, strain_value: int Y_i x.E.x / s)\n    \"\"\"\n")
+      "     rot_index (nr,2), rot_coef (nr,): (R u)_i += c u_j; strain_index, strain_value: int Y_i x.E.x / s"
+      + (";\n     quartic_index (nq,4) i<=j<=k<=l; quartic_coef (nq,2): coefficient of u_i u_j u_k u_l in F/kappa and A/r0^2"
+         if q4 else "") + ")\n    \"\"\"\n")
     w("    quad = np.array((\n" + _tuple_lines([v for p in zip(eq, aq) for v in p]) +
       "\n    ), dtype=np.float64).reshape(-1, 2)\n")
     w("    cubic_index = np.array((\n" + _tuple_lines(cidx, 24) + "\n    ), dtype=np.int64).reshape(-1, 3)\n")
@@ -89,7 +98,14 @@ def render(model: SpectralModel, style: str = "table") -> str:
     w("    rot_coef = np.array((\n" + _tuple_lines(rc, 12) + "\n    ), dtype=np.float64)\n")
     w("    strain_index = np.array((\n" + _tuple_lines(sidx, 24) + "\n    ), dtype=np.int64)\n")
     w("    strain_value = np.array((\n" + _tuple_lines(sval) + "\n    ), dtype=np.float64)\n")
-    w("    return quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value\n\n\n")
+    if q4:
+        qidx = [x for (i, j, k, l, _, _) in model.quartic for x in (i, j, k, l)]
+        qe = [c.to_float() for (_, _, _, _, c, _) in model.quartic]
+        qar = [c.to_float() for (_, _, _, _, _, c) in model.quartic]
+        w("    quartic_index = np.array((\n" + _tuple_lines(qidx, 24) + "\n    ), dtype=np.int64).reshape(-1, 4)\n")
+        w("    quartic_coef = np.array((\n" + _tuple_lines([v for p in zip(qe, qar) for v in p]) +
+          "\n    ), dtype=np.float64).reshape(-1, 2)\n")
+    w(f"    return quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value{qa}\n\n\n")
     # mobility
     w("@njit(cache=True)\ndef mobility(viscosity_contrast):\n"
       "    \"\"\"Gamma_l(lambda) per mode (derived from Lamb's solution).\"\"\"\n"
@@ -101,7 +117,7 @@ def render(model: SpectralModel, style: str = "table") -> str:
       "    \"\"\"c(lambda) in du_2m/dt = c s e_2m.\"\"\"\n"
       f"    return {_rational_code(model.strain_coef)}\n\n\n")
     # gradients
-    w("@njit(cache=True)\ndef gradients(u, quad, cubic_index, cubic_coef, grad_energy, grad_area):\n"
+    w(f"@njit(cache=True)\ndef gradients(u, quad, cubic_index, cubic_coef{qa}, grad_energy, grad_area):\n"
       "    \"\"\"d(F/kappa)/du and d(A/r0^2)/du (volume held fixed through u_00), written into the outputs.\"\"\"\n"
       "    for i in range(u.shape[0]):\n"
       "        grad_energy[i] = 2.0 * quad[i, 0] * u[i]\n"
@@ -118,21 +134,36 @@ def render(model: SpectralModel, style: str = "table") -> str:
             w(f"    grad_energy[{i}] += {e!r} * u[{j}] * u[{k}]\n    grad_energy[{j}] += {e!r} * u[{i}] * u[{k}]\n"
               f"    grad_energy[{k}] += {e!r} * u[{i}] * u[{j}]\n    grad_area[{i}] += {a!r} * u[{j}] * u[{k}]\n"
               f"    grad_area[{j}] += {a!r} * u[{i}] * u[{k}]\n    grad_area[{k}] += {a!r} * u[{i}] * u[{j}]\n")
+    if q4:
+        w("    for t in range(quartic_index.shape[0]):\n"
+          "        i = quartic_index[t, 0]\n        j = quartic_index[t, 1]\n"
+          "        k = quartic_index[t, 2]\n        l = quartic_index[t, 3]\n"
+          "        ce = quartic_coef[t, 0]\n        ca = quartic_coef[t, 1]\n"
+          "        ukl = u[k] * u[l]\n        uij = u[i] * u[j]\n"
+          "        ujkl = u[j] * ukl\n        uikl = u[i] * ukl\n        uijl = uij * u[l]\n        uijk = uij * u[k]\n"
+          "        grad_energy[i] += ce * ujkl\n        grad_energy[j] += ce * uikl\n"
+          "        grad_energy[k] += ce * uijl\n        grad_energy[l] += ce * uijk\n"
+          "        grad_area[i] += ca * ujkl\n        grad_area[j] += ca * uikl\n"
+          "        grad_area[k] += ca * uijl\n        grad_area[l] += ca * uijk\n")
     w("\n\n")
-    w(f"@njit(cache=True)\ndef _functional(u, quad, cubic_index, cubic_coef, col, constant):\n"
+    w(f"@njit(cache=True)\ndef _functional(u, quad, cubic_index, cubic_coef{qa}, col, constant):\n"
       "    s = constant\n    for i in range(u.shape[0]):\n        s += quad[i, col] * u[i] * u[i]\n"
       "    for t in range(cubic_index.shape[0]):\n"
       "        s += cubic_coef[t, col] * u[cubic_index[t, 0]] * u[cubic_index[t, 1]] * u[cubic_index[t, 2]]\n"
+      + ("    for t in range(quartic_index.shape[0]):\n"
+         "        s += quartic_coef[t, col] * u[quartic_index[t, 0]] * u[quartic_index[t, 1]] * "
+         "u[quartic_index[t, 2]] * u[quartic_index[t, 3]]\n" if q4 else "") +
       "    return s\n\n\n")
-    w(f"@njit(cache=True)\ndef area(u, quad, cubic_index, cubic_coef):\n"
-      f"    \"\"\"A/r0^2 to cubic order at fixed volume (4 pi + excess area).\"\"\"\n"
-      f"    return _functional(u, quad, cubic_index, cubic_coef, 1, {float(model.area_constant)!r})\n\n\n")
-    w(f"@njit(cache=True)\ndef energy(u, quad, cubic_index, cubic_coef):\n"
-      f"    \"\"\"Helfrich energy F/kappa to cubic order at fixed volume.\"\"\"\n"
-      f"    return _functional(u, quad, cubic_index, cubic_coef, 0, {float(model.energy_constant)!r})\n\n\n")
-    w("@njit(cache=True)\ndef area_gradient(u, quad, cubic_index, cubic_coef):\n"
+    order_word = "quartic" if q4 else "cubic"
+    w(f"@njit(cache=True)\ndef area(u, quad, cubic_index, cubic_coef{qa}):\n"
+      f"    \"\"\"A/r0^2 to {order_word} order at fixed volume (4 pi + excess area).\"\"\"\n"
+      f"    return _functional(u, quad, cubic_index, cubic_coef{qa}, 1, {float(model.area_constant)!r})\n\n\n")
+    w(f"@njit(cache=True)\ndef energy(u, quad, cubic_index, cubic_coef{qa}):\n"
+      f"    \"\"\"Helfrich energy F/kappa to {order_word} order at fixed volume.\"\"\"\n"
+      f"    return _functional(u, quad, cubic_index, cubic_coef{qa}, 0, {float(model.energy_constant)!r})\n\n\n")
+    w(f"@njit(cache=True)\ndef area_gradient(u, quad, cubic_index, cubic_coef{qa}):\n"
       "    ge = np.empty(u.shape[0])\n    ga = np.empty(u.shape[0])\n"
-      "    gradients(u, quad, cubic_index, cubic_coef, ge, ga)\n    return ga\n\n\n")
+      f"    gradients(u, quad, cubic_index, cubic_coef{qa}, ge, ga)\n    return ga\n\n\n")
     w("@njit(cache=True)\ndef unconstrained_rates(u, strain_rate, vorticity, viscosity_contrast, rot_index, rot_coef,\n"
       "                        strain_index, strain_value, out):\n"
       "    \"\"\"Rotation plus strain forcing, in 1/s (flow u = s (y, x, 0) + omega (y, -x, 0)).\"\"\"\n"
@@ -150,13 +181,13 @@ def render(model: SpectralModel, style: str = "table") -> str:
       "        den += mobility_factor * gamma[i] * grad_area[i] * grad_area[i]\n"
       "    if den == 0.0:\n        return 0.0\n    return num / den\n\n\n")
     sig = ("u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius,\n"
-           "          quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value")
+           f"          quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value{qa}")
     w(f"@njit(cache=True)\ndef drift_and_tension(u, strain_rate, vorticity, viscosity_contrast, bending_rigidity,\n"
       "                      viscosity, radius, quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index,\n"
-      "                      strain_value, out):\n"
+      f"                      strain_value{qa}, out):\n"
       "    \"\"\"Deterministic du/dt (1/s) written into out; returns sigma r0^2/kappa. SI units.\"\"\"\n"
       "    n = u.shape[0]\n    ge = np.empty(n)\n    ga = np.empty(n)\n"
-      "    gradients(u, quad, cubic_index, cubic_coef, ge, ga)\n"
+      f"    gradients(u, quad, cubic_index, cubic_coef{qa}, ge, ga)\n"
       "    unconstrained_rates(u, strain_rate, vorticity, viscosity_contrast, rot_index, rot_coef,\n"
       "                        strain_index, strain_value, out)\n"
       "    gamma = mobility(viscosity_contrast)\n"
@@ -168,14 +199,14 @@ def render(model: SpectralModel, style: str = "table") -> str:
       "    \"\"\"Deterministic du/dt in 1/s (SI inputs; u dimensionless real modes).\"\"\"\n"
       "    out = np.empty(u.shape[0])\n"
       "    drift_and_tension(u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius,\n"
-      "                      quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value, out)\n"
+      f"                      quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value{qa}, out)\n"
       "    return out\n\n\n")
     w(f"@njit(cache=True)\ndef tension({sig}):\n"
       "    \"\"\"sigma r0^2 / kappa of the deterministic drift.\"\"\"\n"
       "    out = np.empty(u.shape[0])\n"
       "    return drift_and_tension(u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity,\n"
       "                             radius, quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index,\n"
-      "                             strain_value, out)\n\n\n")
+      f"                             strain_value{qa}, out)\n\n\n")
     w("@njit(cache=True)\ndef noise_amplitudes(viscosity_contrast, viscosity, radius, thermal_energy):\n"
       "    \"\"\"sqrt(2 kT Gamma_l / (eta r0^3)) per real mode: <xi_i(t) xi_i(t')> = amplitude^2 delta(t - t').\"\"\"\n"
       "    return np.sqrt(2.0 * thermal_energy * mobility(viscosity_contrast) / (viscosity * radius ** 3))\n")
@@ -191,6 +222,7 @@ def render(model: SpectralModel, style: str = "table") -> str:
         f"# codegen_version: {CODEGEN_VERSION}\n"
         f"# body_sha256: {hashlib.sha256(body.encode()).hexdigest()}\n"
         f"\"\"\"Spectral vesicle kernel: q_max = {key.q_max}, {n} real modes, {len(model.cubic)} cubic couplings, "
+        + (f"{len(model.quartic)} quartic couplings (energy order 4), " if q4 else "") +
         f"style {style}.\"\"\"\n"
         f"INPUTS_JSON = {inputs!r}\nINPUT_SHA256 = {key.sha256()!r}\nCODEGEN_VERSION = {CODEGEN_VERSION!r}\n"
     )

@@ -269,6 +269,8 @@ def _poly_evaluator(expr, syms):
                     if e:
                         t *= x ** e
                 v += t
+            if v.denominator == 1:
+                v = int(v)       # integer kernels keep the bulk sums in int arithmetic
             cache[args] = v
         return v
     return ev
@@ -288,43 +290,74 @@ def quartic_coefficients(expansions, modes) -> dict:
     G_abL G_cdL = sqrt(n~_a n~_b n~_c n~_d) n~_L r_abL r_cdL/(64 pi) (basis.reduced_gaunt), so each
     coefficient is sqrt(prod n~)/(64 pi) times a rational. The diagonal part D adds to (i,i,j,j).
     """
+    import math
     from math import factorial, prod
     from collections import Counter
     from .basis import Surd, degree_eigenvalue, normalisation_weight, pair_products
     modes = tuple(modes)
     ne = len(expansions)
-    kern = [_poly_evaluator(e.quartic, (L1, L2, L3, L4, Lam)) if e.quartic != 0 else None for e in expansions]
+    # Exact integer arithmetic (Fractions are too slow in bulk): K_e = kint_e / kden,
+    # n~_L r_p1L r_p2L = W_L R_p1 R_p2 / wden with integers W_L = wden n~_L / D_L^2, R = D_L r.
+    kpolys = [sp.Poly(e.quartic, L1, L2, L3, L4, Lam) if e.quartic != 0 else None for e in expansions]
+    kden = 1
+    for kp in kpolys:
+        if kp is not None:
+            for c in kp.coeffs():
+                kden = math.lcm(kden, int(sp.Rational(c).q))
+    kern = [_poly_evaluator(kp.as_expr() * kden, (L1, L2, L3, L4, Lam)) if kp is not None else None
+            for kp in kpolys]
     Lm = [degree_eigenvalue(md.l) for md in modes]
-    # moments: sum over intermediate harmonics of one degree l_L of n~_L r_p1L r_p2L, per pair of pairs
-    moments: dict = {}
+    acc: dict = {}
     if any(k is not None for k in kern):
-        for lam, lst in pair_products(modes).items():
-            nt = normalisation_weight(lam)
+        products = pair_products(modes)
+        scaled = {}
+        wden = 1
+        for lam, lst in products.items():
+            dl = 1
+            for _, r in lst:
+                dl = math.lcm(dl, r.denominator)
+            fw = normalisation_weight(lam) / (dl * dl)
+            wden = math.lcm(wden, fw.denominator)
+            scaled[lam] = (fw, [(p, int(r * dl)) for p, r in lst])
+        # moments: sum over the intermediate harmonics of one degree l_L, per pair of pairs (integers)
+        moments: dict = {}
+        for lam, (fw, lst) in scaled.items():
+            wl = int(fw * wden)
+            ll = lam.l
+            get = moments.get
             for ia in range(len(lst)):
                 p1, r1 = lst[ia]
-                w1 = nt * r1
+                w1 = wl * r1
                 for ib in range(ia, len(lst)):
                     p2, r2 = lst[ib]
-                    key = (p1, p2, lam.l)
-                    moments[key] = moments.get(key, 0) + w1 * r2
-    acc: dict = {}
-    for (p1, p2, ll), mom in moments.items():
-        if not mom:
-            continue
-        q = tuple(sorted(p1 + p2))
-        pair = (p1, p2)
-        count = 0
-        for (a, b), (c, d) in _QUAD_PAIRINGS:
-            x, y = (q[a], q[b]), (q[c], q[d])
-            if tuple(sorted((x, y))) == pair:
-                count += 1
-        stab = prod(factorial(v) for v in Counter(q).values())
-        w = Fraction(8 * count, stab) * mom
-        Ls = (Lm[p1[0]], Lm[p1[1]], Lm[p2[0]], Lm[p2[1]], ll * (ll + 1))
-        row = acc.setdefault(q, [Fraction(0)] * ne)
-        for e in range(ne):
-            if kern[e] is not None:
-                row[e] += w * kern[e](*Ls)
+                    key = (p1, p2, ll)
+                    moments[key] = get(key, 0) + w1 * r2
+        weight_cache = {}
+        for (p1, p2, ll), mom in moments.items():
+            if not mom:
+                continue
+            q = tuple(sorted(p1 + p2))
+            wkey = (q, p1, p2)
+            w = weight_cache.get(wkey)
+            if w is None:
+                count = 0
+                for (a, b), (c, d) in _QUAD_PAIRINGS:
+                    x, y = (q[a], q[b]), (q[c], q[d])
+                    if (x, y) == (p1, p2) or (y, x) == (p1, p2):
+                        count += 1
+                stab = prod(factorial(v) for v in Counter(q).values())
+                w = weight_cache[wkey] = 8 * 24 * count // stab      # 24 (8 count / stab), an integer
+            Ls = (Lm[p1[0]], Lm[p1[1]], Lm[p2[0]], Lm[p2[1]], ll * (ll + 1))
+            row = acc.get(q)
+            if row is None:
+                row = acc[q] = [0] * ne
+            wm = w * mom
+            for e in range(ne):
+                if kern[e] is not None:
+                    row[e] += wm * kern[e](*Ls)
+        scale = Fraction(1, 24 * kden * wden)
+        for q, row in acc.items():
+            acc[q] = [scale * c for c in row]
     # diagonal part: sum_{a,c} D(L_a, L_c) a_a^2 a_c^2; prefactor sqrt(n~_a^2 n~_c^2)/(64 pi)
     for e, exp in enumerate(expansions):
         if exp.quartic_diag == 0:
@@ -337,7 +370,7 @@ def quartic_coefficients(expansions, modes) -> dict:
                 val = dev(Lm[a], Lm[c]) * (1 if a == c else 2)
                 q = (a, a, c, c)
                 row = acc.setdefault(q, [Fraction(0)] * ne)
-                row[e] += val * 64 / (normalisation_weight(modes[a]) * normalisation_weight(modes[c]))
+                row[e] = row[e] + val * 64 / (normalisation_weight(modes[a]) * normalisation_weight(modes[c]))
     out = {}
     for q in sorted(acc):
         row = acc[q]

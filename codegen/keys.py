@@ -47,11 +47,8 @@ class TruncationKey:
         if self.hydrodynamics == "second":
             raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading",
                                   "second-order hydrodynamics is not derived yet")
-        if self.energy_order not in ENERGY_ORDERS:
+        if isinstance(self.energy_order, bool) or self.energy_order not in ENERGY_ORDERS:
             raise TruncationError("--energy-order", self.energy_order, "3|4")
-        if self.energy_order == 4:
-            raise TruncationError("--energy-order", self.energy_order, "3",
-                                  "the quartic energy is not derived yet")
         return self
 
     def as_dict(self) -> dict:

@@ -18,7 +18,7 @@ A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
 * strain: E = s (e_x e_y + e_y e_x) (extensional axis at +45 degrees),
   e_i = int Y_i x.E.x / s (only (2,-2): 4 sqrt(pi/15)), c = 60/(23 lambda+32).
 * sigma_bar = sigma r0^2/kappa: Lagrange multiplier of the area A~ expanded
-  to the energy order (cubic), fixed by dA~/dt = 0. For any unconstrained
+  to the energy order (cubic, or quartic for energy order 4), fixed by dA~/dt = 0. For any unconstrained
   rates v (flow, and noise in an integrator) it is affine in v::
 
       sigma_bar = [gA . v - m sum Gamma_i gA_i gF_i] / [m sum Gamma_i gA_i^2]
@@ -33,7 +33,7 @@ A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
 from itertools import permutations
@@ -42,7 +42,7 @@ import sympy as sp
 
 from .keys import ENERGY_ORDERS, HYDRODYNAMICS, TruncationError, TruncationKey
 from .basis import Mode, Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
-from .geometry import L, L1, L2, L3, expand_functional
+from .geometry import L, L1, L2, L3, expand_functional, quartic_coefficients
 from .hydro import mobility, rotation_rate, strain_coefficient, viscosity_contrast
 
 __all__ = ["TruncationKey", "TruncationError", "SpectralModel", "build_model", "symbolic_drift"]
@@ -62,6 +62,8 @@ class SpectralModel:
     mobility_by_degree: dict        # l -> Gamma_l(lambda)
     energy_constant: sp.Expr = sp.Integer(0)
     area_constant: sp.Expr = sp.Integer(0)
+    # energy order 4: [(i, j, k, l, energy_coef: Surd, area_coef: Surd)], i<=j<=k<=l, monomial coefficients
+    quartic: list = field(default_factory=list)
 
     @property
     def degrees(self):
@@ -106,8 +108,12 @@ def build_model(key: TruncationKey) -> SpectralModel:
     rotation.sort()
     strain = {n: strain_projection(m) for n, m in enumerate(modes) if not strain_projection(m).is_zero()}
     mob = {l: mobility(l) for l in sorted({m.l for m in modes})}
+    quartic = []
+    if key.energy_order == 4:
+        for (i, j, k, l), (ce, ca) in quartic_coefficients((energy, area), modes).items():
+            quartic.append((i, j, k, l, ce, ca))
     return SpectralModel(key, modes, eq, aq, cubic, rotation, strain, strain_coefficient(), mob,
-                         energy.constant, area.constant)
+                         energy.constant, area.constant, quartic)
 
 
 def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta=1, r0=1):
@@ -123,6 +129,12 @@ def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta
             g[i] += coef * a[j] * a[k]
             g[j] += coef * a[i] * a[k]
             g[k] += coef * a[i] * a[j]
+    for (i, j, k, l, ce, ca) in model.quartic:
+        for coef, g in ((ce.to_sympy(), gF), (ca.to_sympy(), gA)):
+            g[i] += coef * a[j] * a[k] * a[l]
+            g[j] += coef * a[i] * a[k] * a[l]
+            g[k] += coef * a[i] * a[j] * a[l]
+            g[l] += coef * a[i] * a[j] * a[k]
     v0 = [sp.Integer(0)] * n
     for (i, j, c) in model.rotation:
         v0[i] += vorticity * c * a[j]

@@ -84,6 +84,9 @@ class Kernel:
     def __post_init__(self):
         self.tables = self.module.tables()
         self.modes = self.module.mode_table()
+        # tables of the area/energy functionals: (quad, cubic_index, cubic_coef) and, for energy
+        # order 4, the quartic_index, quartic_coef appended after the flow tables
+        self.functional_tables = self.tables[:3] + self.tables[7:]
 
     def drift(self, u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius):
         return self.module.drift(np.ascontiguousarray(u, dtype=np.float64), strain_rate, vorticity,
@@ -94,13 +97,13 @@ class Kernel:
                                    viscosity_contrast, bending_rigidity, viscosity, radius, *self.tables)
 
     def area(self, u):
-        return self.module.area(np.ascontiguousarray(u, dtype=np.float64), *self.tables[:3])
+        return self.module.area(np.ascontiguousarray(u, dtype=np.float64), *self.functional_tables)
 
     def area_gradient(self, u):
-        return self.module.area_gradient(np.ascontiguousarray(u, dtype=np.float64), *self.tables[:3])
+        return self.module.area_gradient(np.ascontiguousarray(u, dtype=np.float64), *self.functional_tables)
 
     def energy(self, u):
-        return self.module.energy(np.ascontiguousarray(u, dtype=np.float64), *self.tables[:3])
+        return self.module.energy(np.ascontiguousarray(u, dtype=np.float64), *self.functional_tables)
 
     def noise_amplitudes(self, viscosity_contrast, viscosity, radius, thermal_energy):
         return self.module.noise_amplitudes(viscosity_contrast, viscosity, radius, thermal_energy)
