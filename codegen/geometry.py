@@ -34,8 +34,11 @@ Results (tests check them against quadrature of finite-amplitude shapes)::
     F / kappa = 8 pi + (1/2) sum (l-1) l (l+1) (l+2) a_lm^2
                 + (1/6) sum_ijk G_ijk [2 (L_i+L_j+L_k) - (L_i^2+L_j^2+L_k^2)] a_i a_j a_k + O(a^4)
 
-Only energy order 3 is derived; order 4 (four-harmonic integrals, u_00 x
-quadratic couplings) is not.
+Energy order 4 (``order=4``): the quartic monomials are integrated with pairing
+kernels ``sum_L G_abL G_cdL K(L_a,L_b,L_c,L_d,L_L)`` (see :func:`_quartic_kernel`,
+:func:`quartic_coefficients` and codegen/NOTES.md), u_00 enters through
+u00^2 and u00 x quadratic terms (U4 = 0 exactly), giving a diagonal part
+``sum D(L_a, L_c) a_a^2 a_c^2``. Area: ``A4 = -(1/8) int p^2 + (sum a^2)^2/(4 pi)``.
 """
 
 from __future__ import annotations
