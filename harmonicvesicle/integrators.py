@@ -58,7 +58,7 @@ import numpy as np
 from numba import njit, prange
 
 from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, functional, gradients,
-                       project_to_area, tension)
+                       hessian_diagonal, project_to_area, tension)
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,9 @@ register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
                  "additive noise", strong_order_additive=1.0))
 register(Stepper("lawson_dp5", False, True, None, None, 5,
                  "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area"))
+register(Stepper("radau", False, True, None, None, 5,
+                 "implicit Radau IIA (scipy) on the compiled drift with a compiled Jacobian: L-stable, for "
+                 "truncations whose off-diagonal couplings are stiff too (high q_max, strong flow)"))
 
 # status codes per realisation
 OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED = 0, 1, 2, 3, 4
@@ -341,8 +344,11 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
         gradients(u, quad, ci, cc, qi, qc, ge, ga)
         flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
         sig = tension(f, gamma, ge, ga)
+        # the stiff diagonal: Gamma times the Hessian diagonal of F + sigma A at the step's start
+        # (bending, tension, and the curvature couplings of the cubic/quartic terms)
+        hessian_diagonal(u, quad, ci, cc, qi, qc, sig, Ldiag)
         for i in range(n):
-            Ldiag[i] = -gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1])
+            Ldiag[i] = -gamma[i] * Ldiag[i]
             dirv[i] = gamma[i] * ga[i]
         for a in range(7):
             for b in range(7):
@@ -458,6 +464,13 @@ class EnsembleResult:
     def ok(self) -> bool:
         return bool(np.all(self.status[:, 0] == OK))
 
+    def n_valid(self, realization: int) -> int:
+        """Number of records before the realisation stopped (all of them if it did not)."""
+        if self.status[realization, 0] == OK:
+            return self.u.shape[1]
+        every = max(1, int(round(self.t[0] / self.step))) if self.t.size else 1
+        return int(self.status[realization, 1]) // every
+
 
 def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
     """One independent generator per realisation (SeedSequence(seed).spawn(n))."""
@@ -494,8 +507,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     if abs(n_steps * step - t_end) > 1e-9 * max(1.0, t_end):
         raise ValueError(f"t_end = {t_end} is not a whole number of steps of {step}")
     n_rec = n_steps // record_every
-    REC_U = np.zeros((n_real, n_rec, n))
-    REC_S = np.zeros((n_real, n_rec))
+    REC_U = np.full((n_real, n_rec, n), np.nan)     # records a stopped realisation never reached stay NaN
+    REC_S = np.full((n_real, n_rec), np.nan)
     STATUS = np.zeros((n_real, 3))
     amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
     theta, phi = direction_grid()
@@ -513,8 +526,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         else:
             XI = np.zeros((n_real, k, n))
         r0, r1 = done // record_every, (done + k) // record_every
-        sub_u = np.zeros((n_real, r1 - r0, n))
-        sub_s = np.zeros((n_real, r1 - r0))
+        sub_u = np.full((n_real, r1 - r0, n), np.nan)
+        sub_s = np.full((n_real, r1 - r0), np.nan)
         _exp_euler_ensemble(U, done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                             problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
                             constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
@@ -550,13 +563,110 @@ def status_message(st, step, max_deformation, realization=0) -> str:
     return f"realization {realization} stopped at step {int(st[1])}: {STATUS_NAMES.get(code, code)}"
 
 
+@njit(cache=True)
+def drift_jacobian(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, J):
+    """Jacobian of the deterministic drift (with the tension's own dependence on u), central differences."""
+    n = u.shape[0]
+    a = np.empty(n)
+    b = np.empty(n)
+    x = u.copy()
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(u[i]))
+    eps = 1e-7 * max(1.0, scale)
+    for j in range(n):
+        x[j] = u[j] + eps
+        drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, a)
+        x[j] = u[j] - eps
+        drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, b)
+        x[j] = u[j]
+        for i in range(n):
+            J[i, j] = (a[i] - b[i]) / (2.0 * eps)
+
+
+def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid):
+    """scipy Radau IIA per flow segment with dense output; outputs and segment ends projected on the area."""
+    from scipy.integrate import solve_ivp
+
+    n = problem.n_modes
+    tabs = problem.tables()
+    ftabs = problem.flow_tables()
+    rec_u = np.full((t_out.size, n), np.nan)
+    rec_s = np.full(t_out.size, np.nan)
+    status = np.zeros(3)
+    nfev = 0
+    steps = 0
+    ge = np.empty(n)
+    ga = np.empty(n)
+    out = np.empty(n)
+
+    def project(y):
+        y = np.array(y, dtype=np.float64)
+        gradients(y, *tabs, ge, ga)
+        project_to_area(y, problem.gamma * ga, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+        return y
+
+    starts = list(flow.starts) + [math.inf]
+    t_end = float(t_out[-1])
+    t = 0.0
+    for k in range(len(flow.starts)):
+        if t > t_end:
+            break
+        seg_end = min(starts[k + 1], t_end)
+        args = (float(flow.strain_rate[k]), float(flow.vorticity[k]), problem.strain_coefficient,
+                problem.gamma, *tabs, *ftabs)
+        last = seg_end == t_end
+        sel = np.nonzero((t_out >= t) & ((t_out <= seg_end) if last else (t_out < seg_end)))[0]
+        if seg_end > t:
+            def f(_t, x):
+                o = np.empty(n)
+                drift(np.ascontiguousarray(x), *args, o)
+                return o
+
+            def jac(_t, x):
+                J = np.empty((n, n))
+                drift_jacobian(np.ascontiguousarray(x), *args, J)
+                return J
+            sol = solve_ivp(f, (t, seg_end), u, method="Radau", jac=jac, rtol=rtol, atol=atol, dense_output=True)
+            nfev += int(sol.nfev)
+            steps += int(sol.t.size - 1)
+            if not sol.success:
+                status[0] = NON_FINITE
+                status[2] = t
+                return rec_u, rec_s, status, np.array([steps, nfev])
+            states = [project(sol.sol(t_out[j])) for j in sel]
+            u = project(sol.y[:, -1])
+        else:
+            states = [u.copy() for _ in sel]
+        for j, y in zip(sel, states):
+            rec_u[j] = y
+            rec_s[j] = drift(y, *args, out)
+            if _shape_deviation(y, ygrid) > max_deformation:
+                status[0] = LEFT_SMALL_DEFORMATION
+                status[2] = t_out[j]
+                return rec_u, rec_s, status, np.array([steps, nfev])
+        t = seg_end
+        if last:
+            break
+    status[0] = OK
+    status[1] = steps
+    status[2] = t
+    return rec_u, rec_s, status, np.array([steps, nfev])
+
+
 def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.ndarray, *,
                             flow: FlowProtocol | None = None, rtol: float = 1e-8, atol: float = 1e-12,
-                            max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION):
-    """Adaptive ``lawson_dp5`` integration of one noise-free trajectory; states at the times t_out.
+                            max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION,
+                            method: str = "lawson_dp5"):
+    """Adaptive integration of one noise-free trajectory; states at the times t_out.
 
-    Returns (u (len(t_out), n), sigma (len(t_out),), status (code, steps, t), counters (steps, rejected)).
+    method: ``lawson_dp5`` (compiled; exact stiff diagonal) or ``radau`` (scipy's implicit Radau IIA
+    with a compiled drift and Jacobian; for stiff off-diagonal couplings). Returns
+    (u (len(t_out), n), sigma (len(t_out),), status (code, steps, t), counters (steps, rejected));
+    for ``radau`` the counters are (steps, right-hand-side evaluations).
     """
+    if method not in ("lawson_dp5", "radau"):
+        raise ValueError(f"method = {method!r}; allowed: lawson_dp5, radau")
     flow = flow or FlowProtocol.constant(0.0, 0.0)
     u = np.array(u0, dtype=np.float64, copy=True)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
@@ -571,6 +681,8 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     counters = np.zeros(2, dtype=np.int64)
     theta, phi = direction_grid()
     ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
+    if method == "radau":
+        return _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid)
     h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
     _lawson_run(u, 0.0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
                 problem.gamma, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, rtol, atol,
@@ -578,16 +690,50 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     return rec_u, rec_s, status, counters
 
 
-def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticity: float = 0.0,
-                    area_fraction: float = 0.5) -> float:
-    """Largest step of ``exp_euler`` that keeps one step's displacement small against the shape.
+@njit(cache=True)
+def explicit_rates(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out):
+    """The part of the deterministic drift that exp_euler treats explicitly: f(u) - L(sigma(u)) u."""
+    sig = drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out)
+    for i in range(u.shape[0]):
+        out[i] += gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1]) * u[i]
 
-    Two limits: (i) the mean area that the noise of one step adds,
-    h (kT/kappa) sum_i Gamma_i (l-1)(l+2) min(1, 1/(|L_i| h)) (a mode relaxing within the step
-    adds at most its equilibrium share), must stay below ``area_fraction`` times the excess area,
-    so that the projection line always meets the constraint surface; (ii) the explicit flow terms:
-    h max(|omega|, s) <= 0.2. Units t_kappa.
+
+def explicit_spectral_radius(problem: SpectralProblem, strain_rate: float, vorticity: float,
+                             u: np.ndarray) -> float:
+    """Spectral radius of the Jacobian of :func:`explicit_rates` at u (central differences)."""
+    n = problem.n_modes
+    J = np.empty((n, n))
+    a = np.empty(n)
+    b = np.empty(n)
+    args = (strain_rate, vorticity, problem.strain_coefficient, problem.gamma, *problem.tables(),
+            *problem.flow_tables())
+    eps = 1e-7 * max(1.0, float(np.max(np.abs(u))))
+    for j in range(n):
+        up = u.copy()
+        um = u.copy()
+        up[j] += eps
+        um[j] -= eps
+        explicit_rates(up, *args, a)
+        explicit_rates(um, *args, b)
+        J[:, j] = (a - b) / (2 * eps)
+    return float(np.max(np.abs(np.linalg.eigvals(J))))
+
+
+def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticity: float = 0.0,
+                    u: np.ndarray | None = None, area_fraction: float = 0.5, safety: float = 0.5) -> float:
+    """Largest step of ``exp_euler`` for this problem and flow (units t_kappa).
+
+    Two limits: (i) the noise of one step must not carry the state far off the constraint
+    surface: the mean area it adds, h (kT/kappa) sum_i Gamma_i (l-1)(l+2) min(1, 1/(|L_i| h))
+    (a mode that relaxes within the step adds at most its equilibrium share), must stay below
+    ``area_fraction`` times the excess area, so that the projection always exists; (ii) the
+    explicitly treated part of the drift (flow, cubic and quartic forces, the tension's
+    non-diagonal part) must be resolved: h <= safety / rho, rho the spectral radius of its
+    Jacobian at the state u (default: the prolate on the constraint; in strong flows pass a
+    state of the attractor, whose larger deformation makes the cubic couplings stiffer).
     """
+    from .spectral import sphere_state
+
     l = problem.degrees.astype(float)
     rate = problem.gamma * (l - 1) * (l + 2) * (l * (l + 1) - 6.0)
     w = problem.gamma * (l - 1) * (l + 2)
@@ -607,9 +753,11 @@ def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticit
                 else:
                     lo = mid
             h_noise = lo
-    flow = max(abs(strain_rate), abs(vorticity))
-    h_flow = 0.2 / flow if flow > 0 else math.inf
-    return min(h_noise, h_flow)
+    if u is None:
+        u = sphere_state(problem)
+    rho = explicit_spectral_radius(problem, strain_rate, vorticity, np.asarray(u, dtype=float))
+    h_drift = safety / rho if rho > 0 else math.inf
+    return min(h_noise, h_drift)
 
 
 def equilibrium_variance_quadratic(problem: SpectralProblem, sigma_bar: float) -> np.ndarray:

@@ -202,6 +202,38 @@ def area_hessian_times(u, v, quad, ci, cc, qi, qc, out):
 
 
 @njit(cache=True)
+def hessian_diagonal(u, quad, ci, cc, qi, qc, sigma, out):
+    """Diagonal of the Hessian of F/kappa + sigma A/r0^2 at u (quadratic, cubic and quartic parts)."""
+    for i in range(u.shape[0]):
+        out[i] = 2.0 * (quad[i, 0] + sigma * quad[i, 1])
+    for t in range(ci.shape[0]):
+        c = cc[t, 0] + sigma * cc[t, 1]
+        i = ci[t, 0]
+        j = ci[t, 1]
+        k = ci[t, 2]
+        if i == j and j == k:
+            out[i] += 6.0 * c * u[i]
+        elif i == j:
+            out[i] += 2.0 * c * u[k]
+        elif j == k:
+            out[j] += 2.0 * c * u[i]
+        elif i == k:
+            out[i] += 2.0 * c * u[j]
+    for t in range(qi.shape[0]):
+        c = qc[t, 0] + sigma * qc[t, 1]
+        idx = (qi[t, 0], qi[t, 1], qi[t, 2], qi[t, 3])
+        for a in range(4):
+            for b in range(a + 1, 4):
+                if idx[a] == idx[b]:
+                    prod = 1.0
+                    for d in range(4):
+                        if d != a and d != b:
+                            prod *= u[idx[d]]
+                    out[idx[a]] += 2.0 * c * prod
+        # a quartic monomial with an index three or four times counts its pairs above correctly
+
+
+@njit(cache=True)
 def flow_rates(u, s, w, strain_c, ri, rc, si, sv, out):
     """Rotation by the vorticity plus the strain forcing (unconstrained rates)."""
     for i in range(u.shape[0]):

@@ -306,3 +306,173 @@ def test_correction_drift_is_needed(kernels):
     u = r.u[:, r.u.shape[1] // 10:]
     per = np.array([(u[e][:, P.degrees == 3] ** 2).mean() for e in range(8)])
     assert (per.mean() - oracle[3]) / (per.std(ddof=1) / math.sqrt(8)) > 5
+
+
+# ------------------------------------------------------------------ ensembles, monitor, hard cases
+def test_same_seed_same_bits_whatever_the_thread_count(kernels):
+    """One random stream per realisation, drawn outside the compiled loop: 1 or 2 threads, same bits."""
+    import numba
+
+    P = _problem(kernels, 3, thermal=0.04)
+    u0 = np.array([sphere_state(P, np.random.default_rng(i)) for i in range(4)])
+    flow = FlowProtocol.constant(1.0, 1.0)
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = simulate_ensemble(P, u0, t_end=2.0, step=0.01, flow=flow, seed=42, record_every=5)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        b = simulate_ensemble(P, u0, t_end=2.0, step=0.01, flow=flow, seed=42, record_every=5)
+    finally:
+        numba.set_num_threads(old)
+    assert np.array_equal(a.u, b.u) and np.array_equal(a.sigma, b.sigma)
+    c = simulate_ensemble(P, u0, t_end=2.0, step=0.01, flow=flow, seed=43, record_every=5)
+    assert not np.array_equal(a.u, c.u)
+
+
+def test_validity_monitor_stops_with_a_clear_message(kernels):
+    """Leaving the small-deformation regime (here: a strong extensional flow against a tight bound)
+    stops the realisation with its status, the time and the value, instead of returning numbers."""
+    P = _problem(kernels, 4, thermal=0.04)
+    u0 = sphere_state(P)[None]
+    r = simulate_ensemble(P, u0, t_end=5.0, step=0.002, flow=FlowProtocol.constant(20.0, 0.0),
+                          max_deformation=0.3, record_every=5)
+    assert r.status[0, 0] == LEFT_SMALL_DEFORMATION
+    assert "small-deformation" in r.messages[0] and "max_deformation = 0.3" in r.messages[0]
+    assert r.status[0, 2] > 0.3
+
+
+def _check_sane(P, r):
+    """No NaN, the area held to 1e-10 relative, the bending energy bounded: finite and not growing
+    (the largest energy of the second half of the run is below 1.5 times that of the first half)."""
+    tabs = P.tables()
+    for e in range(r.u.shape[0]):
+        n_rec = r.n_valid(e)           # records stop where the monitor stopped the run; then NaN
+        uu = r.u[e, :n_rec]
+        assert np.all(np.isfinite(uu)) and np.all(np.isnan(r.u[e, n_rec:]))
+        if n_rec < 4:
+            continue
+        energy = []
+        for u in uu[:: max(1, n_rec // 100)]:
+            a = functional(u, *tabs, 1, P.area_constant)
+            assert abs(a - P.area0) < 1e-10 * P.area0
+            energy.append(functional(u, *tabs, 0, P.energy_constant) - P.energy_constant)
+        energy = np.array(energy)
+        assert np.all(np.isfinite(energy))
+        half = len(energy) // 2
+        assert energy[half:].max() < 1.5 * energy[:half].max()
+
+
+def test_hard_case_q12_S1000_lambda20(kernels):
+    """q_max = 12 (165 modes) in shear at S = 1000 with lambda = 20 (tumbling), with noise, at the step
+    max_stable_step allows: stable, constraint held, energy bounded."""
+    Delta, lam = 0.64, 20.0
+    P = _problem(kernels, 12, thermal=0.04, excess_area=Delta, lam=lam)
+    s = 1000.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    h = max_stable_step(P, s, s)
+    T = 200 * h
+    r = simulate_ensemble(P, np.repeat(sphere_state(P)[None], 2, axis=0), t_end=T, step=h,
+                          flow=FlowProtocol.constant(s, s), record_every=4, seed=1)
+    assert r.ok, r.messages
+    _check_sane(P, r)
+
+
+def test_hard_case_reversed_extension(kernels):
+    """Planar extension, then the same extension reversed abruptly: the compressed vesicle has a strongly
+    negative tension that makes higher modes grow (wrinkling). The run stays finite and on the
+    constraint; if the shape leaves the small-deformation regime it says so."""
+    Delta = 0.64
+    P = _problem(kernels, 6, thermal=0.04, excess_area=Delta)
+    s = 20.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    flow = FlowProtocol.segments([2.0, 2.0], [s, -s], [0.0, 0.0])
+    h = max_stable_step(P, s, 0.0)
+    T = round(4.0 / h) * h
+    r = simulate_ensemble(P, np.repeat(sphere_state(P)[None], 2, axis=0), t_end=T, step=h, flow=flow,
+                          record_every=2, seed=2)
+    assert np.all((r.status[:, 0] == OK) | (r.status[:, 0] == LEFT_SMALL_DEFORMATION)), r.messages
+    k_rev = int(round(2.0 / (2 * h)))          # records are every 2 steps
+    after = r.sigma[:, k_rev:k_rev + int(round(0.5 / (2 * h)))]
+    # compression: sigma below -l(l+1) = -12, so l = 3 grows; and it does
+    assert np.nanmin(after) < -12
+    hi = P.degrees >= 3
+    power = (r.u[0][:, hi] ** 2).sum(1)
+    assert np.nanmax(power[k_rev:k_rev + int(round(0.5 / (2 * h)))]) > 3 * power[k_rev - 5]
+    _check_sane(P, r)
+
+
+def test_hard_case_strong_noise(kernels):
+    """kappa = 5 kT (strong noise), q_max = 6, shear at S = 10: stable at the largest allowed step."""
+    Delta = 0.64
+    P = _problem(kernels, 6, thermal=0.2, excess_area=Delta)
+    s = 10.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    h = max_stable_step(P, s, s)
+    T = round(20.0 / h) * h
+    r = simulate_ensemble(P, np.repeat(sphere_state(P)[None], 2, axis=0), t_end=T, step=h,
+                          flow=FlowProtocol.constant(s, s), record_every=10, seed=3)
+    assert r.ok, r.messages
+    _check_sane(P, r)
+
+
+def test_a_million_steps_at_the_largest_step(kernels):
+    """10^6 steps at max_stable_step (q_max = 3, shear, kappa = 25 kT): no NaN, constraint, bounded energy."""
+    Delta = 0.64
+    P = _problem(kernels, 3, thermal=0.04, excess_area=Delta)
+    s = 5.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    h = max_stable_step(P, s, s)
+    r = simulate_ensemble(P, sphere_state(P)[None], t_end=1_000_000 * h, step=h, flow=FlowProtocol.constant(s, s),
+                          record_every=1000, seed=4, chunk_steps=100_000)
+    assert r.ok, r.messages
+    assert r.u.shape[1] == 1000
+    _check_sane(P, r)
+
+
+# ------------------------------------------------------------------ deterministic, error-controlled
+@pytest.mark.parametrize("method", ["lawson_dp5", "radau"])
+def test_deterministic_accuracy(kernels, method):
+    """Noise-free flow (q_max = 4): the adaptive methods at rtol 1e-8 agree with scipy's DOP853 at rtol
+    1e-12 on the same drift to 1e-6 of the amplitude, and keep the area to 1e-10."""
+    from scipy.integrate import solve_ivp
+
+    from harmonicvesicle.spectral import drift
+
+    Delta = 0.64
+    s = 5.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    flow = FlowProtocol.segments([1.0, 1.0], [s, s], [s, 2 * s])
+    P = _problem(kernels, 4, thermal=0.0, excess_area=Delta)
+    t_out = np.linspace(0, 2.0, 11)
+    u, sig, status, counters = integrate_deterministic(P, sphere_state(P), t_out, flow=flow, rtol=1e-8,
+                                                       atol=1e-12, method=method)
+    assert status[0] == OK
+    for x in u:
+        assert abs(functional(x, *P.tables(), 1, P.area_constant) - P.area0) < 1e-10 * P.area0
+    out = np.empty(P.n_modes)
+    ref = [u[0]]
+    x0 = u[0]
+    for (t0, t1, w) in ((0.0, 1.0, s), (1.0, 2.0, 2 * s)):
+        def f(t, x, w=w):
+            drift(x, s, w, P.strain_coefficient, P.gamma, *P.tables(), *P.flow_tables(), out)
+            return out.copy()
+        te = t_out[(t_out > t0) & (t_out <= t1)]
+        r = solve_ivp(f, (t0, t1), x0, method="DOP853", rtol=1e-12, atol=1e-15, t_eval=te)
+        ref += list(r.y.T)
+        x0 = r.y[:, -1]
+    assert np.max(np.abs(np.array(ref) - u)) < 1e-6 * np.max(np.abs(u))
+
+
+def test_radau_is_not_limited_by_the_fastest_mode(kernels):
+    """At q_max = 12 the fastest relaxation rate is ~25 times that at q_max = 4 and the couplings of the
+    cubic terms are stiff too (about a third of the diagonal): the implicit method's work hardly grows
+    (steps at q_max 12 below 3 times those at q_max 4), whereas the explicit-remainder Lawson method
+    needs ~20 times more steps (documented in the README)."""
+    Delta = 0.64
+    s = 5.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
+    flow = FlowProtocol.constant(s, s)
+    work, rates = {}, {}
+    for q in (4, 12):
+        P = _problem(kernels, q, thermal=0.0, excess_area=Delta)
+        u, sig, status, counters = integrate_deterministic(P, sphere_state(P), np.linspace(0, 2.0, 5), flow=flow,
+                                                           rtol=1e-6, atol=1e-10, method="radau")
+        assert status[0] == OK
+        work[q] = counters[0]
+        rates[q] = float(np.max(P.gamma * 2 * P.quad[:, 0]))
+    assert rates[12] / rates[4] > 20
+    assert work[12] < 3 * work[4], work
