@@ -273,28 +273,64 @@ def drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out):
 
 
 @njit(cache=True)
+def area_along(u, v, quad, ci, cc, qi, qc, area_constant, coef):
+    """Coefficients of the polynomial A(u + mu v) = sum_p coef[p] mu^p (degree <= 4), in one pass."""
+    for p in range(5):
+        coef[p] = 0.0
+    coef[0] = area_constant
+    for i in range(u.shape[0]):
+        q = quad[i, 1]
+        coef[0] += q * u[i] * u[i]
+        coef[1] += 2.0 * q * u[i] * v[i]
+        coef[2] += q * v[i] * v[i]
+    for t in range(ci.shape[0]):
+        c = cc[t, 1]
+        if c == 0.0:
+            continue
+        i = ci[t, 0]
+        j = ci[t, 1]
+        k = ci[t, 2]
+        ui, uj, uk, vi, vj, vk = u[i], u[j], u[k], v[i], v[j], v[k]
+        coef[0] += c * ui * uj * uk
+        coef[1] += c * (vi * uj * uk + ui * vj * uk + ui * uj * vk)
+        coef[2] += c * (ui * vj * vk + vi * uj * vk + vi * vj * uk)
+        coef[3] += c * vi * vj * vk
+    for t in range(qi.shape[0]):
+        c = qc[t, 1]
+        if c == 0.0:
+            continue
+        a0, a1, a2, a3 = u[qi[t, 0]], u[qi[t, 1]], u[qi[t, 2]], u[qi[t, 3]]
+        b0, b1, b2, b3 = v[qi[t, 0]], v[qi[t, 1]], v[qi[t, 2]], v[qi[t, 3]]
+        # product of four linear factors (a + mu b), expanded
+        p01_0, p01_1, p01_2 = a0 * a1, a0 * b1 + b0 * a1, b0 * b1
+        p23_0, p23_1, p23_2 = a2 * a3, a2 * b3 + b2 * a3, b2 * b3
+        coef[0] += c * p01_0 * p23_0
+        coef[1] += c * (p01_0 * p23_1 + p01_1 * p23_0)
+        coef[2] += c * (p01_0 * p23_2 + p01_1 * p23_1 + p01_2 * p23_0)
+        coef[3] += c * (p01_1 * p23_2 + p01_2 * p23_1)
+        coef[4] += c * p01_2 * p23_2
+
+
+@njit(cache=True)
 def project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol):
-    """Move u along ``direction`` until A(u) = area0 (Newton on the scalar step); returns the residual."""
-    n = u.shape[0]
-    ge = np.empty(n)
-    ga = np.empty(n)
+    """Move u along ``direction`` until A(u) = area0; returns the residual A - area0.
+
+    A(u + mu d) is a polynomial of degree <= 4 in mu whose coefficients one pass over the tables
+    gives (:func:`area_along`); its root nearest to 0 is found by Newton's method from mu = 0.
+    """
+    coef = np.empty(5)
+    area_along(u, direction, quad, ci, cc, qi, qc, area_constant, coef)
     mu = 0.0
-    trial = np.empty(n)
-    res = 0.0
-    for _ in range(30):
-        for i in range(n):
-            trial[i] = u[i] + mu * direction[i]
-        res = functional(trial, quad, ci, cc, qi, qc, 1, area_constant) - area0
+    res = coef[0] - area0
+    for _ in range(50):
+        res = (((coef[4] * mu + coef[3]) * mu + coef[2]) * mu + coef[1]) * mu + coef[0] - area0
         if abs(res) <= tol * area0:
             break
-        gradients(trial, quad, ci, cc, qi, qc, ge, ga)
-        d = 0.0
-        for i in range(n):
-            d += ga[i] * direction[i]
-        if d == 0.0:
+        d = ((4.0 * coef[4] * mu + 3.0 * coef[3]) * mu + 2.0 * coef[2]) * mu + coef[1]
+        if d == 0.0 or not math.isfinite(d):
             break
         mu -= res / d
-    for i in range(n):
+    for i in range(u.shape[0]):
         u[i] = u[i] + mu * direction[i]
     return res
 
