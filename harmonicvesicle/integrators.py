@@ -528,16 +528,17 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         r0, r1 = done // record_every, (done + k) // record_every
         sub_u = np.full((n_real, r1 - r0, n), np.nan)
         sub_s = np.full((n_real, r1 - r0), np.nan)
+        running = STATUS[:, 0] == OK
         _exp_euler_ensemble(U, done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                             problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
                             constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
                             max_deformation, sub_u, sub_s, STATUS)
         REC_U[:, r0:r1] = sub_u
         REC_S[:, r0:r1] = sub_s
-        for e in range(n_real):
-            if STATUS[e, 0] != OK and STATUS[e, 1] < k:
-                STATUS[e, 1] += done          # global step index of the stop
+        stopped_now = running & (STATUS[:, 0] != OK)
+        STATUS[stopped_now, 1] += done         # global step index of the stop
         done += k
+        STATUS[STATUS[:, 0] == OK, 1] = done   # steps taken so far by the running realisations
         if np.all(STATUS[:, 0] != OK):
             break
     t = step * record_every * (np.arange(n_rec) + 1)

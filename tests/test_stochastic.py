@@ -421,7 +421,7 @@ def test_a_million_steps_at_the_largest_step(kernels):
     r = simulate_ensemble(P, sphere_state(P)[None], t_end=1_000_000 * h, step=h, flow=FlowProtocol.constant(s, s),
                           record_every=1000, seed=4, chunk_steps=100_000)
     assert r.ok, r.messages
-    assert r.u.shape[1] == 1000
+    assert r.u.shape[1] == 1000 and r.status[0, 1] == 1_000_000
     _check_sane(P, r)
 
 
