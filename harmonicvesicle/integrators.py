@@ -39,8 +39,8 @@ Steppers (``STEPPERS``):
 
 Validity monitor: after every step the shape's largest relative radius
 deviation max |r/r0 - 1 - u_00| over a set of directions is compared with
-``max_deformation`` (default 0.5); beyond it the small-deformation expansion
-is meaningless (budding, pinching) and the realisation stops with status
+``max_deformation`` (default 0.8: a local radius below 0.2 r0 or above 1.8 r0);
+beyond it the small-deformation expansion is meaningless (budding, pinching) and the realisation stops with status
 ``left_small_deformation``, the time and the value. Non-finite states stop
 with status ``non_finite``.
 
@@ -96,7 +96,7 @@ OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED =
 STATUS_NAMES = {OK: "ok", LEFT_SMALL_DEFORMATION: "left_small_deformation", NON_FINITE: "non_finite",
                 STEP_SIZE_UNDERFLOW: "step_size_underflow", CONSTRAINT_FAILED: "constraint_failed"}
 
-DEFAULT_MAX_DEFORMATION = 0.5
+DEFAULT_MAX_DEFORMATION = 0.8   # |r/r0 - 1| beyond which the shape is budding or pinching
 AREA_TOL = 1e-14
 
 
@@ -468,7 +468,8 @@ class EnsembleResult:
         """Number of records before the realisation stopped (all of them if it did not)."""
         if self.status[realization, 0] == OK:
             return self.u.shape[1]
-        every = max(1, int(round(self.t[0] / self.step))) if self.t.size else 1
+        every = max(1, int(round((self.t[1] - self.t[0]) / self.step))) if self.t.size > 1 else \
+            max(1, int(round(self.t[0] / self.step))) if self.t.size else 1
         return int(self.status[realization, 1]) // every
 
 
@@ -481,11 +482,13 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       record_every: int = 1, flow: FlowProtocol | None = None, seed: int = 0,
                       streams: list | None = None, correction: bool = True,
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
-                      noise: np.ndarray | None = None, constrained: bool = True) -> EnsembleResult:
+                      noise: np.ndarray | None = None, constrained: bool = True,
+                      t0: float = 0.0) -> EnsembleResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
-    Times in t_kappa. ``noise`` (optional, (n_real, n_steps, n_modes)) replaces the
+    Times in t_kappa, starting at t0 (the flow protocol's clock). ``noise`` (optional,
+    (n_real, n_steps, n_modes)) replaces the
     generated standard normals, for convergence studies on common Brownian paths.
     """
     if not (step > 0 and math.isfinite(step)):
@@ -529,7 +532,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         sub_u = np.full((n_real, r1 - r0, n), np.nan)
         sub_s = np.full((n_real, r1 - r0), np.nan)
         running = STATUS[:, 0] == OK
-        _exp_euler_ensemble(U, done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
+        _exp_euler_ensemble(U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                             problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
                             constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
                             max_deformation, sub_u, sub_s, STATUS)
@@ -541,7 +544,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         STATUS[STATUS[:, 0] == OK, 1] = done   # steps taken so far by the running realisations
         if np.all(STATUS[:, 0] != OK):
             break
-    t = step * record_every * (np.arange(n_rec) + 1)
+    t = t0 + step * record_every * (np.arange(n_rec) + 1)
     msgs = [status_message(STATUS[e], step, max_deformation, e) for e in range(n_real)]
     return EnsembleResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m])
 

@@ -1,0 +1,387 @@
+"""Scenes: what a user asks for (vesicle, medium, flow protocol, effects, run, output).
+
+Stage: boundary. A scene is read from TOML (or built in Python), validated
+completely before anything is computed (every error names the field, the
+value and the allowed range), and turned into the truncation key and the
+integrator choice its effects call for:
+
+* no noise: the deterministic integrator, and the smallest exact truncation:
+  starting from the (even, z-symmetric) l = 2 shape, odd degrees and the modes
+  antisymmetric under z -> -z stay exactly zero in a planar flow (the flow
+  forces only l = 2; products of even harmonics have even degree; the flow
+  is symmetric under z -> -z), so they are not simulated;
+* noise: the stochastic integrator; odd degrees if ``odd_modes``; the
+  antisymmetric modes are then required (noise excites them), so
+  ``out_of_plane = false`` with noise is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import ParameterError
+from .parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore
+
+Q_MAX_RANGE = (2, 16)
+
+
+@dataclass(frozen=True)
+class FlowSegment:
+    duration_s: float
+    strain_rate_per_s: float
+    vorticity_per_s: float
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    q_max: int = 6
+    odd_modes: bool = True
+    out_of_plane: bool = True
+    noise: bool = True
+    hydrodynamics: str = "leading"
+    energy_order: int = 3
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    ensemble: int = 1
+    seed: int = 0
+    sample_interval_s: float = 0.1
+    step_s: float | None = None          # None: the largest stable step, fitted into the sample interval
+    max_deformation: float = 0.8
+    analysis_skip_fraction: float = 0.2  # part of each segment left out of its statistics (transient)
+    chunk_samples: int = 200             # records written per chunk (a crash loses at most one chunk)
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    path: str = "run.nc"
+    modes: bool = False
+    q_obs: int = 16
+
+
+@dataclass(frozen=True)
+class Scene:
+    vesicle: Vesicle
+    medium: Medium
+    flow: tuple[FlowSegment, ...]
+    model: ModelOptions = field(default_factory=ModelOptions)
+    run: RunOptions = field(default_factory=RunOptions)
+    output: OutputOptions = field(default_factory=OutputOptions)
+    name: str = ""
+
+    # ---------------------------------------------------------------- derived
+    @property
+    def kappa_J(self) -> float:
+        from .parameters import BOLTZMANN_J_PER_K
+
+        return self.vesicle.bending_rigidity_kT * BOLTZMANN_J_PER_K * self.medium.temperature_K
+
+    @property
+    def t_kappa_s(self) -> float:
+        """eta r0^3 / kappa: the time unit of the spectral model."""
+        return self.medium.viscosity_mPa_s * 1e-3 * (self.vesicle.radius_um * 1e-6) ** 3 / self.kappa_J
+
+    @property
+    def thermal(self) -> float:
+        """kT / kappa (0 without noise)."""
+        return 1.0 / self.vesicle.bending_rigidity_kT if self.model.noise else 0.0
+
+    def truncation(self):
+        """The smallest truncation key that is exact for this scene's effects."""
+        from codegen.keys import TruncationKey
+
+        m = self.model
+        if m.noise:
+            return TruncationKey(m.q_max, odd=m.odd_modes, symmetric_only=False, hydrodynamics=m.hydrodynamics,
+                                 energy_order=m.energy_order)
+        return TruncationKey(m.q_max, odd=False, symmetric_only=True, hydrodynamics=m.hydrodynamics,
+                             energy_order=m.energy_order)
+
+    def full_truncation(self):
+        """All modes up to q_max (for checking that the reduced truncation gives the same observables)."""
+        from codegen.keys import TruncationKey
+
+        m = self.model
+        return TruncationKey(m.q_max, odd=True, symmetric_only=False, hydrodynamics=m.hydrodynamics,
+                             energy_order=m.energy_order)
+
+    def segment_groups(self) -> list[dict]:
+        out = []
+        t = 0.0
+        for seg in self.flow:
+            g = dimensionless_groups(self.vesicle, self.medium, PlanarFlow(seg.strain_rate_per_s, seg.vorticity_per_s)) \
+                if seg.strain_rate_per_s > 0 else None
+            out.append(dict(start_s=t, end_s=t + seg.duration_s, strain_rate_per_s=seg.strain_rate_per_s,
+                            vorticity_per_s=seg.vorticity_per_s, S=g.S if g else 0.0,
+                            Lambda=g.Lambda if g else math.nan, label=seg.label))
+            t += seg.duration_s
+        return out
+
+    @property
+    def duration_s(self) -> float:
+        return float(sum(s.duration_s for s in self.flow))
+
+    def to_json(self) -> str:
+        return json.dumps({"name": self.name, "vesicle": asdict(self.vesicle), "medium": asdict(self.medium),
+                           "flow": [asdict(s) for s in self.flow], "model": asdict(self.model),
+                           "run": asdict(self.run), "output": asdict(self.output)}, sort_keys=True)
+
+
+# ------------------------------------------------------------------ validation helpers
+def _err(field_name, value, allowed, msg=None):
+    return ParameterError(field_name, value, allowed, msg)
+
+
+def _check_keys(table: Mapping, allowed: set, where: str):
+    if not isinstance(table, Mapping):
+        raise _err(where, table, "a table", f"[{where}] must be a table of key = value")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise _err(f"{where}.{unknown[0]}", table[unknown[0]], None,
+                   f"unknown key {where}.{unknown[0]}; allowed in [{where}]: {', '.join(sorted(allowed))}")
+
+
+def _number(table, key, where, *, lower=None, lower_open=True, required=False, default=None, integer=False,
+            upper=None):
+    name = f"{where}.{key}"
+    if key not in table:
+        if required:
+            raise _err(name, None, None, f"missing field {name}")
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
+        raise _err(name, v, "an integer" if integer else "a number",
+                   f"{name} = {v!r} must be {'an integer' if integer else 'a number'}")
+    ok = math.isfinite(v)
+    rng = []
+    if lower is not None:
+        ok = ok and (v > lower if lower_open else v >= lower)
+        rng.append(f"{'>' if lower_open else '>='} {lower:g}")
+    if upper is not None:
+        ok = ok and v <= upper
+        rng.append(f"<= {upper:g}")
+    if not ok:
+        raise _err(name, v, " and ".join(rng) or "finite",
+                   f"{name} = {v!r} is out of range; allowed: {' and '.join(rng) or 'finite numbers'}")
+    return v
+
+
+def _bool(table, key, where, default):
+    if key not in table:
+        return default
+    v = table[key]
+    if not isinstance(v, bool):
+        raise _err(f"{where}.{key}", v, "true or false", f"{where}.{key} = {v!r} must be true or false")
+    return v
+
+
+def _field(fn, *args, **kw):
+    """Construct a parameter dataclass, prefixing errors with the table name."""
+    where = kw.pop("_where")
+    try:
+        return fn(*args, **kw)
+    except ParameterError as e:
+        raise ParameterError(f"{where}.{e.field}", e.value, e.allowed, f"[{where}] {e}") from None
+
+
+# ------------------------------------------------------------------ parsing
+VESICLE_KEYS = {"radius_um", "excess_area", "reduced_volume", "viscosity_contrast", "bending_rigidity_kT",
+                "bending_rigidity_J"}
+MEDIUM_KEYS = {"viscosity_mPa_s", "temperature_K"}
+FLOW_KEYS = {"duration_s", "strain_rate_per_s", "vorticity_per_s", "shear_rate_per_s", "S", "Lambda", "label"}
+MODEL_KEYS = {f.name for f in fields(ModelOptions)}
+RUN_KEYS = {f.name for f in fields(RunOptions)}
+OUTPUT_KEYS = {f.name for f in fields(OutputOptions)}
+TOP_KEYS = {"vesicle", "medium", "flow", "model", "run", "output", "name"}
+
+
+def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None = None) -> Scene:
+    """Validate a scene description (the parsed TOML). Everything is checked before any computing."""
+    _check_keys(d, TOP_KEYS, "scene")
+    for req in ("vesicle", "flow"):
+        if req not in d:
+            raise _err(req, None, None, f"missing table [{req}]" if req == "vesicle" else "missing [[flow]] segments")
+    ves = d["vesicle"]
+    _check_keys(ves, VESICLE_KEYS, "vesicle")
+    from .parameters import BOLTZMANN_J_PER_K, excess_area_from_reduced_volume
+
+    med = d.get("medium", {})
+    _check_keys(med, MEDIUM_KEYS, "medium")
+    medium = _field(Medium, _where="medium", **{k: med[k] for k in med})
+    if "excess_area" in ves and "reduced_volume" in ves:
+        raise _err("vesicle.reduced_volume", ves["reduced_volume"], None,
+                   "give either vesicle.excess_area or vesicle.reduced_volume, not both")
+    if "excess_area" in ves:
+        Delta = FIELDS["excess_area"].check(ves["excess_area"], origin="vesicle.excess_area")
+    elif "reduced_volume" in ves:
+        Delta = excess_area_from_reduced_volume(FIELDS["reduced_volume"].check(ves["reduced_volume"],
+                                                                             origin="vesicle.reduced_volume"))
+    else:
+        raise _err("vesicle.excess_area", None, None, "missing field vesicle.excess_area (or vesicle.reduced_volume)")
+    if "radius_um" not in ves:
+        raise _err("vesicle.radius_um", None, None, "missing field vesicle.radius_um")
+    if "bending_rigidity_kT" in ves and "bending_rigidity_J" in ves:
+        raise _err("vesicle.bending_rigidity_J", ves["bending_rigidity_J"], None,
+                   "give either vesicle.bending_rigidity_kT or vesicle.bending_rigidity_J, not both")
+    if "bending_rigidity_J" in ves:
+        kJ = FIELDS["bending_rigidity_J"].check(ves["bending_rigidity_J"], origin="vesicle.bending_rigidity_J")
+        kT_units = kJ / (BOLTZMANN_J_PER_K * medium.temperature_K)
+    else:
+        kT_units = ves.get("bending_rigidity_kT", 25.0)
+    vesicle = _field(Vesicle, _where="vesicle", radius_um=ves["radius_um"], excess_area=Delta,
+                     viscosity_contrast=ves.get("viscosity_contrast", 1.0), bending_rigidity_kT=kT_units)
+    flows = d["flow"]
+    if isinstance(flows, Mapping):
+        flows = [flows]
+    if not isinstance(flows, list) or not flows:
+        raise _err("flow", flows, "at least one [[flow]] segment", "the scene needs at least one [[flow]] segment")
+    segments = []
+    for i, f in enumerate(flows):
+        where = f"flow[{i}]"
+        _check_keys(f, FLOW_KEYS, where)
+        dur = _number(f, "duration_s", where, lower=0.0, required=True)
+        given = [k for k in ("strain_rate_per_s", "shear_rate_per_s", "S") if k in f]
+        if len(given) != 1:
+            raise _err(f"{where}.strain_rate_per_s", None, None,
+                       f"{where} needs exactly one of strain_rate_per_s (+ vorticity_per_s), shear_rate_per_s, "
+                       f"or S (+ Lambda); got {', '.join(given) or 'none'}")
+        if "shear_rate_per_s" in f:
+            if "vorticity_per_s" in f or "Lambda" in f:
+                raise _err(f"{where}.vorticity_per_s", None, None,
+                           f"{where}: shear_rate_per_s fixes the vorticity (gammadot/2); do not also give "
+                           f"vorticity_per_s or Lambda")
+            g = _number(f, "shear_rate_per_s", where, lower=0.0, lower_open=False)
+            s, w = 0.5 * g, 0.5 * g
+        elif "S" in f:
+            if "vorticity_per_s" in f:
+                raise _err(f"{where}.vorticity_per_s", None, None, f"{where}: give S with Lambda, not vorticity_per_s")
+            S = _number(f, "S", where, lower=0.0)
+            L = _number(f, "Lambda", where, lower=0.0, lower_open=False, required=True)
+            pf = _field(flow_from_groups, vesicle, medium, S=S, Lambda=L, _where=where)
+            s, w = pf.strain_rate_per_s, pf.vorticity_per_s
+        else:
+            if "Lambda" in f:
+                raise _err(f"{where}.Lambda", f["Lambda"], None, f"{where}: give Lambda with S, not with strain_rate_per_s")
+            s = _number(f, "strain_rate_per_s", where, lower=0.0, lower_open=False)
+            w = _number(f, "vorticity_per_s", where, default=0.0)
+            if not math.isfinite(w):
+                raise _err(f"{where}.vorticity_per_s", w, "finite")
+        label = f.get("label", "")
+        if not isinstance(label, str):
+            raise _err(f"{where}.label", label, "a string")
+        segments.append(FlowSegment(float(dur), float(s), float(w), label))
+    m = d.get("model", {})
+    _check_keys(m, MODEL_KEYS, "model")
+    q_max = _number(m, "q_max", "model", lower=Q_MAX_RANGE[0], lower_open=False, upper=Q_MAX_RANGE[1],
+                    integer=True, default=ModelOptions.q_max)
+    hyd = m.get("hydrodynamics", "leading")
+    if hyd not in ("leading", "second"):
+        raise _err("model.hydrodynamics", hyd, "'leading' or 'second'")
+    if hyd == "second":
+        raise _err("model.hydrodynamics", hyd, "'leading'",
+                   "model.hydrodynamics = 'second' is not derived yet; allowed: 'leading'")
+    eo = _number(m, "energy_order", "model", integer=True, default=3, lower=3, lower_open=False, upper=4)
+    model = ModelOptions(q_max=q_max, odd_modes=_bool(m, "odd_modes", "model", True),
+                         out_of_plane=_bool(m, "out_of_plane", "model", True), noise=_bool(m, "noise", "model", True),
+                         hydrodynamics=hyd, energy_order=eo)
+    if model.noise and not model.out_of_plane:
+        raise _err("model.out_of_plane", False, "true when model.noise = true",
+                   "model.out_of_plane = false needs model.noise = false: thermal noise excites the modes "
+                   "antisymmetric under z -> -z, so the symmetric truncation would not be exact")
+    r = d.get("run", {})
+    _check_keys(r, RUN_KEYS, "run")
+    run = RunOptions(
+        ensemble=_number(r, "ensemble", "run", integer=True, lower=1, lower_open=False, default=1),
+        seed=_number(r, "seed", "run", integer=True, lower=0, lower_open=False, default=0),
+        sample_interval_s=_number(r, "sample_interval_s", "run", lower=0.0, default=RunOptions.sample_interval_s),
+        step_s=_number(r, "step_s", "run", lower=0.0, default=None),
+        max_deformation=_number(r, "max_deformation", "run", lower=0.0, default=0.8),
+        analysis_skip_fraction=_number(r, "analysis_skip_fraction", "run", lower=0.0, lower_open=False, upper=0.9,
+                                       default=0.2),
+        chunk_samples=_number(r, "chunk_samples", "run", integer=True, lower=1, lower_open=False, default=200))
+    if model.noise and medium.temperature_K <= 0:
+        raise _err("medium.temperature_K", medium.temperature_K, "> 0 with noise")
+    for i, seg in enumerate(segments):
+        n = seg.duration_s / run.sample_interval_s
+        if abs(n - round(n)) > 1e-9 * max(1.0, n) or round(n) < 2:
+            raise _err(f"flow[{i}].duration_s", seg.duration_s, "a multiple (>= 2) of run.sample_interval_s",
+                       f"flow[{i}].duration_s = {seg.duration_s:g} must be a whole number (at least 2) of "
+                       f"run.sample_interval_s = {run.sample_interval_s:g}")
+    if run.step_s is not None:
+        n = run.sample_interval_s / run.step_s
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise _err("run.step_s", run.step_s, "a divisor of run.sample_interval_s",
+                       f"run.step_s = {run.step_s:g} must divide run.sample_interval_s = {run.sample_interval_s:g}")
+    o = d.get("output", {})
+    _check_keys(o, OUTPUT_KEYS, "output")
+    path = o.get("path", "run.nc")
+    if not isinstance(path, str) or not path:
+        raise _err("output.path", path, "a file name")
+    if base_dir is not None and not os.path.isabs(path):
+        path = os.path.join(str(base_dir), path)
+    output = OutputOptions(path=path, modes=_bool(o, "modes", "output", False),
+                           q_obs=_number(o, "q_obs", "output", integer=True, lower=2, lower_open=False, upper=64,
+                                         default=16))
+    name = d.get("name", "")
+    if not isinstance(name, str):
+        raise _err("name", name, "a string")
+    return Scene(vesicle, medium, tuple(segments), model, run, output, name)
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise _err("scene file", str(path), None, f"cannot read scene file {path}: {e.strerror}") from None
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise _err("scene file", str(path), None, f"{path} is not valid TOML: {e}") from None
+    return scene_from_dict(d)
+
+
+def default_scene() -> Scene:
+    """The documented default: a vesicle driven TT -> TR -> TU by three flow segments, with noise and odd modes.
+
+    Delta = 0.64, lambda = 1, kappa = 25 kT, r0 = 10 um in 10 mPa s at 295 K (t_kappa = 98 s,
+    tau = 367 s); three 600 s segments at S = 30 with Lambda = 0.57 (simple shear), 1.42 and 2.3
+    (four-roll mill, omega/s = 2.5 and 4), which the spectral model puts in TT, TR and TU (regime
+    scan of studies/accuracy_cost.py: at S = 30 the spectral model trembles for 1.13 <= Lambda <= 1.7,
+    where LTV has a psi < 0 fixed point up to its Hopf line at 1.41 and trembles only up to ~1.5).
+    """
+    d = {
+        "name": "default: TT -> TR -> TU",
+        "vesicle": {"radius_um": 10.0, "excess_area": 0.64, "viscosity_contrast": 1.0, "bending_rigidity_kT": 25.0},
+        "medium": {"viscosity_mPa_s": 10.0, "temperature_K": 295.0},
+        "flow": DEFAULT_FLOWS,
+        "model": {"q_max": 8, "odd_modes": True, "out_of_plane": True, "noise": True},
+        "run": {"ensemble": 2, "seed": 1, "sample_interval_s": 1.0},
+        "output": {"path": "run.nc", "modes": False, "q_obs": 16},
+    }
+    return scene_from_dict(d)
+
+
+DEFAULT_FLOWS = [
+    {"duration_s": 600.0, "S": 30.0, "Lambda": 0.57, "label": "TT"},
+    {"duration_s": 600.0, "S": 30.0, "Lambda": 1.42, "label": "TR"},
+    {"duration_s": 600.0, "S": 30.0, "Lambda": 2.3, "label": "TU"},
+]
+
+
+def with_output(scene: Scene, path: str | None) -> Scene:
+    if path is None:
+        return scene
+    return replace(scene, output=replace(scene.output, path=str(path)))
