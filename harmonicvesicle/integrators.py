@@ -144,7 +144,8 @@ def _shape_deviation(u, ygrid):
 @njit(cache=True)
 def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, constrained, quad, ci, cc, qi, qc, ri,
                     rc, si, sv, area_constant, area0, xi, work):
-    """One exponential-Euler step in place; returns the tension of the step's start.
+    """One exponential-Euler step in place; returns the tension acting in the step (the deterministic
+    Lagrange multiplier plus the Ito part of the constraint force, sigma r0^2/kappa).
 
     constrained=False drops the tension, the projection and the correction (a linear test problem
     when the cubic tables are empty: additive noise, exact OU diagonal, explicit rotation)."""
@@ -198,7 +199,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, const
         u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * xi[i]
     if constrained and not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
         return math.nan
-    return sig
+    return sig_ref
 
 
 @njit(cache=True)
@@ -588,7 +589,7 @@ def drift_jacobian(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, s
             J[i, j] = (a[i] - b[i]) / (2.0 * eps)
 
 
-def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid):
+def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid, t0=0.0):
     """scipy Radau IIA per flow segment with dense output; outputs and segment ends projected on the area."""
     from scipy.integrate import solve_ivp
 
@@ -612,10 +613,12 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
 
     starts = list(flow.starts) + [math.inf]
     t_end = float(t_out[-1])
-    t = 0.0
+    t = float(t0)
     for k in range(len(flow.starts)):
         if t > t_end:
             break
+        if starts[k + 1] <= t:         # segments that ended before t0
+            continue
         seg_end = min(starts[k + 1], t_end)
         args = (float(flow.strain_rate[k]), float(flow.vorticity[k]), problem.strain_coefficient,
                 problem.gamma, *tabs, *ftabs)
@@ -661,11 +664,12 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
 def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.ndarray, *,
                             flow: FlowProtocol | None = None, rtol: float = 1e-8, atol: float = 1e-12,
                             max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION,
-                            method: str = "lawson_dp5"):
+                            method: str = "lawson_dp5", t0: float = 0.0):
     """Adaptive integration of one noise-free trajectory; states at the times t_out.
 
     method: ``lawson_dp5`` (compiled; exact stiff diagonal) or ``radau`` (scipy's implicit Radau IIA
-    with a compiled drift and Jacobian; for stiff off-diagonal couplings). Returns
+    with a compiled drift and Jacobian; for stiff off-diagonal couplings). The state u0 is taken at
+    time t0 (the flow protocol's clock; t_out >= t0). Returns
     (u (len(t_out), n), sigma (len(t_out),), status (code, steps, t), counters (steps, rejected));
     for ``radau`` the counters are (steps, right-hand-side evaluations).
     """
@@ -686,9 +690,9 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     theta, phi = direction_grid()
     ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
     if method == "radau":
-        return _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid)
+        return _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid, t0)
     h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
-    _lawson_run(u, 0.0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
+    _lawson_run(u, t0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
                 problem.gamma, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, rtol, atol,
                 h0, max_steps, ygrid, max_deformation, rec_u, rec_s, status, counters)
     return rec_u, rec_s, status, counters

@@ -1,0 +1,286 @@
+"""The main job: run a scene, observe it as a microscope would, write netCDF.
+
+Stage: orchestration (scene -> truncation key -> kernel -> integrator ->
+observers -> writer). Each stage is called through its public interface only.
+
+Per chunk of ``run.chunk_samples`` samples the ensemble is advanced (the
+stochastic ``exp_euler`` with one random stream per realisation, or the
+deterministic integrator when the scene has no noise), the equatorial section
+of every sampled state is reduced to theta(t) and A_q(t), and the chunk is
+appended to the partial file together with everything needed to continue
+(state, step, random-stream states). At the end the per-segment analysis
+(empirical regime, mean and rms theta, period by Burg's method, mean and
+fluctuation spectra beside the thermal prediction and the exact projection of
+the simulated 3D spectrum) is written and the file is renamed into place.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import ParameterError
+from .integrators import (OK, FlowProtocol, integrate_deterministic, max_stable_step, realization_streams,
+                          simulate_ensemble)
+from .scene import Scene
+from .spectral import problem_from_kernel, sphere_state
+
+
+def kernel_for(key, cache_dir: str | None = None):
+    """The compiled kernel of a truncation key: from the cache, or generated now (needs sympy)."""
+    from codegen.runtime_loader import KernelError, find_kernel
+
+    try:
+        return find_kernel(key, cache_dir)
+    except KernelError:
+        from codegen.emit import emit
+        from codegen.runtime_loader import load_kernel
+
+        return load_kernel(emit(key, cache_dir), key)
+
+
+@dataclass
+class Prepared:
+    scene: Scene
+    kernel: object
+    problem: object
+    flow: FlowProtocol          # in units of 1/t_kappa, times in t_kappa
+    step: float                 # t_kappa
+    record_every: int
+    n_samples: int
+    t_kappa_s: float
+
+
+def prepare(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> Prepared:
+    key = truncation or scene.truncation()
+    kernel = kernel_for(key, cache_dir)
+    problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
+                                  thermal=scene.thermal, excess_area=scene.vesicle.excess_area)
+    tk = scene.t_kappa_s
+    flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
+                                 [s.strain_rate_per_s * tk for s in scene.flow],
+                                 [s.vorticity_per_s * tk for s in scene.flow])
+    dt = scene.run.sample_interval_s / tk
+    if scene.run.step_s is not None:
+        step = scene.run.step_s / tk
+    else:
+        u = sphere_state(problem)
+        h = min(max_stable_step(problem, float(s), float(w), u) for s, w in zip(flow.strain_rate, flow.vorticity))
+        step = dt / math.ceil(dt / h * (1 - 1e-12))
+    record_every = int(round(dt / step))
+    n_samples = int(round(scene.duration_s / scene.run.sample_interval_s))
+    return Prepared(scene, kernel, problem, flow, step, record_every, n_samples, tk)
+
+
+def _observe(prep: Prepared, u: np.ndarray):
+    """theta (n_real, k) and A_q (n_real, k, q_obs + 1) in um of recorded states (NaN where not simulated)."""
+    from .observe import section_observables
+
+    sc = prep.scene
+    ok = np.all(np.isfinite(u), axis=-1)
+    theta = np.full(u.shape[:2], np.nan)
+    amps = np.full(u.shape[:2] + (sc.output.q_obs + 1,), np.nan)
+    if np.any(ok):
+        obs = section_observables(prep.problem.modes, u[ok], sc.vesicle.radius_um, sc.output.q_obs)
+        theta[ok] = obs.theta
+        amps[ok] = obs.amplitudes
+    return theta, amps
+
+
+def _segment_index(prep: Prepared, t_s: np.ndarray) -> np.ndarray:
+    starts = np.array([g["start_s"] for g in prep.scene.segment_groups()])
+    return (np.searchsorted(starts, t_s - 1e-9 * prep.scene.run.sample_interval_s, side="right") - 1).astype(np.int32)
+
+
+def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cache_dir: str | None = None,
+              overwrite: bool = True, truncation=None, stop_after_chunks: int | None = None) -> Path:
+    """Run a scene to its netCDF file; returns the path of the finished file.
+
+    ``resume`` continues an interrupted run from its partial file; ``stop_after_chunks`` stops (leaving
+    the partial file) after that many chunks, for tests of interruption.
+    """
+    from .writer import RunWriter
+
+    prep = prepare(scene, truncation=truncation, cache_dir=cache_dir)
+    sc = scene
+    P = prep.problem
+    n_real = sc.run.ensemble if sc.model.noise else 1
+    path = Path(sc.output.path)
+    segs = sc.segment_groups()
+    attrs = {
+        "title": f"harmonicvesicle run: {sc.name or path.stem}",
+        "scene": sc.to_json(),
+        "harmonicvesicle_version": __version__,
+        "kernel": os.path.basename(prep.kernel.path),
+        "kernel_inputs": str(prep.kernel.inputs),
+        "integrator": "exp_euler" if sc.model.noise else "lawson_dp5",
+        "step_s": prep.step * prep.t_kappa_s,
+        "t_kappa_s": prep.t_kappa_s,
+        "tau_s": segs[0].get("S", 0.0) * 0.0 + _tau_s(sc),
+        "n_modes": P.n_modes,
+        "source": "harmonicvesicle run",
+    }
+    if resume:
+        writer, state = RunWriter.resume(path)
+        U = np.array(state.u, dtype=np.float64)
+        streams = [np.random.default_rng() for _ in range(n_real)]
+        for g, st in zip(streams, state.rng_states):
+            g.bit_generator.state = st
+        done = int(state.step) // prep.record_every
+        status = np.array(state.status, dtype=float)
+    else:
+        writer = RunWriter.create(path, n_realizations=n_real, mode_lm=P.modes, q_obs=sc.output.q_obs,
+                                  write_modes=sc.output.modes, segments=segs, attrs=attrs,
+                                  r0_um=sc.vesicle.radius_um, overwrite=overwrite)
+        U = np.repeat(sphere_state(P)[None], n_real, axis=0)
+        streams = realization_streams(sc.run.seed, n_real)
+        done = 0
+        status = np.zeros((n_real, 3))
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=prep.n_samples, initial=done, unit="sample", desc="run")
+        except ImportError:
+            bar = None
+    chunks = 0
+    dt = sc.run.sample_interval_s / prep.t_kappa_s
+    try:
+        while done < prep.n_samples:
+            k = min(sc.run.chunk_samples, prep.n_samples - done)
+            t0 = done * dt
+            if sc.model.noise:
+                r = simulate_ensemble(P, U, t_end=k * dt, step=prep.step, record_every=prep.record_every,
+                                      flow=prep.flow, streams=streams, max_deformation=sc.run.max_deformation,
+                                      t0=t0)
+                u_rec, sig = r.u, r.sigma
+                for e in range(n_real):
+                    if r.status[e, 0] != OK and status[e, 0] == OK:
+                        status[e] = r.status[e]
+                        status[e, 1] += done * prep.record_every - 0
+                U = np.where(np.isfinite(u_rec[:, -1]), u_rec[:, -1], U)
+            else:
+                t_out = t0 + dt * (np.arange(k) + 1)
+                uu, ss, st, _ = integrate_deterministic(P, U[0], np.concatenate([[t0], t_out]), flow=prep.flow,
+                                                        max_deformation=sc.run.max_deformation,
+                                                        method="radau" if sc.model.q_max >= 8 else "lawson_dp5",
+                                                        t0=t0)
+                u_rec, sig = uu[None, 1:], ss[None, 1:]
+                if st[0] != OK and status[0, 0] == OK:
+                    status[0] = st
+                if np.all(np.isfinite(uu[-1])):
+                    U = uu[-1][None].copy()
+            theta, amps = _observe(prep, u_rec)
+            t_s = (t0 + dt * (np.arange(k) + 1)) * prep.t_kappa_s
+            done += k
+            writer.append(t_s, theta, amps, sig, _segment_index(prep, t_s), u_rec if sc.output.modes else None,
+                          step=done * prep.record_every, u=U, rng_states=[g.bit_generator.state for g in streams],
+                          status=status)
+            if bar:
+                bar.update(k)
+            chunks += 1
+            if np.all(status[:, 0] != OK):
+                break
+            if stop_after_chunks is not None and chunks >= stop_after_chunks and done < prep.n_samples:
+                writer.close()
+                return Path(str(path) + ".part")
+        summary = analyse(prep, writer.read_records(), status)
+        return writer.finish(summary)
+    finally:
+        if bar:
+            bar.close()
+
+
+def _tau_s(sc: Scene) -> float:
+    """tau = S Lambda/(2 omega) = 7 sqrt(pi) (23 lambda + 32) eta r0^3/(72 sqrt(10) kappa sqrt(Delta)), in s."""
+    lam = sc.vesicle.viscosity_contrast
+    return 7 * math.sqrt(math.pi) * (23 * lam + 32) * sc.t_kappa_s / (72 * math.sqrt(10) *
+                                                                       math.sqrt(sc.vesicle.excess_area))
+
+
+def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
+    """Per-segment statistics of the recorded observables: (dims, values, attrs) per variable."""
+    from .observe import equilibrium_section_spectrum, oscillation_period, regime_from_inclination, thermal_spectrum
+
+    sc = prep.scene
+    segs = sc.segment_groups()
+    t = rec["time"]
+    theta = rec["theta"]           # (n_real, n_t)
+    A = rec["A"]                   # (n_real, n_t, nq)
+    tension = rec["tension"]
+    n_real = theta.shape[0]
+    nq = A.shape[2]
+    q = np.arange(nq)
+    n_seg = len(segs)
+    regime = np.full((n_real, n_seg), -1, dtype=np.int32)
+    th_mean = np.full((n_real, n_seg), np.nan)
+    th_rms = np.full((n_real, n_seg), np.nan)
+    period = np.full((n_real, n_seg), np.nan)
+    sig_mean = np.full(n_seg, np.nan)
+    A_mean = np.full((n_seg, nq), np.nan)
+    A_fluct = np.full((n_seg, nq), np.nan)
+    eps = np.full((n_seg, nq), np.nan)
+    proj = np.full((n_seg, nq), np.nan)
+    dt = sc.run.sample_interval_s
+    kT_over_kappa = 1.0 / sc.vesicle.bending_rigidity_kT
+    r0 = sc.vesicle.radius_um
+    for j, g in enumerate(segs):
+        skip = g["start_s"] + sc.run.analysis_skip_fraction * (g["end_s"] - g["start_s"])
+        sel = (t > skip + 1e-9) & (t <= g["end_s"] + 1e-9)
+        if sel.sum() < 4:
+            continue
+        for e in range(n_real):
+            th = theta[e, sel]
+            if not np.all(np.isfinite(th)):
+                continue
+            regime[e, j] = int(regime_from_inclination(th))
+            th_mean[e, j] = float(np.mean(th))
+            th_rms[e, j] = float(np.std(th))
+            period[e, j] = oscillation_period(A[e, sel, 2], dt, regime[e, j])
+        Aseg = A[:, sel, :]
+        good = np.all(np.isfinite(Aseg), axis=(1, 2))
+        if not np.any(good):
+            continue
+        Aseg = Aseg[good]
+        A_mean[j] = Aseg.mean(axis=(0, 1))
+        A_fluct[j] = ((Aseg - Aseg.mean(axis=1, keepdims=True)) ** 2).mean(axis=(0, 1))
+        sig_mean[j] = float(np.nanmean(tension[good][:, sel]))
+        if sc.model.noise:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                eps[j, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, sig_mean[j])
+                proj[j] = equilibrium_section_spectrum(prep.problem.modes, r0, kT_over_kappa, 1.0, sig_mean[j],
+                                                       nq - 1)
+    flags = {"flag_values": np.array([-1, 0, 1, 2], dtype=np.int32), "flag_meanings": "undetermined TT TR TU"}
+    out = {
+        "regime": (("realization", "segment"), regime,
+                   {"long_name": "regime by the experiments' rule on theta over the segment (after "
+                                 f"{sc.run.analysis_skip_fraction:g} of it): rms > pi/5 TU, else mean > rms TT, else TR",
+                    "units": "1", **flags}),
+        "theta_mean": (("realization", "segment"), th_mean, {"long_name": "mean inclination theta", "units": "rad"}),
+        "theta_rms": (("realization", "segment"), th_rms,
+                      {"long_name": "rms deviation of theta from its mean", "units": "rad"}),
+        "period": (("realization", "segment"), period,
+                   {"long_name": "oscillation period: Burg spectrum of A_2 (halved frequency in TU)", "units": "s"}),
+        "tension_mean": (("segment",), sig_mean, {"long_name": "mean tension sigma r0^2/kappa", "units": "1"}),
+        "A_mean": (("segment", "q"), A_mean, {"long_name": "mean contour harmonic <A_q>", "units": "um"}),
+        "A_fluctuation": (("segment", "q"), A_fluct,
+                          {"long_name": "fluctuation spectrum <(A_q - <A_q>)^2>", "units": "um2"}),
+        "eps_thermal": (("segment", "q"), eps,
+                        {"long_name": "thermal prediction r0^2 kT/(kappa (q-1)(q+2)[q(q+1) + sigma r0^2/kappa]) with "
+                                      "the segment's mean tension", "units": "um2"}),
+        "realization_status": (("realization",), status[:, 0].astype(np.int32),
+                               {"long_name": "0 ok, 1 left the small-deformation regime, 2 non-finite, "
+                                             "4 constraint failed", "units": "1"}),
+    }
+    out["eps_projected"] = (("segment", "q"), proj,
+                            {"long_name": "the thermal 3D spectrum kT/(kappa (l-1)(l+2)[l(l+1) + sigma r0^2/kappa]) "
+                                          "of the truncation projected exactly onto the section: <|r_q|^2> about the "
+                                          "centroid, with the segment's mean tension", "units": "um2"})
+    return out
