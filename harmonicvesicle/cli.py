@@ -1,4 +1,4 @@
-"""Command line: ``harmonicvesicle sweep ...`` (and ``harmonicvesicle codegen ...``).
+"""Command line: ``harmonicvesicle run | report | sweep | codegen``.
 
 Stage: front end. Parses arguments, validates everything before computing,
 and reports errors as one line naming the field (exit status 2).
@@ -48,6 +48,41 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_run(args) -> int:
+    from .run import run_scene
+    from .scene import default_scene, load_scene, with_output
+    from .sweep import check_writable
+
+    scene = load_scene(args.scene) if args.scene else default_scene()
+    scene = with_output(scene, args.output)
+    out = check_writable(scene.output.path, "-o" if args.output else "output.path")
+    if not args.resume and out.exists() and not args.overwrite:
+        raise ParameterError("-o", str(out), None,
+                             f"{out} exists; pass --overwrite to replace it (or --resume to continue a partial run)")
+    print(f"run: {scene.name or (args.scene or 'scene')}: {len(scene.flow)} flow segment(s), "
+          f"{scene.duration_s:g} s, q_max = {scene.model.q_max}, noise = {scene.model.noise}, "
+          f"{scene.run.ensemble if scene.model.noise else 1} realisation(s) -> {out}", flush=True)
+    t0 = time.perf_counter()
+    path = run_scene(scene, resume=args.resume, progress=not args.quiet, overwrite=True)
+    print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from pathlib import Path
+
+    from .report import write_report
+
+    p = Path(args.run_file)
+    if not p.exists():
+        raise ParameterError("run_file", str(p), None, f"no such file: {p}")
+    files = write_report(p, args.out)
+    for f in files:
+        print(f"wrote {f}")
+    print(files[-1].read_text(), end="")
+    return 0
+
+
 def _cmd_codegen(argv) -> int:
     try:
         from codegen.__main__ import main as codegen_main
@@ -73,6 +108,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dask.distributed scheduler address (e.g. tcp://host:8786); default: local pool")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)
+    r = sub.add_parser("run", help="run a scene (default: TT -> TR -> TU with noise) and write netCDF")
+    r.add_argument("scene", nargs="?", help="scene file (TOML); without it the documented default scene runs")
+    r.add_argument("-o", "--output", help="output netCDF file (overrides output.path of the scene)")
+    r.add_argument("--resume", action="store_true", help="continue an interrupted run from its partial file")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
+    rp = sub.add_parser("report", help="figures and a text summary of a run file")
+    rp.add_argument("run_file")
+    rp.add_argument("--out", help="output directory (default: RUNFILE_report next to the file)")
+    rp.set_defaults(func=_cmd_report)
     sub.add_parser("codegen", help="generate a spectral-model truncation (see: harmonicvesicle codegen --help)",
                    add_help=False)
     return p
