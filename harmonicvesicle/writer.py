@@ -1,0 +1,894 @@
+"""Writer stage: the netCDF output of a run, appended in chunks, crash-safe and resumable.
+
+The run loop creates a :class:`RunWriter`, appends chunks of observables
+(``theta``, ``A``, ``tension``, the flow segment of each record and, when
+asked, the raw mode amplitudes) as the run goes on, and finally calls
+:meth:`RunWriter.finish` with the per-segment analysis. This module knows
+nothing of the integrator or the observers; it only stores arrays.
+
+On-disk design
+--------------
+* While the run goes on the data live in a *partial file* ``PATH.part`` in the
+  classic netCDF3 64-bit-offset format (``NETCDF3_64BIT_OFFSET``). Its header
+  is written once, at creation, and never grows: the record data are appended
+  along the unlimited ``time`` dimension, and after each chunk the library
+  flushes them and rewrites the record count (4 bytes at offset 4) in place.
+  A process killed at any moment (SIGKILL included) therefore leaves a file
+  whose header and previously flushed records are intact; unlike HDF5 there is
+  no B-tree or free-space metadata that a kill can leave half updated.
+* The resume state (step, time, the state ``u``, the status of every
+  realisation and the ``bit_generator.state`` of every realisation's RNG as
+  JSON text, which keeps the 128-bit PCG64 words exact) is stored in fixed-size
+  *non-record* variables with two slots, written alternately and each guarded
+  by a CRC-32. Each slot records how many records and how many file bytes it
+  covers. One append is: write the records, sync (and fsync); write the other
+  slot, sync (and fsync). A kill during the records leaves the previous slot
+  valid; a kill during the slot write leaves a slot whose CRC fails, and the
+  other slot is used. :meth:`RunWriter.resume` takes the newest valid slot and
+  cuts the file back to it (record count in the header and the file length),
+  so continuing gives the same content as an uninterrupted run.
+* :meth:`RunWriter.finish` writes a fresh, tidy final file ``PATH.tmp``
+  (netCDF4/HDF5 with compression by default, dimensions ordered
+  ``(realization, time, ...)``, the internal resume variables dropped, the
+  summary variables added, ``complete = 1``), fsyncs it and renames it to
+  ``PATH`` (atomic on POSIX), then removes the partial file. A crash while
+  finishing leaves the partial file untouched, so the run can be resumed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import os
+import struct
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import netCDF4
+import numpy as np
+
+from .errors import ParameterError
+
+__all__ = ["RunWriter", "ResumeState", "WriterError", "NothingToResumeError", "AlreadyCompleteError",
+           "CorruptPartialFileError", "partial_path", "PARTIAL_SUFFIX", "TEMPORARY_SUFFIX"]
+
+PARTIAL_SUFFIX = ".part"
+TEMPORARY_SUFFIX = ".tmp"
+WRITER_FORMAT_VERSION = 1
+PARTIAL_FORMAT = "NETCDF3_64BIT_OFFSET"
+FINAL_FORMATS = ("NETCDF4", "NETCDF3_64BIT_OFFSET")
+SUMMARY_DIMS = ("realization", "segment", "q")
+SEGMENT_KEYS = ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")
+RESERVED_ATTRS = ("Conventions", "complete", "status", "r0_um", "harmonicvesicle_writer_format",
+                  "harmonicvesicle_writer_final_format", "harmonicvesicle_writer_complevel")
+N_STATUS_FIELDS = 3
+# resume_scalars columns
+_GEN, _NREC, _STEP, _TIME, _SIZE = range(5)
+_N_SCALARS = 5
+_INT32_MIN, _INT32_MAX = -2 ** 31, 2 ** 31 - 1
+_COPY_BLOCK_ELEMENTS = 1 << 21  # values copied per block when writing the final file
+
+
+class WriterError(RuntimeError):
+    """The output file cannot be created, appended to, resumed or finished; the message names the path."""
+
+
+class NothingToResumeError(WriterError):
+    """There is no partial file to resume, or it holds no completed chunk yet (start the run afresh)."""
+
+
+class AlreadyCompleteError(WriterError):
+    """The run's output file is complete already; there is nothing to resume."""
+
+
+class CorruptPartialFileError(WriterError):
+    """The partial file cannot be read or is not a partial file of this writer."""
+
+
+@dataclass(frozen=True)
+class ResumeState:
+    """Where an interrupted run stands: the state at its last completely stored chunk.
+
+    ``u`` is (n_realizations, n_modes), ``status`` (n_realizations, 3) and
+    ``rng_states`` one ``bit_generator.state`` dict per realisation (assign it
+    to ``Generator.bit_generator.state``). ``n_records`` is the number of
+    time records kept in the file.
+    """
+
+    step: int
+    time_s: float
+    u: np.ndarray
+    rng_states: list
+    status: np.ndarray
+    n_records: int
+
+
+def partial_path(path) -> Path:
+    """The partial file of the run whose final output is ``path``."""
+    path = Path(path)
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def _temporary_path(path) -> Path:
+    path = Path(path)
+    return path.with_name(path.name + TEMPORARY_SUFFIX)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# small helpers
+
+
+def _fsync_directory(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _encode_json_value(obj):
+    """bit_generator.state (nested dicts, Python/NumPy ints, arrays) -> JSON-able, exactly."""
+    if isinstance(obj, dict):
+        out = {}
+        for key, value in obj.items():
+            if not isinstance(key, str):
+                raise TypeError(f"state dict keys must be str, got {key!r}")
+            out[key] = _encode_json_value(value)
+        return out
+    if isinstance(obj, np.ndarray):
+        return {"__ndarray__": obj.tolist(), "dtype": obj.dtype.str, "shape": list(obj.shape)}
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, numbers.Integral):
+        return int(obj)
+    if isinstance(obj, numbers.Real):
+        value = float(obj)
+        if not math.isfinite(value):
+            raise TypeError(f"non-finite float {value!r} in a state dict")
+        return value
+    if isinstance(obj, (str, type(None))):
+        return obj
+    if isinstance(obj, (list, tuple)):
+        return [_encode_json_value(v) for v in obj]
+    raise TypeError(f"cannot store a value of type {type(obj).__name__} in a state dict")
+
+
+def _decode_json_value(obj):
+    if isinstance(obj, dict):
+        if "__ndarray__" in obj:
+            return np.array(obj["__ndarray__"], dtype=np.dtype(obj["dtype"])).reshape(obj["shape"])
+        return {key: _decode_json_value(value) for key, value in obj.items()}
+    if isinstance(obj, list):
+        return [_decode_json_value(v) for v in obj]
+    return obj
+
+
+def _crc32_int32(*blobs: bytes) -> int:
+    crc = 0
+    for blob in blobs:
+        crc = zlib.crc32(blob, crc)
+    return int(np.array(crc, dtype=np.uint32).view(np.int32))
+
+
+def _slot_crc(scalars: np.ndarray, u: np.ndarray, status: np.ndarray, rng_chars: np.ndarray) -> int:
+    return _crc32_int32(np.ascontiguousarray(scalars, dtype="<f8").tobytes(),
+                        np.ascontiguousarray(u, dtype="<f8").tobytes(),
+                        np.ascontiguousarray(status, dtype="<f8").tobytes(),
+                        np.ascontiguousarray(rng_chars, dtype="S1").tobytes())
+
+
+def _check_attr_value(name: str, value):
+    """Global attribute values: str or numbers (netCDF3 has no 64-bit integers); returns the stored value."""
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, numbers.Integral):
+        value = int(value)
+        if not _INT32_MIN <= value <= _INT32_MAX:
+            raise ParameterError(f"attrs[{name!r}]", value, "integers within 32 bits (netCDF3 has no 64-bit "
+                                 "integers); store larger integers as a string")
+        return np.int32(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    raise ParameterError(f"attrs[{name!r}]", value, "a str or a number; store nested parameters as a JSON "
+                         "string (json.dumps)")
+
+
+def _as_float_array(name: str, value, shape) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, type(value).__name__, f"a float array of shape {shape}") from exc
+    if arr.shape != tuple(shape):
+        raise ParameterError(name, f"array of shape {arr.shape}", f"shape {tuple(shape)}")
+    return arr
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# the writer
+
+
+class RunWriter:
+    """Chunked, crash-safe, resumable netCDF output of one run (see the module docstring for the design).
+
+    Use :meth:`create` for a new run and :meth:`resume` for an interrupted one;
+    never call the constructor directly.
+    """
+
+    def __init__(self, *, path: Path, nc: netCDF4.Dataset, fd: int, n_records: int, generation: int,
+                 last_time_s: float, last_step: int, fsync: bool):
+        self.path = Path(path)
+        self.partial_path = partial_path(self.path)
+        self._nc = nc
+        self._fd = fd
+        self._n_records = n_records
+        self._generation = generation
+        self._last_time_s = last_time_s
+        self._last_step = last_step
+        self._fsync = fsync
+        self._broken = False
+        self._closed = False
+        self.n_realizations = len(nc.dimensions["realization"])
+        self.q_obs = len(nc.dimensions["q"]) - 1
+        self.n_modes = len(nc.dimensions["resume_mode"])
+        self.n_segments = len(nc.dimensions["segment"])
+        self.write_modes = "mode" in nc.dimensions
+        self.rng_state_chars = len(nc.dimensions["rng_state_char"])
+        self.final_format = str(nc.getncattr("harmonicvesicle_writer_final_format"))
+        self.complevel = int(nc.getncattr("harmonicvesicle_writer_complevel"))
+
+    # ------------------------------------------------------------------------------------------------ creation
+    @classmethod
+    def create(cls, path, *, n_realizations: int, mode_lm, q_obs: int, write_modes: bool, segments: list,
+               attrs: dict, r0_um: float, overwrite: bool = False, rng_state_chars: int = 1024,
+               fsync: bool = True, final_format: str = "NETCDF4", complevel: int = 4,
+               A_units: str = "um") -> "RunWriter":
+        """Create the partial file ``path + '.part'`` of a new run, with every dimension, variable and attribute.
+
+        Parameters beyond the run loop's interface: ``overwrite`` replaces an
+        existing output (the old final file stays in place until the new one is
+        finished) or a stale partial file; ``rng_state_chars`` is the space per
+        realisation for the JSON of its ``bit_generator.state`` (PCG64, SFC64 and
+        Philox need < 400; MT19937 needs about 7000); ``fsync`` also forces each
+        chunk to the disk (survives power loss, not only a killed process);
+        ``final_format`` and ``complevel`` choose the final file's format and
+        zlib level (NETCDF4 only); ``A_units`` is the unit of A ("um" or "1" for
+        units of r0).
+
+        Raises :class:`~harmonicvesicle.errors.ParameterError` for bad values and
+        :class:`WriterError` for a bad path, before anything is written.
+        """
+        path = Path(path)
+        n_real, lm, q_obs, seg_table, stored_attrs, r0_um = cls._validate_create(
+            n_realizations, mode_lm, q_obs, segments, attrs, r0_um)
+        if int(rng_state_chars) < 64:
+            raise ParameterError("rng_state_chars", rng_state_chars, ">= 64")
+        if final_format not in FINAL_FORMATS:
+            raise ParameterError("final_format", final_format, " or ".join(FINAL_FORMATS))
+        if not (isinstance(complevel, numbers.Integral) and 0 <= complevel <= 9):
+            raise ParameterError("complevel", complevel, "an integer 0..9")
+        if A_units not in ("um", "1"):
+            raise ParameterError("A_units", A_units, '"um" (micrometres) or "1" (units of r0)')
+        part = cls._check_paths_for_create(path, overwrite)
+
+        nc = None
+        fd = None
+        try:
+            if overwrite and part.exists():
+                part.unlink()
+            nc = netCDF4.Dataset(part, "w", format=PARTIAL_FORMAT, clobber=False)
+            cls._define(nc, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=bool(write_modes),
+                        seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um, rng_state_chars=int(rng_state_chars),
+                        final_format=final_format, complevel=int(complevel), A_units=A_units)
+            nc.sync()
+            fd = os.open(part, os.O_RDONLY)
+            if fsync:
+                os.fsync(fd)
+                _fsync_directory(part.parent)
+        except BaseException as exc:
+            if nc is not None:
+                try:
+                    nc.close()
+                except Exception:
+                    pass
+            if fd is not None:
+                os.close(fd)
+            try:
+                part.unlink()
+            except OSError:
+                pass
+            if isinstance(exc, (ParameterError, KeyboardInterrupt, SystemExit)):
+                raise
+            raise WriterError(f"cannot create the partial output file {str(part)!r}: {exc}") from exc
+        return cls(path=path, nc=nc, fd=fd, n_records=0, generation=0, last_time_s=-math.inf, last_step=0,
+                   fsync=fsync)
+
+    @staticmethod
+    def _validate_create(n_realizations, mode_lm, q_obs, segments, attrs, r0_um):
+        if not isinstance(n_realizations, numbers.Integral) or isinstance(n_realizations, bool) \
+                or n_realizations < 1:
+            raise ParameterError("n_realizations", n_realizations, "an integer >= 1")
+        lm = np.asarray(mode_lm)
+        if lm.ndim != 2 or lm.shape[1] != 2 or lm.shape[0] < 1 or not np.issubdtype(lm.dtype, np.integer):
+            raise ParameterError("mode_lm", f"array of shape {lm.shape} and dtype {lm.dtype}",
+                                 "an integer array of shape (n_modes >= 1, 2) holding (l, m)")
+        if np.any(lm[:, 0] < 0) or np.any(np.abs(lm[:, 1]) > lm[:, 0]):
+            bad = lm[(lm[:, 0] < 0) | (np.abs(lm[:, 1]) > lm[:, 0])][0]
+            raise ParameterError("mode_lm", tuple(int(v) for v in bad), "l >= 0 and -l <= m <= l")
+        if len({(int(a), int(b)) for a, b in lm}) != len(lm):
+            raise ParameterError("mode_lm", "repeated (l, m)", "each (l, m) once")
+        if not isinstance(q_obs, numbers.Integral) or isinstance(q_obs, bool) or q_obs < 0:
+            raise ParameterError("q_obs", q_obs, "an integer >= 0")
+        if not isinstance(segments, (list, tuple)) or len(segments) < 1:
+            raise ParameterError("segments", segments, "a non-empty list of dicts with keys " + ", ".join(SEGMENT_KEYS))
+        seg_table = np.empty((len(segments), len(SEGMENT_KEYS)))
+        for i, seg in enumerate(segments):
+            if not isinstance(seg, dict):
+                raise ParameterError(f"segments[{i}]", seg, "a dict with keys " + ", ".join(SEGMENT_KEYS))
+            missing = [k for k in SEGMENT_KEYS if k not in seg]
+            unknown = [k for k in seg if k not in SEGMENT_KEYS]
+            if missing:
+                raise ParameterError(f"segments[{i}].{missing[0]}", None, "a finite number (field is missing)")
+            if unknown:
+                raise ParameterError(f"segments[{i}].{unknown[0]}", seg[unknown[0]],
+                                     "only the keys " + ", ".join(SEGMENT_KEYS))
+            for j, key in enumerate(SEGMENT_KEYS):
+                value = seg[key]
+                if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+                    raise ParameterError(f"segments[{i}].{key}", value, "a finite number")
+                seg_table[i, j] = float(value)
+            if not seg_table[i, 1] > seg_table[i, 0]:
+                raise ParameterError(f"segments[{i}].end_s", seg_table[i, 1], f"> start_s = {seg_table[i, 0]!r}")
+        if not isinstance(attrs, dict):
+            raise ParameterError("attrs", attrs, "a dict of str or number values")
+        stored_attrs = {}
+        for name, value in attrs.items():
+            if not isinstance(name, str) or not name or name.startswith("_"):
+                raise ParameterError("attrs", name, "attribute names are non-empty str not starting with '_'")
+            if name in RESERVED_ATTRS:
+                raise ParameterError(f"attrs[{name!r}]", value, "any name except " + ", ".join(RESERVED_ATTRS)
+                                     + " (set by the writer)")
+            stored_attrs[name] = _check_attr_value(name, value)
+        if isinstance(r0_um, bool) or not isinstance(r0_um, numbers.Real) or not (math.isfinite(r0_um) and r0_um > 0):
+            raise ParameterError("r0_um", r0_um, "a finite number > 0")
+        return int(n_realizations), lm.astype(np.int32), int(q_obs), seg_table, stored_attrs, float(r0_um)
+
+    @staticmethod
+    def _check_paths_for_create(path: Path, overwrite: bool) -> Path:
+        part = partial_path(path)
+        parent = path.parent if str(path.parent) else Path(".")
+        if path.name in ("", ".", ".."):
+            raise WriterError(f"output path {str(path)!r} does not name a file")
+        if not parent.exists():
+            raise WriterError(f"cannot write the output file {str(path)!r}: directory {str(parent)!r} does not exist")
+        if not parent.is_dir():
+            raise WriterError(f"cannot write the output file {str(path)!r}: {str(parent)!r} is not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise WriterError(f"cannot write the output file {str(path)!r}: directory {str(parent)!r} is not writable")
+        for p in (path, part):
+            if p.is_dir():
+                raise WriterError(f"cannot write the output file {str(path)!r}: {str(p)!r} is a directory")
+        if path.exists() and not overwrite:
+            what = "a complete run" if _is_complete_output(path) else "a file"
+            raise WriterError(f"output file {str(path)!r} exists already ({what}); choose another path or pass "
+                              "overwrite=True")
+        if part.exists() and not overwrite:
+            raise WriterError(f"partial file {str(part)!r} of an interrupted run exists; resume it or pass "
+                              "overwrite=True to start afresh")
+        return part
+
+    @staticmethod
+    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um, rng_state_chars, final_format,
+                complevel, A_units):
+        n_modes = lm.shape[0]
+        n_seg = seg_table.shape[0]
+        nc.set_fill_on()
+        # global attributes: written once, never changed while the file is partial (the header must not grow)
+        nc.setncattr("Conventions", "CF-1.10")
+        if "title" not in attrs:
+            nc.setncattr("title", "harmonicvesicle run: observables of the equatorial contour")
+        nc.setncattr("complete", np.int32(0))
+        nc.setncattr("status", "incomplete: run in progress or interrupted (resume it to finish the file)")
+        nc.setncattr("r0_um", r0_um)
+        nc.setncattr("harmonicvesicle_writer_format", np.int32(WRITER_FORMAT_VERSION))
+        for name, value in attrs.items():
+            nc.setncattr(name, value)
+        nc.setncattr("harmonicvesicle_writer_final_format", final_format)
+        nc.setncattr("harmonicvesicle_writer_complevel", np.int32(complevel))
+
+        nc.createDimension("time", None)
+        nc.createDimension("realization", n_real)
+        nc.createDimension("q", q_obs + 1)
+        if write_modes:
+            nc.createDimension("mode", n_modes)
+        nc.createDimension("segment", n_seg)
+        nc.createDimension("resume_slot", 2)
+        nc.createDimension("resume_scalar", _N_SCALARS)
+        nc.createDimension("resume_mode", n_modes)
+        nc.createDimension("status_field", N_STATUS_FIELDS)
+        nc.createDimension("rng_state_char", rng_state_chars)
+
+        def var(name, dtype, dims, units, long_name, fill=None, **more):
+            v = nc.createVariable(name, dtype, dims, fill_value=fill)
+            v.setncattr("units", units)
+            v.setncattr("long_name", long_name)
+            for key, value in more.items():
+                v.setncattr(key, value)
+            return v
+
+        nan = np.float64(np.nan)
+        var("time", "f8", ("time",), "s", "time since the start of the run", standard_name="time", axis="T")
+        var("realization", "i4", ("realization",), "1", "index of the realisation in the ensemble")[:] = \
+            np.arange(n_real, dtype=np.int32)
+        var("q", "i4", ("q",), "1", "azimuthal wavenumber of the equatorial contour")[:] = \
+            np.arange(q_obs + 1, dtype=np.int32)
+        var("segment", "i4", ("segment",), "1", "index of the flow segment")[:] = np.arange(n_seg, dtype=np.int32)
+        seg_meta = {"start_s": ("s", "start time of the flow segment"),
+                    "end_s": ("s", "end time of the flow segment"),
+                    "strain_rate_per_s": ("s-1", "strain rate of the planar linear flow"),
+                    "vorticity_per_s": ("s-1", "vorticity of the planar linear flow"),
+                    "S": ("1", "dimensionless strain rate S of the flow segment"),
+                    "Lambda": ("1", "dimensionless Lambda (vorticity over strain, viscosity contrast and "
+                                    "excess area combined) of the flow segment")}
+        for j, key in enumerate(SEGMENT_KEYS):
+            units, long_name = seg_meta[key]
+            var(f"segment_{key}", "f8", ("segment",), units, long_name)[:] = seg_table[:, j]
+        if write_modes:
+            var("mode", "i4", ("mode",), "1", "index of the spherical-harmonic mode")[:] = \
+                np.arange(n_modes, dtype=np.int32)
+            var("mode_l", "i4", ("mode",), "1", "spherical-harmonic degree l of the mode")[:] = lm[:, 0]
+            var("mode_m", "i4", ("mode",), "1", "spherical-harmonic order m of the real mode")[:] = lm[:, 1]
+
+        # record variables (netCDF3: the unlimited dimension comes first; the final file is (realization, time, ...))
+        var("theta", "f8", ("time", "realization"), "rad",
+            "inclination of the equatorial contour's inertia ellipse from the flow direction", fill=nan,
+            valid_range=np.array([-np.pi / 2, np.pi / 2]))
+        a_comment = ("modulus of the q-th Fourier coefficient of the contour radius measured from the centroid "
+                     "of its area")
+        var("A", "f8", ("time", "realization", "q"), A_units,
+            "Fourier amplitude A_q of the equatorial contour", fill=nan, comment=a_comment
+            + ("" if A_units == "um" else f"; in units of r0 = {r0_um!r} um"))
+        var("tension", "f8", ("time", "realization"), "1",
+            "dimensionless membrane tension sigma r0^2 / kappa", fill=nan)
+        var("flow_segment", "i4", ("time",), "1", "index of the flow segment in force at the record",
+            comment="index into the segment dimension")
+        if write_modes:
+            var("modes", "f8", ("time", "realization", "mode"), "1", "real spherical-harmonic shape amplitude u_lm",
+                fill=nan, coordinates="mode_l mode_m", comment=f"in units of r0 = {r0_um!r} um")
+
+        # resume state: fixed-size, rewritten in place every chunk, two slots each guarded by a CRC-32
+        internal = "internal resume state of the writer (not part of the results; dropped from the final file)"
+        var("resume_scalars", "f8", ("resume_slot", "resume_scalar"), "1", "resume slot: generation, records, "
+            "step, time (s) and file size (bytes) of the stored resume point", fill=nan, comment=internal)
+        var("resume_u", "f8", ("resume_slot", "realization", "resume_mode"), "1",
+            "resume slot: state u at the resume point", comment=internal)
+        var("resume_status", "f8", ("resume_slot", "realization", "status_field"), "1",
+            "resume slot: status of each realisation at the resume point", comment=internal)
+        rng = var("resume_rng", "S1", ("resume_slot", "realization", "rng_state_char"), "1",
+                  "resume slot: JSON of each realisation's numpy bit_generator.state", comment=internal)
+        rng.set_auto_chartostring(False)
+        var("resume_crc", "i4", ("resume_slot",), "1", "resume slot: CRC-32 of the slot's contents",
+            comment=internal)
+
+    # ------------------------------------------------------------------------------------------------ resume
+    @classmethod
+    def resume(cls, path, *, fsync: bool = True) -> tuple["RunWriter", ResumeState]:
+        """Reopen the partial file of an interrupted run at its last completely stored chunk.
+
+        Records written after that point are cut off (header record count and
+        file length), so that continuing from the returned state reproduces an
+        uninterrupted run. Raises :class:`NothingToResumeError` when there is no
+        partial file (or no completed chunk in it), :class:`AlreadyCompleteError`
+        when the run is complete, :class:`CorruptPartialFileError` when the
+        partial file cannot be read.
+        """
+        path = Path(path)
+        part = partial_path(path)
+        if not part.exists():
+            if path.exists() and _is_complete_output(path):
+                raise AlreadyCompleteError(f"output file {str(path)!r} is complete already; nothing to resume")
+            if path.exists():
+                raise NothingToResumeError(f"no partial file {str(part)!r} to resume; {str(path)!r} exists but "
+                                           "is not a complete run of this writer")
+            raise NothingToResumeError(f"no partial file {str(part)!r} to resume (and no output {str(path)!r})")
+        if part.is_dir():
+            raise CorruptPartialFileError(f"partial file {str(part)!r} is a directory")
+        tmp = _temporary_path(path)
+        try:
+            with open(part, "rb") as fh:
+                magic = fh.read(4)
+            if magic != b"CDF\x02":
+                raise CorruptPartialFileError(f"{str(part)!r} is not a netCDF3 64-bit-offset file (magic {magic!r})")
+            nc = netCDF4.Dataset(part, "r")
+        except CorruptPartialFileError:
+            raise
+        except Exception as exc:
+            raise CorruptPartialFileError(f"cannot read the partial file {str(part)!r}: {exc}") from exc
+        try:
+            nc.set_auto_mask(False)
+            if "harmonicvesicle_writer_format" not in nc.ncattrs() or "resume_crc" not in nc.variables:
+                raise CorruptPartialFileError(f"{str(part)!r} is not a partial file of harmonicvesicle.writer")
+            if int(nc.getncattr("complete")) != 0:
+                raise AlreadyCompleteError(f"partial file {str(part)!r} is marked complete; nothing to resume")
+            slot = cls._newest_valid_slot(nc, part)
+            if slot is None:
+                raise NothingToResumeError(f"partial file {str(part)!r} holds no completely stored chunk; start "
+                                           "the run afresh (overwrite=True)")
+            scalars, u, status, rng_chars = slot
+            n_keep = int(scalars[_NREC])
+            size_keep = int(scalars[_SIZE])
+            n_stored = len(nc.dimensions["time"])
+            last_time = float(nc.variables["time"][n_keep - 1]) if n_keep > 0 else -math.inf
+            rng_states = [_decode_json_value(json.loads(bytes(row).rstrip(b"\0").decode("ascii")))
+                          for row in rng_chars]
+        finally:
+            nc.close()
+        size_now = part.stat().st_size
+        if n_stored < n_keep or size_now < size_keep:
+            raise CorruptPartialFileError(f"partial file {str(part)!r} is shorter than its resume point "
+                                          f"({n_stored} < {n_keep} records or {size_now} < {size_keep} bytes)")
+        if n_stored > n_keep or size_now > size_keep:
+            with open(part, "r+b") as fh:
+                fh.seek(4)
+                fh.write(struct.pack(">i", n_keep))  # numrecs of the classic/64-bit-offset formats
+                fh.truncate(size_keep)
+                fh.flush()
+                os.fsync(fh.fileno())
+        if tmp.exists():
+            tmp.unlink()  # a final file left half-written by a crash during finish
+        try:
+            nc = netCDF4.Dataset(part, "a")
+        except Exception as exc:
+            raise CorruptPartialFileError(f"cannot reopen the partial file {str(part)!r}: {exc}") from exc
+        nc.variables["resume_rng"].set_auto_chartostring(False)
+        fd = os.open(part, os.O_RDONLY)
+        writer = cls(path=path, nc=nc, fd=fd, n_records=n_keep, generation=int(scalars[_GEN]),
+                     last_time_s=last_time, last_step=int(scalars[_STEP]), fsync=fsync)
+        state = ResumeState(step=int(scalars[_STEP]), time_s=float(scalars[_TIME]), u=u, rng_states=rng_states,
+                            status=status, n_records=n_keep)
+        return writer, state
+
+    @staticmethod
+    def _newest_valid_slot(nc, part):
+        best = None
+        for s in range(2):
+            scalars = np.asarray(nc.variables["resume_scalars"][s], dtype=np.float64)
+            u = np.asarray(nc.variables["resume_u"][s], dtype=np.float64)
+            status = np.asarray(nc.variables["resume_status"][s], dtype=np.float64)
+            rng_var = nc.variables["resume_rng"]
+            rng_var.set_auto_chartostring(False)
+            rng_chars = np.asarray(rng_var[s], dtype="S1")
+            crc = int(nc.variables["resume_crc"][s])
+            if not np.all(np.isfinite(scalars)) or crc != _slot_crc(scalars, u, status, rng_chars):
+                continue  # never written, or torn by a kill during its write
+            if best is None or scalars[_GEN] > best[0][_GEN]:
+                best = (scalars, u, status, rng_chars)
+        return best
+
+    # ------------------------------------------------------------------------------------------------ append
+    @property
+    def n_records(self) -> int:
+        """Time records stored so far."""
+        return self._n_records
+
+    def append(self, time_s, theta, A, tension, segment, modes=None, *, step: int, u, rng_states, status,
+               state_time_s: float | None = None) -> None:
+        """Append k records along ``time`` and store the resume state; the file is consistent on disk after.
+
+        ``state_time_s`` is the time of the state ``u`` at ``step`` (default:
+        the last record's time). ``modes`` is required when the writer was
+        created with ``write_modes=True`` and ignored otherwise. k = 0 only
+        updates the resume state.
+        """
+        self._check_open()
+        n_real = self.n_realizations
+        time_s = np.asarray(time_s, dtype=np.float64)
+        if time_s.ndim != 1:
+            raise ParameterError("time_s", f"array of shape {time_s.shape}", "a 1-D array of record times")
+        k = time_s.shape[0]
+        if not np.all(np.isfinite(time_s)):
+            raise ParameterError("time_s", time_s, "finite times")
+        if k and (np.any(np.diff(time_s) <= 0) or not time_s[0] > self._last_time_s):
+            raise ParameterError("time_s", time_s, f"strictly increasing and after the last stored time "
+                                 f"{self._last_time_s!r} s")
+        theta = _as_float_array("theta", theta, (n_real, k))
+        A = _as_float_array("A", A, (n_real, k, self.q_obs + 1))
+        tension = _as_float_array("tension", tension, (n_real, k))
+        segment = np.asarray(segment)
+        if segment.shape != (k,) or (k and not np.issubdtype(segment.dtype, np.integer)):
+            raise ParameterError("segment", f"array of shape {segment.shape} and dtype {segment.dtype}",
+                                 f"an integer array of shape ({k},)")
+        if k and (segment.min() < 0 or segment.max() >= self.n_segments):
+            raise ParameterError("segment", segment, f"indices 0..{self.n_segments - 1}")
+        if self.write_modes:
+            if modes is None:
+                raise ParameterError("modes", None, "an array (the writer was created with write_modes=True)")
+            modes = _as_float_array("modes", modes, (n_real, k, self.n_modes))
+        if isinstance(step, bool) or not isinstance(step, numbers.Integral) or step < self._last_step:
+            raise ParameterError("step", step, f"an integer >= the last stored step {self._last_step}")
+        if step > 2 ** 53:
+            raise ParameterError("step", step, "<= 2**53")
+        u = _as_float_array("u", u, (n_real, self.n_modes))
+        status = _as_float_array("status", status, (n_real, N_STATUS_FIELDS))
+        if state_time_s is None:
+            if k == 0:
+                raise ParameterError("state_time_s", None, "a time (required when no records are appended)")
+            state_time_s = float(time_s[-1])
+        state_time_s = float(state_time_s)
+        if not math.isfinite(state_time_s):
+            raise ParameterError("state_time_s", state_time_s, "a finite time")
+        rng_chars = self._encode_rng_states(rng_states)
+
+        nc = self._nc
+        n0 = self._n_records
+        try:
+            if k:
+                sl = slice(n0, n0 + k)
+                nc.variables["time"][sl] = time_s
+                nc.variables["theta"][sl, :] = theta.T
+                nc.variables["A"][sl, :, :] = A.transpose(1, 0, 2)
+                nc.variables["tension"][sl, :] = tension.T
+                nc.variables["flow_segment"][sl] = segment.astype(np.int32)
+                if self.write_modes:
+                    nc.variables["modes"][sl, :, :] = modes.transpose(1, 0, 2)
+                self._sync()  # records (and the header's record count) on disk before the resume point moves
+                self._n_records = n0 + k
+                self._last_time_s = float(time_s[-1])
+            self._store_resume_state(int(step), state_time_s, u, status, rng_chars)
+            self._last_step = int(step)
+        except BaseException as exc:
+            self._broken = True
+            if isinstance(exc, Exception):
+                raise WriterError(f"appending to {str(self.partial_path)!r} failed: {exc}; the file stays at its "
+                                  "last resume point (resume it)") from exc
+            raise
+
+    def _encode_rng_states(self, rng_states) -> np.ndarray:
+        n_real = self.n_realizations
+        if not isinstance(rng_states, (list, tuple)) or len(rng_states) != n_real:
+            raise ParameterError("rng_states", type(rng_states).__name__,
+                                 f"a list of {n_real} bit_generator.state dicts")
+        cap = self.rng_state_chars
+        out = np.zeros((n_real, cap), dtype="S1")
+        for i, st in enumerate(rng_states):
+            if not isinstance(st, dict):
+                raise ParameterError(f"rng_states[{i}]", type(st).__name__, "a bit_generator.state dict")
+            try:
+                text = json.dumps(_encode_json_value(st), separators=(",", ":"), sort_keys=True)
+            except TypeError as exc:
+                raise ParameterError(f"rng_states[{i}]", st, f"a JSON-storable state dict ({exc})") from exc
+            blob = text.encode("ascii")
+            if len(blob) > cap:
+                raise ParameterError(f"rng_states[{i}]", f"{len(blob)} characters of JSON",
+                                     f"at most rng_state_chars = {cap} (pass a larger rng_state_chars to create)")
+            out[i, :len(blob)] = np.frombuffer(blob, dtype="S1")
+        return out
+
+    def _store_resume_state(self, step, time_s, u, status, rng_chars):
+        generation = self._generation + 1
+        s = generation % 2  # the slot not holding the current resume point
+        scalars = np.zeros(_N_SCALARS)
+        scalars[_GEN] = generation
+        scalars[_NREC] = self._n_records
+        scalars[_STEP] = step
+        scalars[_TIME] = time_s
+        scalars[_SIZE] = os.fstat(self._fd).st_size
+        nc = self._nc
+        nc.variables["resume_scalars"][s, :] = scalars
+        nc.variables["resume_u"][s, :, :] = u
+        nc.variables["resume_status"][s, :, :] = status
+        nc.variables["resume_rng"][s, :, :] = rng_chars
+        nc.variables["resume_crc"][s] = np.int32(_slot_crc(scalars, u, status, rng_chars))
+        self._sync()
+        self._generation = generation
+
+    def _sync(self):
+        self._nc.sync()
+        if self._fsync:
+            os.fsync(self._fd)
+
+    # ------------------------------------------------------------------------------------------------ finish
+    def finish(self, summary: dict) -> Path:
+        """Write the final file with the summary variables, mark it complete and make it appear atomically.
+
+        ``summary`` maps variable names to ``(dims, values, attrs)`` with dims
+        among realization, segment, q and attrs holding at least ``units`` and
+        ``long_name``. The partial file is removed; returns the final path.
+        """
+        self._check_open()
+        summary = self._validate_summary(summary)
+        if self._n_records < 1:
+            raise WriterError(f"cannot finish {str(self.path)!r}: no records were appended")
+        tmp = _temporary_path(self.path)
+        if tmp.is_dir():
+            raise WriterError(f"cannot finish {str(self.path)!r}: {str(tmp)!r} is a directory")
+        if self.path.is_dir():
+            raise WriterError(f"cannot finish {str(self.path)!r}: it is a directory")
+        try:
+            if tmp.exists():
+                tmp.unlink()
+            self._write_final(tmp, summary)
+            os.replace(tmp, self.path)
+            _fsync_directory(self.path.parent)
+        except BaseException as exc:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            if isinstance(exc, Exception):
+                raise WriterError(f"finishing {str(self.path)!r} failed: {exc}; the partial file "
+                                  f"{str(self.partial_path)!r} is kept (resume it)") from exc
+            raise
+        self._close_handles()
+        try:
+            self.partial_path.unlink()
+        except OSError:
+            pass
+        _fsync_directory(self.path.parent)
+        return self.path
+
+    def _validate_summary(self, summary):
+        if not isinstance(summary, dict):
+            raise ParameterError("summary", type(summary).__name__, "a dict name -> (dims, values, attrs)")
+        sizes = {"realization": self.n_realizations, "segment": self.n_segments, "q": self.q_obs + 1}
+        out = {}
+        for name, item in summary.items():
+            field = f"summary[{name!r}]"
+            if not isinstance(name, str) or not name or name.startswith("_") or name in self._nc.variables \
+                    or name in self._nc.dimensions:
+                raise ParameterError(field, name, "a new variable name (not an existing variable or dimension, "
+                                     "not starting with '_')")
+            if not (isinstance(item, tuple) and len(item) == 3):
+                raise ParameterError(field, type(item).__name__, "a tuple (dims, values, attrs)")
+            dims, values, attrs = item
+            dims = (dims,) if isinstance(dims, str) else tuple(dims)
+            if any(d not in SUMMARY_DIMS for d in dims) or len(set(dims)) != len(dims):
+                raise ParameterError(f"{field} dims", dims, "distinct names among " + ", ".join(SUMMARY_DIMS))
+            values = np.asarray(values)
+            shape = tuple(sizes[d] for d in dims)
+            if values.shape != shape:
+                raise ParameterError(f"{field} values", f"array of shape {values.shape}",
+                                     f"shape {shape} for dims {dims}")
+            if values.dtype.kind == "O":
+                if not all(isinstance(v, str) for v in values.ravel()):
+                    raise ParameterError(f"{field} values", values.dtype, "numbers, booleans or strings")
+                values = values.astype(str)
+            if values.dtype.kind not in "biufU":
+                raise ParameterError(f"{field} values", values.dtype, "numbers, booleans or strings")
+            if values.dtype.kind in "iu" and values.size and (values.min() < _INT32_MIN or values.max() > _INT32_MAX) \
+                    and self.final_format != "NETCDF4":
+                raise ParameterError(f"{field} values", "integers beyond 32 bits", "32-bit integers in netCDF3")
+            if not isinstance(attrs, dict) or not isinstance(attrs.get("units"), str) \
+                    or not isinstance(attrs.get("long_name"), str):
+                raise ParameterError(f"{field} attrs", attrs, "a dict with str 'units' and 'long_name'")
+            checked = {}
+            for key, value in attrs.items():
+                if key == "_FillValue":
+                    raise ParameterError(f"{field} attrs", key, "attributes other than _FillValue")
+                checked[key] = _check_attr_value(f"{name}.{key}", value)
+            out[name] = (dims, values, checked)
+        return out
+
+    def _write_final(self, tmp: Path, summary: dict) -> None:
+        src = self._nc
+        src.set_auto_mask(False)
+        n_rec = self._n_records
+        nc4 = self.final_format == "NETCDF4"
+        dst = netCDF4.Dataset(tmp, "w", format=self.final_format, clobber=False)
+        try:
+            dst.set_fill_off()
+            for name in src.ncattrs():
+                if name in ("harmonicvesicle_writer_final_format", "harmonicvesicle_writer_complevel"):
+                    continue
+                dst.setncattr(name, src.getncattr(name))
+            dst.setncattr("complete", np.int32(1))
+            dst.setncattr("status", f"complete: {n_rec} records of {self.n_realizations} realisations")
+            for dim in ("realization", "time", "q", "mode", "segment"):
+                if dim in src.dimensions:
+                    dst.createDimension(dim, n_rec if dim == "time" else len(src.dimensions[dim]))
+            compress = dict(zlib=True, complevel=self.complevel, shuffle=True) if nc4 and self.complevel > 0 else {}
+            for name, var in src.variables.items():
+                if name.startswith("resume_"):
+                    continue
+                dims = var.dimensions
+                record = dims[:1] == ("time",)
+                out_dims = ("realization", "time") + dims[2:] if record and len(dims) >= 2 else dims
+                attrs = {a: var.getncattr(a) for a in var.ncattrs()}
+                fill = attrs.pop("_FillValue", None)
+                big = record and len(dims) >= 2
+                ov = dst.createVariable(name, var.dtype, out_dims, fill_value=fill, **(compress if big else {}))
+                for key, value in attrs.items():
+                    ov.setncattr(key, value)
+                if not record:
+                    ov[...] = var[...]
+                    continue
+                per_record = int(np.prod([len(src.dimensions[d]) for d in dims[1:]], dtype=np.int64)) or 1
+                block = max(1, _COPY_BLOCK_ELEMENTS // per_record)
+                for t0 in range(0, n_rec, block):
+                    t1 = min(n_rec, t0 + block)
+                    data = np.asarray(var[t0:t1])
+                    if len(dims) == 1:
+                        ov[t0:t1] = data
+                    else:
+                        ov[:, t0:t1, ...] = np.swapaxes(data, 0, 1)
+            for name, (dims, values, attrs) in summary.items():
+                if values.dtype.kind == "U":
+                    if nc4:
+                        ov = dst.createVariable(name, str, dims)
+                        ov[...] = values.astype(object)
+                    else:
+                        width = max(1, max((len(v.encode("utf-8")) for v in values.ravel()), default=1))
+                        strlen = f"{name}_strlen"
+                        dst.createDimension(strlen, width)
+                        ov = dst.createVariable(name, "S1", dims + (strlen,))
+                        ov.setncattr("_Encoding", "utf-8")
+                        ov[...] = netCDF4.stringtochar(values.astype(f"S{width}"))
+                else:
+                    if values.dtype.kind == "b":
+                        values = values.astype(np.int8)
+                        attrs = {**attrs}
+                        attrs.setdefault("flag_values", np.array([0, 1], dtype=np.int8))
+                        attrs.setdefault("flag_meanings", "false true")
+                    elif values.dtype.kind in "iu":
+                        fits32 = not values.size or (values.min() >= _INT32_MIN and values.max() <= _INT32_MAX)
+                        values = values.astype(np.int32 if fits32 else np.int64)
+                    ov = dst.createVariable(name, values.dtype, dims)
+                    ov[...] = values
+                for key, value in attrs.items():
+                    ov.setncattr(key, value)
+            dst.sync()
+        finally:
+            dst.close()
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    # ------------------------------------------------------------------------------------------------ closing
+    def _check_open(self):
+        if self._closed:
+            raise WriterError(f"writer of {str(self.path)!r} is closed")
+        if self._broken:
+            raise WriterError(f"writer of {str(self.path)!r} failed during an append; resume the partial file")
+
+    def _close_handles(self):
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._nc.close()
+        finally:
+            os.close(self._fd)
+
+    def close(self) -> None:
+        """Close without finishing: the partial file stays, at its last resume point, and can be resumed."""
+        self._close_handles()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self.close()
+        return False
+
+    def __repr__(self):
+        state = "closed" if self._closed else f"{self._n_records} records"
+        return f"RunWriter({str(self.path)!r}, {state})"
+
+
+def _is_complete_output(path: Path) -> bool:
+    """Whether ``path`` is a finished output of this writer (``complete`` = 1)."""
+    try:
+        with netCDF4.Dataset(path, "r") as nc:
+            return int(nc.getncattr("complete")) == 1 and "harmonicvesicle_writer_format" in nc.ncattrs()
+    except Exception:
+        return False
