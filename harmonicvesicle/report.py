@@ -27,8 +27,8 @@ SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22
 
 
 def _segments(ds):
-    starts = ds["segment_start"].values
-    ends = ds["segment_end"].values
+    starts = ds["segment_start_s"].values
+    ends = ds["segment_end_s"].values
     return list(zip(starts, ends))
 
 
@@ -47,8 +47,8 @@ def summary_text(ds) -> str:
     for j, (a, b) in enumerate(_segments(ds)):
         for e in range(ds.sizes.get("realization", 1)):
             reg = int(ds["regime"].values[e, j]) if "regime" in ds else -1
-            lines.append(f"{j:>7} {a:7.1f}-{b:<7.1f} {float(ds['S'].values[j]):8.3g} "
-                         f"{float(ds['Lambda'].values[j]):7.3g} {e:>5} {REGIME_NAMES.get(reg, reg):>12} "
+            lines.append(f"{j:>7} {a:7.1f}-{b:<7.1f} {float(ds['segment_S'].values[j]):8.3g} "
+                         f"{float(ds['segment_Lambda'].values[j]):7.3g} {e:>5} {REGIME_NAMES.get(reg, reg):>12} "
                          f"{float(ds['theta_mean'].values[e, j]):8.3f} {float(ds['theta_rms'].values[e, j]):7.3f} "
                          f"{float(ds['period'].values[e, j]):11.4g}")
     if "realization_status" in ds:
@@ -92,7 +92,7 @@ def write_report(path: str | os.PathLike, out_dir: str | os.PathLike | None = No
         for ax in axs:
             ax.axvspan(a, b, color=SEGMENT_COLORS[j % len(SEGMENT_COLORS)], lw=0)
         reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
-        axs[0].text(0.5 * (a + b), 1.35, f"{REGIME_NAMES.get(reg, '?')}  (Lambda {float(ds['Lambda'].values[j]):.2f})",
+        axs[0].text(0.5 * (a + b), 1.35, f"{REGIME_NAMES.get(reg, '?')}  (Lambda {float(ds['segment_Lambda'].values[j]):.2f})",
                     ha="center", fontsize=9)
     fig.suptitle("theta(t) and A_q(t) of realisation 0 (segments shaded, regime by the experiments' rule)",
                  fontsize=10)
@@ -109,8 +109,12 @@ def write_report(path: str | os.PathLike, out_dir: str | os.PathLike | None = No
         ax.loglog(q[sel], ds["A_fluctuation"].values[j, sel], "ko", ms=3, label="simulated a_q^2")
         if "eps_thermal" in ds and np.any(np.isfinite(ds["eps_thermal"].values[j, sel])):
             ax.loglog(q[sel], ds["eps_thermal"].values[j, sel], "C0-", label="eps(q), mean tension")
-        if "eps_projected" in ds and np.any(np.isfinite(ds["eps_projected"].values[j, sel])):
-            ax.loglog(q[sel], ds["eps_projected"].values[j, sel], "C1--", label="3D spectrum projected")
+        for var, style, label in (("eps_projected", "C1--", "thermal 3D spectrum projected"),
+                                  ("eps_projected_simulated", "C2:", "simulated 3D spectrum projected")):
+            if var in ds:
+                y = np.where(ds[var].values[j, sel] > 0, ds[var].values[j, sel], np.nan)   # 0 beyond q_max
+                if np.any(np.isfinite(y)):
+                    ax.loglog(q[sel], y, style, label=label)
         reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
         ax.set_title(f"segment {j}: {REGIME_NAMES.get(reg, '?')}, sigma = {float(ds['tension_mean'].values[j]):.3g}",
                      fontsize=9)

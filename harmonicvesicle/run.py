@@ -16,6 +16,7 @@ the simulated 3D spectrum) is written and the file is renamed into place.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import time
@@ -122,7 +123,8 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
         "integrator": "exp_euler" if sc.model.noise else "lawson_dp5",
         "step_s": prep.step * prep.t_kappa_s,
         "t_kappa_s": prep.t_kappa_s,
-        "tau_s": segs[0].get("S", 0.0) * 0.0 + _tau_s(sc),
+        "tau_s": _tau_s(sc),
+        "segment_labels": json.dumps([g["label"] for g in segs]),
         "n_modes": P.n_modes,
         "source": "harmonicvesicle run",
     }
@@ -135,8 +137,12 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
         done = int(state.step) // prep.record_every
         status = np.array(state.status, dtype=float)
     else:
+        seg_table = [{k: (g[k] if math.isfinite(g[k]) else 0.0) for k in
+                      ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")} for g in segs]
+        # the modes are always kept in the partial file (analysis: contour snapshots, simulated 3D
+        # spectrum); the final file has them only when output.modes asks for them
         writer = RunWriter.create(path, n_realizations=n_real, mode_lm=P.modes, q_obs=sc.output.q_obs,
-                                  write_modes=sc.output.modes, segments=segs, attrs=attrs,
+                                  write_modes=True, segments=seg_table, attrs=attrs,
                                   r0_um=sc.vesicle.radius_um, overwrite=overwrite)
         U = np.repeat(sphere_state(P)[None], n_real, axis=0)
         streams = realization_streams(sc.run.seed, n_real)
@@ -180,7 +186,7 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
             theta, amps = _observe(prep, u_rec)
             t_s = (t0 + dt * (np.arange(k) + 1)) * prep.t_kappa_s
             done += k
-            writer.append(t_s, theta, amps, sig, _segment_index(prep, t_s), u_rec if sc.output.modes else None,
+            writer.append(t_s, theta, amps, sig, _segment_index(prep, t_s), u_rec,
                           step=done * prep.record_every, u=U, rng_states=[g.bit_generator.state for g in streams],
                           status=status)
             if bar:
@@ -191,11 +197,25 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
             if stop_after_chunks is not None and chunks >= stop_after_chunks and done < prep.n_samples:
                 writer.close()
                 return Path(str(path) + ".part")
-        summary = analyse(prep, writer.read_records(), status)
-        return writer.finish(summary)
+        summary = analyse(prep, _read_partial(writer.partial_path), status)
+        return writer.finish(summary, drop=() if sc.output.modes else ("modes",))
     finally:
         if bar:
             bar.close()
+
+
+def _read_partial(part: Path) -> dict:
+    """The records of the partial file as (realization, time, ...) arrays."""
+    import xarray as xr
+
+    with xr.open_dataset(part, decode_times=False, mask_and_scale=True) as ds:
+        out = {"time": ds["time"].values.astype(float),
+               "theta": ds["theta"].transpose("realization", "time").values,
+               "A": ds["A"].transpose("realization", "time", "q").values,
+               "tension": ds["tension"].transpose("realization", "time").values}
+        if "modes" in ds:
+            out["u"] = ds["modes"].transpose("realization", "time", "mode").values
+    return out
 
 
 def _tau_s(sc: Scene) -> float:
@@ -279,6 +299,38 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
                                {"long_name": "0 ok, 1 left the small-deformation regime, 2 non-finite, "
                                              "4 constraint failed", "units": "1"}),
     }
+    if "u" in rec:
+        from .observe import equatorial_radius, projected_section_spectrum
+
+        proj_sim = np.full((n_seg, nq), np.nan)
+        n_snap = 4
+        phi = np.linspace(0.0, 2 * math.pi, 128, endpoint=False)
+        snaps = np.full((n_seg, n_snap, phi.size), np.nan)
+        snap_t = np.full((n_seg, n_snap), np.nan)
+        for j, g in enumerate(segs):
+            skip = g["start_s"] + sc.run.analysis_skip_fraction * (g["end_s"] - g["start_s"])
+            sel = (t > skip + 1e-9) & (t <= g["end_s"] + 1e-9)
+            uu = rec["u"][:, sel, :]
+            good = np.all(np.isfinite(uu), axis=(1, 2))
+            if sel.sum() >= 4 and np.any(good):
+                var = (uu[good] ** 2).mean(axis=(0, 1)) - uu[good].mean(axis=(0, 1)) ** 2
+                proj_sim[j] = projected_section_spectrum(prep.problem.modes, var, r0, nq - 1)
+            for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
+                tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
+                i = int(np.argmin(np.abs(t - tk)))
+                if np.all(np.isfinite(rec["u"][0, i])):
+                    snaps[j, k] = equatorial_radius(prep.problem.modes, rec["u"][0, i], phi, r0)
+                    snap_t[j, k] = t[i]
+        out["eps_projected_simulated"] = (("segment", "q"), proj_sim,
+                                          {"long_name": "the simulated 3D mode variances of the segment projected "
+                                                        "exactly onto the section, <|r_q|^2> about the centroid",
+                                           "units": "um2"})
+        out["contour_radius"] = (("segment", "snapshot", "phi"), snaps,
+                                 {"long_name": "equatorial radius r(pi/2, phi) from the 3D origin of realisation 0 "
+                                               "at 1/4, 1/2, 3/4 and the end of each segment", "units": "um"})
+        out["contour_phi"] = (("phi",), phi, {"long_name": "azimuth of the contour samples", "units": "rad"})
+        out["contour_time"] = (("segment", "snapshot"), snap_t, {"long_name": "time of the contour snapshot",
+                                                                 "units": "s"})
     out["eps_projected"] = (("segment", "q"), proj,
                             {"long_name": "the thermal 3D spectrum kT/(kappa (l-1)(l+2)[l(l+1) + sigma r0^2/kappa]) "
                                           "of the truncation projected exactly onto the section: <|r_q|^2> about the "

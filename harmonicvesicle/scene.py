@@ -357,8 +357,8 @@ def default_scene() -> Scene:
     """The documented default: a vesicle driven TT -> TR -> TU by three flow segments, with noise and odd modes.
 
     Delta = 0.64, lambda = 1, kappa = 25 kT, r0 = 10 um in 10 mPa s at 295 K (t_kappa = 98 s,
-    tau = 367 s); three 600 s segments at S = 30 with Lambda = 0.57 (simple shear), 1.42 and 2.3
-    (four-roll mill, omega/s = 2.5 and 4), which the spectral model puts in TT, TR and TU (regime
+    tau = 367 s); three 600 s segments at S = 30 with Lambda = 0.57 (simple shear), 1.42 and 3.0
+    (four-roll mill, omega/s = 2.5 and 5.3), which the spectral model puts in TT, TR and TU (regime
     scan of studies/accuracy_cost.py: at S = 30 the spectral model trembles for 1.13 <= Lambda <= 1.7,
     where LTV has a psi < 0 fixed point up to its Hopf line at 1.41 and trembles only up to ~1.5).
     """
@@ -377,7 +377,7 @@ def default_scene() -> Scene:
 DEFAULT_FLOWS = [
     {"duration_s": 600.0, "S": 30.0, "Lambda": 0.57, "label": "TT"},
     {"duration_s": 600.0, "S": 30.0, "Lambda": 1.42, "label": "TR"},
-    {"duration_s": 600.0, "S": 30.0, "Lambda": 2.3, "label": "TU"},
+    {"duration_s": 600.0, "S": 30.0, "Lambda": 3.0, "label": "TU"},
 ]
 
 

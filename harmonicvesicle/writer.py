@@ -59,7 +59,7 @@ TEMPORARY_SUFFIX = ".tmp"
 WRITER_FORMAT_VERSION = 1
 PARTIAL_FORMAT = "NETCDF3_64BIT_OFFSET"
 FINAL_FORMATS = ("NETCDF4", "NETCDF3_64BIT_OFFSET")
-SUMMARY_DIMS = ("realization", "segment", "q")
+SUMMARY_DIMS = ("realization", "segment", "q", "snapshot", "phi")
 SEGMENT_KEYS = ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")
 RESERVED_ATTRS = ("Conventions", "complete", "status", "r0_um", "harmonicvesicle_writer_format",
                   "harmonicvesicle_writer_final_format", "harmonicvesicle_writer_complevel")
@@ -198,8 +198,15 @@ def _check_attr_value(name: str, value):
         return np.int32(value)
     if isinstance(value, numbers.Real):
         return float(value)
-    raise ParameterError(f"attrs[{name!r}]", value, "a str or a number; store nested parameters as a JSON "
-                         "string (json.dumps)")
+    if isinstance(value, np.ndarray) and value.ndim == 1 and value.dtype.kind in "iuf":
+        # 1-d numeric arrays (CF flag_values); integers as int32 (netCDF3 has no 64-bit integers)
+        if value.dtype.kind in "iu":
+            if value.size and (value.min() < _INT32_MIN or value.max() > _INT32_MAX):
+                raise ParameterError(f"attrs[{name!r}]", value, "integers within 32 bits")
+            return value.astype(np.int32)
+        return value.astype(np.float64)
+    raise ParameterError(f"attrs[{name!r}]", value, "a str, a number or a 1-d numeric array; store nested "
+                         "parameters as a JSON string (json.dumps)")
 
 
 def _as_float_array(name: str, value, shape) -> np.ndarray:
@@ -696,12 +703,14 @@ class RunWriter:
             os.fsync(self._fd)
 
     # ------------------------------------------------------------------------------------------------ finish
-    def finish(self, summary: dict) -> Path:
+    def finish(self, summary: dict, drop: tuple = ()) -> Path:
         """Write the final file with the summary variables, mark it complete and make it appear atomically.
 
         ``summary`` maps variable names to ``(dims, values, attrs)`` with dims
         among realization, segment, q and attrs holding at least ``units`` and
-        ``long_name``. The partial file is removed; returns the final path.
+        ``long_name`` (summary-only dimensions ``snapshot`` and ``phi`` are sized by the values).
+        ``drop`` names record variables kept in the partial file (for the analysis) but left out
+        of the final file. The partial file is removed; returns the final path.
         """
         self._check_open()
         summary = self._validate_summary(summary)
@@ -715,7 +724,7 @@ class RunWriter:
         try:
             if tmp.exists():
                 tmp.unlink()
-            self._write_final(tmp, summary)
+            self._write_final(tmp, summary, tuple(drop))
             os.replace(tmp, self.path)
             _fsync_directory(self.path.parent)
         except BaseException as exc:
@@ -739,6 +748,7 @@ class RunWriter:
         if not isinstance(summary, dict):
             raise ParameterError("summary", type(summary).__name__, "a dict name -> (dims, values, attrs)")
         sizes = {"realization": self.n_realizations, "segment": self.n_segments, "q": self.q_obs + 1}
+        extra = {}            # summary-only dimensions (snapshot, phi): sized by the first variable using them
         out = {}
         for name, item in summary.items():
             field = f"summary[{name!r}]"
@@ -753,7 +763,10 @@ class RunWriter:
             if any(d not in SUMMARY_DIMS for d in dims) or len(set(dims)) != len(dims):
                 raise ParameterError(f"{field} dims", dims, "distinct names among " + ", ".join(SUMMARY_DIMS))
             values = np.asarray(values)
-            shape = tuple(sizes[d] for d in dims)
+            for d, n in zip(dims, values.shape):
+                if d not in sizes:
+                    extra.setdefault(d, n)
+            shape = tuple(sizes.get(d, extra.get(d)) for d in dims)
             if values.shape != shape:
                 raise ParameterError(f"{field} values", f"array of shape {values.shape}",
                                      f"shape {shape} for dims {dims}")
@@ -777,7 +790,7 @@ class RunWriter:
             out[name] = (dims, values, checked)
         return out
 
-    def _write_final(self, tmp: Path, summary: dict) -> None:
+    def _write_final(self, tmp: Path, summary: dict, drop: tuple = ()) -> None:
         src = self._nc
         src.set_auto_mask(False)
         n_rec = self._n_records
@@ -791,12 +804,22 @@ class RunWriter:
                 dst.setncattr(name, src.getncattr(name))
             dst.setncattr("complete", np.int32(1))
             dst.setncattr("status", f"complete: {n_rec} records of {self.n_realizations} realisations")
+            kept = [v for n, v in src.variables.items() if not n.startswith("resume_") and n not in drop]
+            used = {d for v in kept for d in v.dimensions}
+            if "mode" in used and not any("mode" in v.dimensions and v.dimensions[:1] == ("time",) for v in kept):
+                used.discard("mode")       # only the mode labels are left: drop them with the modes
+                kept = [v for v in kept if "mode" not in v.dimensions]
+            kept_names = {v.name for v in kept}
             for dim in ("realization", "time", "q", "mode", "segment"):
-                if dim in src.dimensions:
+                if dim in src.dimensions and dim in used:
                     dst.createDimension(dim, n_rec if dim == "time" else len(src.dimensions[dim]))
+            for name, (dims, values, _) in summary.items():
+                for d, n in zip(dims, values.shape):
+                    if d not in dst.dimensions:
+                        dst.createDimension(d, n)
             compress = dict(zlib=True, complevel=self.complevel, shuffle=True) if nc4 and self.complevel > 0 else {}
             for name, var in src.variables.items():
-                if name.startswith("resume_"):
+                if name not in kept_names:
                     continue
                 dims = var.dimensions
                 record = dims[:1] == ("time",)
