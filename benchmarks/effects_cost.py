@@ -1,0 +1,64 @@
+"""What each effect of a scene adds and what it costs (run on demand).
+
+Runs the default scene (harmonicvesicle.scene.default_scene) with one effect changed at a time and
+prints a markdown table: truncation (modes), integrator, wall time of the run (kernel compiled and
+cached beforehand; the first run of a new truncation adds its derivation and compilation, a few
+seconds, once).
+
+Usage: python benchmarks/effects_cost.py [--out benchmarks/results/effects_cost.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from harmonicvesicle.run import prepare, run_scene
+from harmonicvesicle.scene import default_scene, with_output
+
+
+def variants():
+    s = default_scene()
+    m = s.model
+    yield "default (noise, odd modes, out of plane, q_max = 8)", s
+    yield "no odd modes", replace(s, model=replace(m, odd_modes=False))
+    yield "no noise (deterministic; even, z-symmetric modes only)", replace(s, model=replace(m, noise=False))
+    yield "q_max = 6", replace(s, model=replace(m, q_max=6))
+    yield "q_max = 10", replace(s, model=replace(m, q_max=10))
+    yield "energy order 4 (q_max = 6)", replace(s, model=replace(m, q_max=6, energy_order=4))
+    yield "ensemble 8 (instead of 2)", replace(s, run=replace(s.run, ensemble=8))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default="benchmarks/results/effects_cost.md")
+    a = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for label, sc in variants():
+            sc = with_output(sc, os.path.join(d, "x.nc"))
+            prep = prepare(sc)                       # derive/compile once, not timed
+            run_scene(replace(sc, flow=sc.flow[:1], run=replace(sc.run, chunk_samples=50)))   # warm the integrator
+            t0 = time.perf_counter()
+            run_scene(sc)
+            wall = time.perf_counter() - t0
+            key = sc.truncation()
+            rows.append((label, prep.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
+                         f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}",
+                         "exp_euler" if sc.model.noise else ("radau" if sc.model.q_max >= 8 else "lawson_dp5"),
+                         prep.step * prep.t_kappa_s, wall))
+            print(rows[-1], flush=True)
+    lines = ["| scene variant | modes | truncation | integrator | step [s] | wall [s] |", "|---|---|---|---|---|---|"]
+    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.2f} |" for r in rows]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(text)
+
+
+if __name__ == "__main__":
+    main()
