@@ -170,7 +170,7 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
                 for e in range(n_real):
                     if r.status[e, 0] != OK and status[e, 0] == OK:
                         status[e] = r.status[e]
-                        status[e, 1] += done * prep.record_every - 0
+                        status[e, 1] += done * prep.record_every       # global step index
                 U = np.where(np.isfinite(u_rec[:, -1]), u_rec[:, -1], U)
             else:
                 t_out = t0 + dt * (np.arange(k) + 1)

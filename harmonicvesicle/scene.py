@@ -27,10 +27,7 @@ from typing import Any, Mapping
 from .errors import ParameterError
 from .parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore
+from ._toml import read_toml
 
 Q_MAX_RANGE = (2, 16)
 
@@ -341,15 +338,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise _err("scene file", str(path), None, f"cannot read scene file {path}: {e.strerror}") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise _err("scene file", str(path), None, f"{path} is not valid TOML: {e}") from None
+    d, text = read_toml(path, "scene file")
     return scene_from_dict(d)
 
 

@@ -48,10 +48,7 @@ from .reduced.fixedpoints import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLAS
                                   has_stable)
 from .reduced.models import MODELS, model_parameters, required_parameters
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore
+from ._toml import read_toml
 
 TOP_KEYS = {"model", "flow", "fixed", "axes", "initial", "numerics"}
 MAX_AXES = 2
@@ -206,15 +203,7 @@ def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
 
 
 def load_sweep(path: str | os.PathLike) -> Sweep:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise ParameterError("sweep file", str(path), None, f"cannot read sweep file {path}: {e.strerror}") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ParameterError("sweep file", str(path), None, f"{path} is not valid TOML: {e}") from None
+    d, text = read_toml(path, "sweep file")
     return sweep_from_dict(d, source=text)
 
 

@@ -190,6 +190,15 @@ def test_bad_scene_fails_before_computing(tmp_path, capsys, label, text, needle)
     assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
 
 
+def test_unreadable_or_invalid_scene_file(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "missing.toml"), "-q"]) == 2
+    assert "cannot read scene file" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vesicle\nradius_um = 3")
+    assert main(["run", str(bad), "-q"]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
 def test_unwritable_output_path_fails_before_computing(tmp_path, capsys):
     p = _scene(tmp_path)
     assert main(["run", str(p), "-o", str(tmp_path / "no" / "such" / "dir.nc"), "-q"]) == 2
