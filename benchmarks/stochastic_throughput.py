@@ -65,7 +65,7 @@ from codegen.keys import TruncationKey  # noqa: E402
 from codegen.runtime_loader import load_kernel  # noqa: E402
 from harmonicvesicle.integrators import (AREA_TOL, FlowProtocol, _exp_euler_step,  # noqa: E402
                                          simulate_ensemble)
-from harmonicvesicle.spectral import (area_hessian_times, drift, functional, gradients,  # noqa: E402
+from harmonicvesicle.spectral import (area_along, area_hessian_times, drift, functional, gradients,  # noqa: E402
                                       problem_from_kernel, sphere_state)
 
 STEP = 1e-3
@@ -295,63 +295,10 @@ def _time_hessian(u, v, quad, ci, cc, qi, qc, out, reps):
 
 
 @njit
-def _area_along_line(u, v, quad, ci, cc):
-    """Coefficients of A(u + mu v) - 4 pi = a0 + a1 mu + a2 mu^2 + a3 mu^3 (cubic area) in one sweep:
-    the projection's scalar equation, exact, without the functional/gradient sweeps of Newton."""
-    a0 = 0.0
-    a1 = 0.0
-    a2 = 0.0
-    a3 = 0.0
-    for i in range(u.shape[0]):
-        q = quad[i, 1]
-        a0 += q * u[i] * u[i]
-        a1 += 2.0 * q * u[i] * v[i]
-        a2 += q * v[i] * v[i]
-    for t in range(ci.shape[0]):
-        c = cc[t, 1]
-        ui = u[ci[t, 0]]
-        uj = u[ci[t, 1]]
-        uk = u[ci[t, 2]]
-        vi = v[ci[t, 0]]
-        vj = v[ci[t, 1]]
-        vk = v[ci[t, 2]]
-        a0 += c * ui * uj * uk
-        a1 += c * (vi * uj * uk + ui * vj * uk + ui * uj * vk)
-        a2 += c * (ui * vj * vk + vi * uj * vk + vi * vj * uk)
-        a3 += c * vi * vj * vk
-    return a0, a1, a2, a3
-
-
-@njit
-def _time_area_line(u, v, quad, ci, cc, reps):
-    s = 0.0
+def _time_area_line(u, v, quad, ci, cc, qi, qc, area_constant, coef, reps):
+    """The projection's one sweep: coefficients of the polynomial A(u + mu v) (spectral.area_along)."""
     for _ in range(reps):
-        s += _area_along_line(u, v, quad, ci, cc)[3]
-    return s
-
-
-@njit
-def _newton_iterations(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol):
-    """The Newton loop of project_to_area, counting iterations (functional calls, gradient calls)."""
-    n = u.shape[0]
-    ge = np.empty(n)
-    ga = np.empty(n)
-    mu = 0.0
-    nf = 0
-    ng = 0
-    for _ in range(30):
-        trial = u + mu * direction
-        res = functional(trial, quad, ci, cc, qi, qc, 1, area_constant) - area0
-        nf += 1
-        if abs(res) <= tol * area0:
-            break
-        gradients(trial, quad, ci, cc, qi, qc, ge, ga)
-        ng += 1
-        d = 0.0
-        for i in range(n):
-            d += ga[i] * direction[i]
-        mu -= res / d
-    return nf, ng
+        area_along(u, v, quad, ci, cc, qi, qc, area_constant, coef)
 
 
 def cost_breakdown(P, reps_target=0.3):
@@ -386,7 +333,7 @@ def cost_breakdown(P, reps_target=0.3):
     t_grad = per_call(_time_gradients, u, *tabs, ge, ga, reps=reps)
     t_fun = per_call(_time_functional, u, *tabs, reps=reps)
     t_hess = per_call(_time_hessian, u, ge, *tabs, out, reps=reps)
-    t_line = per_call(_time_area_line, u, ge, P.quad, P.cubic_index, P.cubic_coef, reps=reps)
+    t_line = per_call(_time_area_line, u, ge, *tabs, P.area_constant, np.empty(5), reps=reps)
     xi = rng.standard_normal((max(50, reps // 4), n))
     uu = u.copy()
     _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs,
@@ -398,15 +345,8 @@ def cost_breakdown(P, reps_target=0.3):
         _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs,
                    *P.flow_tables(), P.area_constant, P.area0, xi, work)
         t_step = min(t_step, (time.perf_counter() - t0) / xi.shape[0] * 1e6)
-    # Newton iterations of the projection: a state on the constraint plus one step's noise increment
-    gradients(u, *tabs, ge, ga)
-    v = P.gamma * ga
-    counts = [_newton_iterations(u + amp * math.sqrt(STEP) * rng.standard_normal(n), v, *tabs, P.area_constant,
-                                 P.area0, AREA_TOL) for _ in range(200)]
-    nf = float(np.mean([c[0] for c in counts]))
-    ng = float(np.mean([c[1] for c in counts]))
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    return dict(step=t_step, grad=t_grad, fun=t_fun, hess=t_hess, newton_f=nf, newton_g=ng, line=t_line)
+    return dict(step=t_step, grad=t_grad, fun=t_fun, hess=t_hess, line=t_line)
 
 
 # ------------------------------------------------------------------ report
@@ -519,42 +459,30 @@ def report(rows, breakdown, a, load0, load1):
             L.append(f"| {r['q']} | {r['jit_steps']:,} | {r['jit_sym']:.2f} | {r['jit_comp']:.1f} | "
                      f"{r['drift_err']:.1e} | {r['area_dev']:+.2f} | {r['finite']} |")
     L += ["", "## Where our step's time goes (one thread, microseconds)", "",
-          "Sweeps over the coupling tables, timed alone on a state of the run; Newton: mean functional and "
-          "gradient sweeps of the projection (state on the constraint plus one step's noise increment).", "",
-          "| q_max | step | gradients | functional | area Hessian x v | Newton f / g sweeps | "
-          "projection share | sweeps share | one-sweep A(u + mu v) |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+          "Sweeps over the coupling tables, timed alone on a state of the run. A step makes three: the "
+          "gradients of F and A, the area-Hessian product (Ito tension, correction drift) and the projection "
+          "(the coefficients of the polynomial A(u + mu v), after which the scalar root costs nothing).", "",
+          "| q_max | step | gradients | area Hessian x v | projection sweep | three sweeps / step |",
+          "|---:|---:|---:|---:|---:|---:|"]
     for q, b in breakdown.items():
-        proj = b["grad"] * b["newton_g"] + b["fun"] * b["newton_f"]
-        est = b["grad"] + b["hess"] + proj
-        L.append(f"| {q} | {b['step']:.2f} | {b['grad']:.2f} | {b['fun']:.2f} | {b['hess']:.2f} | "
-                 f"{b['newton_f']:.1f} / {b['newton_g']:.1f} | {min(proj / b['step'], 9.99):.0%} | "
-                 f"{min(est / b['step'], 9.99):.0%} | {b['line']:.2f} |")
-    L += ["", "projection share: (Newton functional sweeps x functional + Newton gradient sweeps x gradients) / "
-          "step; sweeps share: the same plus one gradient and one Hessian sweep. One-sweep A(u + mu v): the "
-          "four coefficients of the (exactly cubic) area along the projection line in one reduction sweep "
-          "(measured here, not used by the integrator)."]
+        est = b["grad"] + b["hess"] + b["line"]
+        L.append(f"| {q} | {b['step']:.2f} | {b['grad']:.2f} | {b['hess']:.2f} | {b['line']:.2f} | "
+                 f"{min(est / b['step'], 9.99):.0%} |")
     r6 = next((r for r in rows if r["q"] == 6 and "jit" in r), None)
     if r6 is not None and 6 in breakdown:
         b = breakdown[6]
-        proj = b["grad"] * b["newton_g"] + b["fun"] * b["newton_f"]
-        saved = b["step"] - proj + b["line"]
         met = r6["ours1"] / r6["jit"] >= 10.0
         L += ["", "## Verdict at q_max = 6", "",
               f"Target: 10 x jitcsde's throughput. Measured ratio {r6['ours1'] / r6['jit']:.2f}: "
-              f"{'met' if met else 'NOT met'}. Our step costs {b['step']:.1f} us, of which the Newton projection "
-              f"(about {b['newton_f']:.1f} functional and {b['newton_g']:.1f} gradient sweeps to the 1e-14 "
-              f"tolerance) takes {proj:.1f} us ({proj / b['step']:.0%}); one gradient sweep ({b['grad']:.1f} us) "
-              f"and one area-Hessian sweep ({b['hess']:.1f} us) make most of the rest. jitcsde's SRA step at this "
-              f"size is {1e6 / r6['jit']:.1f} us (two drift evaluations, no projection).",
-              "",
-              f"Suggestion: (1) project by solving the exact cubic A(u + mu v) = A0 from its four coefficients, "
-              f"computed in one reduction sweep ({b['line']:.1f} us measured) instead of the Newton loop: the step "
-              f"would cost about {saved:.1f} us ({1e6 / saved:,.0f} steps/s, ratio "
-              f"{1e6 / saved / r6['jit']:.2f}); (2) fuse the gradient and area-Hessian sweeps into one pass over "
-              f"the table (same index loads). Fewer sweeps alone cannot reach 10 x: that needs a whole step in "
-              f"{0.1e6 / r6['jit']:.1f} us, less than one gradient sweep ({b['grad']:.1f} us) today, so the "
-              f"target at q_max = 6 also needs a much cheaper coupling sum (products u_j u_k formed once and "
-              f"reused, gradient and area columns together, SIMD-friendly layout)."]
+              f"{'met' if met else 'NOT met'}. Our step costs {b['step']:.1f} us: one gradient sweep "
+              f"({b['grad']:.1f} us), one area-Hessian sweep ({b['hess']:.1f} us) and one projection sweep "
+              f"({b['line']:.1f} us). jitcsde's SRA step at this size is {1e6 / r6['jit']:.1f} us (two drift "
+              f"evaluations of generated C, no projection, its area drifting off the constraint). 10 x would "
+              f"need a whole step in {0.1e6 / r6['jit']:.1f} us, less than one sweep over the coupling table "
+              f"costs: per coupling, the compiled table loop and jitcsde's generated C cost about the same, so "
+              f"the target cannot be reached by per-step efficiency at the same step; it would need a cheaper "
+              f"coupling sum (e.g. products formed once and reused, a transform to physical space at large "
+              f"q_max) or fewer sweeps (a fused gradient/Hessian pass)."]
     L += ["", "## Machine", "", machine_note(),
           f"Load average (1, 5, 15 min) at start {tuple(round(x, 2) for x in load0)}, at end "
           f"{tuple(round(x, 2) for x in load1)}: the machine was shared with other processes, so absolute rates "
