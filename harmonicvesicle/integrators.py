@@ -484,11 +484,12 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       streams: list | None = None, correction: bool = True,
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
                       noise: np.ndarray | None = None, constrained: bool = True,
-                      t0: float = 0.0) -> EnsembleResult:
+                      t0: float = 0.0, initial_status: np.ndarray | None = None) -> EnsembleResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
-    Times in t_kappa, starting at t0 (the flow protocol's clock). ``noise`` (optional,
+    Times in t_kappa, starting at t0 (the flow protocol's clock). ``initial_status`` (n_real, 3):
+    realisations whose code is not OK are not advanced (continuing a run in chunks). ``noise`` (optional,
     (n_real, n_steps, n_modes)) replaces the
     generated standard normals, for convergence studies on common Brownian paths.
     """
@@ -513,7 +514,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     n_rec = n_steps // record_every
     REC_U = np.full((n_real, n_rec, n), np.nan)     # records a stopped realisation never reached stay NaN
     REC_S = np.full((n_real, n_rec), np.nan)
-    STATUS = np.zeros((n_real, 3))
+    # realisations that stopped in an earlier call stay stopped (their records stay NaN)
+    STATUS = np.zeros((n_real, 3)) if initial_status is None else np.array(initial_status, dtype=float, copy=True)
     amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
     theta, phi = direction_grid()
     ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))

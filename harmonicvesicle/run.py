@@ -165,7 +165,7 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
             if sc.model.noise:
                 r = simulate_ensemble(P, U, t_end=k * dt, step=prep.step, record_every=prep.record_every,
                                       flow=prep.flow, streams=streams, max_deformation=sc.run.max_deformation,
-                                      t0=t0)
+                                      t0=t0, initial_status=status)
                 u_rec, sig = r.u, r.sigma
                 for e in range(n_real):
                     if r.status[e, 0] != OK and status[e, 0] == OK:

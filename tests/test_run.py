@@ -190,6 +190,20 @@ def test_bad_scene_fails_before_computing(tmp_path, capsys, label, text, needle)
     assert sorted(os.listdir(tmp_path)) == ["scene.toml"]
 
 
+def test_validity_monitor_in_a_run(tmp_path, cache):
+    """A realisation that leaves the small-deformation regime stops for good: its status is recorded,
+    its later records are NaN (not re-simulated in later chunks), and the file still completes."""
+    sc = load_scene(_scene(tmp_path, SMALL.replace("[run]\n", "[run]\nmax_deformation = 0.3\n")))
+    path = run_scene(with_output(sc, str(tmp_path / "mon.nc")), cache_dir=cache)
+    with xr.open_dataset(path) as ds:
+        st = ds["realization_status"].values
+        assert np.all(st == 1)
+        th = ds["theta"].values
+        for e in range(th.shape[0]):
+            bad = np.nonzero(~np.isfinite(th[e]))[0]
+            assert bad.size and np.all(~np.isfinite(th[e, bad[0]:]))
+
+
 def test_unreadable_or_invalid_scene_file(tmp_path, capsys):
     assert main(["run", str(tmp_path / "missing.toml"), "-q"]) == 2
     assert "cannot read scene file" in capsys.readouterr().err
