@@ -21,26 +21,35 @@ max(|<theta>_ref|, rms theta_ref): in TR and TU the mean inclination is close to
 plain relative error would measure nothing (in TT |mean| > rms by the regime rule itself, so
 there it is the plain relative error).
 
-Errors include the sampling error. Each stochastic setting (q_max, step) is run once with
-N = ``n_grid`` independent realisations (their own seeds, disjoint from the reference's).
-From the per-realisation values x_i (time averages over the stretch) we take the ensemble mean
-x_bar and sample variance s^2 and report, for an ensemble of n <= N realisations, the expected
-root-mean-square error of one such run,
+Errors include the sampling error. Common random numbers: each scene draws, per realisation of the
+reference, independent standard normals for every fine step h_b (the reference step) and every mode
+of q_max = ``ref_q``; every stochastic setting (q_max, step h_b 2^m) runs its N = ``n_grid``
+realisations on the first N of these Brownian paths (per mode of its truncation, the sums of 2^m
+consecutive fine normals over sqrt(2^m), fed through ``simulate_ensemble(noise=...)``). Each
+setting's noise is still i.i.d. standard normal, so its law is untouched and no estimate is biased;
+what changes is the variance of the bias estimates, which come from paired differences
+d_i = x_i - x_ref,i of the per-realisation values (time averages over the stretch). For an
+ensemble of n realisations we report the expected root-mean-square error of one such run,
 
-    err(n)^2 = bias^2 + s^2/n,   bias^2 = max(0, (x_bar - x_ref)^2 - s^2/N - sigma_ref^2),
+    err(n)^2 = bias^2 + s^2/n,   bias^2 = max(0, dbar^2 - var(d)/N),
 
-(the subtraction makes the bias^2 estimate unbiased for the sampling noise of the setting and
-of the reference; sigma_ref = s_ref / sqrt(N_ref) is the reference's statistical error). The
-CPU time of an ensemble of n is n times the measured CPU time per realisation (realisations are
-independent; measuring them together avoids timing idle threads). The deterministic
-``lawson_dp5`` (no noise, one trajectory, rtol 1e-6) is the other method: its error is a pure
-bias (no sampling error), what the noise-free model gets wrong.
+(s the setting's own per-realisation spread; the subtraction makes bias^2 unbiased for the noise of
+dbar), for the measured n <= N and, extrapolated with the measured s, for N < n <= ``max_ensemble``
+(marked +). A setting counts towards a target only if its resolution floor 2 sd(dbar) is below it.
+The CPU time of an ensemble of n is n times the measured CPU time per realisation (realisations are
+independent; measuring them together avoids timing idle threads), plus the library's cost of drawing
+the normals (measured per normal), which a run fed with the bank does not pay. The deterministic
+``lawson_dp5`` (no noise, one trajectory, rtol 1e-6) is the other method: its error is a pure bias
+(no sampling error, noise of the estimate sigma_ref = s_ref/sqrt(N_ref)), what the noise-free model
+gets wrong.
 
-Reference per scene: q_max = ``ref_q`` (10 in the full mode), step h_max/2^``ref_level``
+Reference per scene: q_max = ``ref_q`` (10 in the full mode), step h_b = h_max/2^``ref_level``
 (h_max = max_stable_step of the scene, here limited by the flow, 0.2/max(s, omega)), N_ref
-realisations. Its own errors are stated in the output: the statistical error sigma_ref, the
-step error (weak order 1: |x(2 h_ref) - x(h_ref)| at q_ref, from the grid) and the truncation
-error (|x(q_ref - 2) - x(q_ref)| at the finest grid step).
+realisations. Its own errors are stated in the output, all paired: the step error (weak order 1:
+x(2 h_b) - x(h_b) at q_ref), the truncation (x(q_ref - 2) - x(q_ref), both at 2 h_b) and a
+geometric extrapolation of that truncation to q_ref itself; and the statistical error sigma_ref of
+its values. The report also gives, from the measured spreads, the N an independent and a paired
+design need to resolve 5% and 1%.
 
 Run length: the same for every setting, in units of the reduced models' time
 tau = S Lambda / (2 omega) (3.74 t_kappa for all three scenes: at fixed Delta and S it does not
@@ -49,8 +58,9 @@ over ``stretch_tau`` tau; the flow periods 2 pi/omega this spans are printed.
 
 Usage::
 
-    python studies/accuracy_cost.py --quick      # reduced grid, a few minutes on 2 cores
-    python studies/accuracy_cost.py              # full grid (q_max 2..10, reference q_max = 10)
+    python studies/accuracy_cost.py --quick      # q_max 2..6, reference q_max = 6, N = 8: about a minute
+    python studies/accuracy_cost.py --reduced    # full q_max range, N = N_ref = 16: about 10 min
+    nice -n 19 python studies/accuracy_cost.py   # full: N = N_ref = 32 (the committed results, ~20 min)
 
 Writes ``accuracy_cost.md``, ``accuracy_cost.png`` and ``accuracy_cost.csv`` (raw settings)
 plus ``accuracy_cost_scan.csv`` (the regime scan) to ``--out`` (default studies/results).
@@ -74,8 +84,8 @@ sys.path.insert(0, os.path.dirname(HERE))
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
 from codegen.runtime_loader import load_kernel  # noqa: E402
-from harmonicvesicle.integrators import (FlowProtocol, integrate_deterministic, max_stable_step,  # noqa: E402
-                                         simulate_ensemble)
+from harmonicvesicle.integrators import (DEFAULT_MAX_DEFORMATION, FlowProtocol, integrate_deterministic,  # noqa: E402
+                                         max_stable_step, simulate_ensemble)
 from harmonicvesicle.observe import TR, TT, TU, regime_from_inclination, section_observables  # noqa: E402
 from harmonicvesicle.spectral import problem_from_kernel, sphere_state  # noqa: E402
 
@@ -98,32 +108,31 @@ SCAN_RATIO = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
 class Config:
     name: str
     q_list: tuple
-    levels: dict           # q_max -> step levels: step = h_max(q_max) / 2**level
-    ensembles: tuple       # ensemble sizes reported (n <= n_grid)
-    n_grid: int            # realisations run per stochastic setting
+    levels: dict           # q_max -> number of steps run: h_b 2^m for m = m_max(q), m_max(q) - 1, ... (>= 0)
+    ensembles: tuple       # ensemble sizes reported from the measured realisations (n <= n_grid)
+    n_grid: int            # realisations run per stochastic setting (paired with the first n_grid of the reference)
     ref_q: int
-    ref_level: int
+    ref_level: int         # reference step h_b = h_max(ref_q) / 2^ref_level
     n_ref: int
     transient_tau: float
     stretch_tau: float
     lawson_q: tuple
-    rec_dt: float = 0.05   # recording interval (t_kappa), or the step if larger
+    rec_dt: float = 0.05   # recording interval (t_kappa): h_b 2^r nearest to it, or the step if larger
     scan: bool = True
     scan_tau: float = 20.0
+    max_ensemble: int = 1024   # ensembles n_grid < n <= max_ensemble: extrapolated (bias + s^2/n, measured s)
 
 
-FULL = Config("full", (2, 3, 4, 6, 8, 10),
-              {2: (0, 1, 2, 3, 4), 3: (0, 1, 2, 3, 4), 4: (0, 1, 2, 3, 4), 6: (0, 1, 2, 3), 8: (0, 1, 2), 10: (0, 1)},
-              (1, 2, 4, 8), 8, 10, 1, 12, 3.0, 12.0, (2, 3, 4, 6, 8, 10))
-# the grid run for the committed results: FULL did not fit in 30 min wall on the shared 2-core machine
-REDUCED = Config("reduced", (2, 3, 4, 6, 8, 10),
-                 {2: (0, 1, 2, 3, 4), 3: (0, 1, 2, 3, 4), 4: (0, 1, 2, 3, 4), 6: (0, 1, 2, 3), 8: (0, 1), 10: (0,)},
-                 (1, 2, 4, 8), 8, 10, 1, 8, 3.0, 12.0, (2, 3, 4, 6, 8, 10))
-QUICK = Config("quick", (2, 3, 4, 6), {2: (0, 1, 2, 3), 3: (0, 1, 2, 3), 4: (0, 1, 2, 3), 6: (0, 1, 2)},
-               (1, 2, 4), 4, 6, 2, 8, 2.0, 8.0, (2, 4, 6), scan_tau=12.0)
-# validity bound of the runs (max |r/r0 - 1 - u_00|); the library default 0.5 stops most TR and TU
-# realisations at q_max >= 6 within the run at this excess area (see the report), so the study raises it
-MAX_DEFORMATION = 0.75
+# the grid run for the committed results (about 20 min wall on the shared 2-core machine)
+FULL = Config("full", (2, 3, 4, 6, 8, 10), {2: 5, 3: 5, 4: 5, 6: 4, 8: 2, 10: 1},
+              (1, 2, 4, 8, 16, 32), 32, 10, 1, 32, 3.0, 12.0, (2, 3, 4, 6, 8, 10))
+# half the realisations (about 10 min)
+REDUCED = Config("reduced", (2, 3, 4, 6, 8, 10), {2: 5, 3: 5, 4: 5, 6: 4, 8: 2, 10: 1},
+                 (1, 2, 4, 8, 16), 16, 10, 1, 16, 3.0, 12.0, (2, 3, 4, 6, 8, 10))
+QUICK = Config("quick", (2, 3, 4, 6), {2: 4, 3: 4, 4: 4, 6: 2},
+               (1, 2, 4, 8), 8, 6, 2, 8, 2.0, 8.0, (2, 4, 6), scan_tau=12.0, max_ensemble=256)
+# validity bound of the runs (max |r/r0 - 1 - u_00|): the library default
+MAX_DEFORMATION = DEFAULT_MAX_DEFORMATION
 
 
 # ------------------------------------------------------------------ scene and groups
@@ -165,7 +174,8 @@ def statistics(P, U, t, t_transient):
             "regime": regime_from_inclination(th, axis=-1)}
 
 
-def run_stochastic(P, S, ratio, h, n_real, seed, cfg, warm=True):
+def run_seeded(P, S, ratio, h, n_real, seed, cfg, warm=True):
+    """Independent realisations from the library's own generators (the regime scan)."""
     s = strain_from_S(S)
     w = ratio * s
     tau = tau_of(S, ratio)
@@ -186,6 +196,65 @@ def run_stochastic(P, S, ratio, h, n_real, seed, cfg, warm=True):
     ok = r.status[:, 0] == 0
     out = {"cpu": cpu, "wall": wall, "n_ok": int(ok.sum()), "n_real": n_real, "messages": r.messages,
            "steps": n_steps}
+    if ok.sum() >= 2:
+        out.update(statistics(P, r.u[ok], r.t, cfg.transient_tau * tau))
+    return out
+
+
+class NoiseBank:
+    """Common random numbers: the standard normals of the reference (finest step h_b, all modes of
+    ref_q) for every realisation; a setting with step h_b 2^m and fewer modes gets, per mode of its
+    truncation (the modes of q_max < ref_q are the first ones of ref_q, same (l, m) order), the sums
+    of 2^m consecutive fine normals divided by sqrt(2^m): again independent standard normals, so each
+    setting's own law is untouched, but its Brownian path is the reference's."""
+
+    def __init__(self, seed, n_real, n_fine, n_modes):
+        self.fine = np.empty((n_real, n_fine, n_modes))
+        for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n_real)):
+            self.fine[i] = np.random.default_rng(ss).standard_normal((n_fine, n_modes))
+
+    def at(self, m, n_modes, n_real):
+        f = self.fine[:n_real, :, :n_modes]
+        if m == 0:
+            return np.ascontiguousarray(f)
+        k = 2 ** m
+        return f.reshape(n_real, f.shape[1] // k, k, n_modes).sum(axis=2) / math.sqrt(k)
+
+
+def normal_cost(n_modes=117, reps=10):
+    """CPU seconds per standard normal as the library draws them (one block per realisation, stacked):
+    added to the timed integration of a run fed with the bank's normals."""
+    gens = [np.random.default_rng(i) for i in range(4)]
+    np.stack([g.standard_normal((4096, n_modes)) for g in gens])
+    c0 = time.process_time()
+    for _ in range(reps):
+        np.stack([g.standard_normal((4096, n_modes)) for g in gens])
+    return (time.process_time() - c0) / (reps * 4 * 4096 * n_modes)
+
+
+def run_stochastic(P, S, ratio, h_b, m, bank, n_real, cfg, rec_pow, c_normal, warm=True):
+    """n_real realisations at step h_b 2^m on the bank's Brownian paths (the first n_real)."""
+    s = strain_from_S(S)
+    w = ratio * s
+    tau = tau_of(S, ratio)
+    h = h_b * 2 ** m
+    noise = bank.at(m, P.n_modes, n_real)
+    n_steps = noise.shape[1]
+    rec = 2 ** max(0, rec_pow - m)
+    u0 = np.tile(sphere_state(P), (n_real, 1))
+    flow = FlowProtocol.constant(s, w)
+    if warm:   # compilation / cache loading outside the timing
+        simulate_ensemble(P, u0[:1], t_end=4 * h, step=h, flow=flow, seed=12345)
+    c0 = time.process_time()
+    w0 = time.perf_counter()
+    r = simulate_ensemble(P, u0, t_end=n_steps * h, step=h, record_every=rec, flow=flow, noise=noise,
+                          max_deformation=MAX_DEFORMATION)
+    cpu = time.process_time() - c0 + c_normal * noise.size
+    wall = time.perf_counter() - w0
+    del noise
+    ok = r.status[:, 0] == 0
+    out = {"cpu": cpu, "wall": wall, "n_ok": int(ok.sum()), "n_real": n_real, "messages": r.messages,
+           "steps": n_steps, "ok_idx": np.flatnonzero(ok), "step": h, "m": m}
     if ok.sum() >= 2:
         out.update(statistics(P, r.u[ok], r.t, cfg.transient_tau * tau))
     return out
@@ -231,24 +300,55 @@ def scale_of(qty, refv):
     return np.abs(x)
 
 
-def errors(run, refv, n, deterministic=False):
-    """Expected relative rms error of one run with n realisations, its bias and statistical parts."""
+def paired(run, ref, qty):
+    """Per-realisation values of a setting and of the reference on the realisations ok in both."""
+    common, ia, ib = np.intersect1d(run["ok_idx"], ref["ok_idx"], return_indices=True)
+    return run[qty][ia], ref[qty][ib]
+
+
+def errors(run, ref, refv, n, deterministic=False):
+    """Expected relative rms error of one run with n realisations, its bias and statistical parts.
+
+    Stochastic settings: the bias is the mean of the paired differences d_i = x_i - x_ref,i (same
+    Brownian path), bias^2 = max(0, dbar^2 - var(d)/N); the sampling part s^2/n uses the setting's
+    own spread s. Deterministic (lawson_dp5): dbar = x - xbar_ref, its noise sigma_ref^2.
+    Returned per quantity: (err, bias, stat, raw |dbar|, floor = 2 sd(dbar), paired per-realisation sd),
+    all relative to the scale, the spectrum as the rms over q."""
     res = {}
-    N = run["n_ok"]
     for qty in QUANTITIES:
         xr, sr = refv[qty]
         sc = scale_of(qty, refv)
-        x = run[qty]
-        xb = x.mean(axis=0)
-        s2 = np.zeros_like(xb) if deterministic or N < 2 else x.var(axis=0, ddof=1)
-        raw2 = (xb - xr) ** 2
-        b2 = np.maximum(0.0, raw2 - s2 / max(N, 1) - sr ** 2)
+        if deterministic:
+            x = run[qty]
+            dbar = x.mean(axis=0) - xr
+            vd = sr ** 2
+            s2 = np.zeros_like(dbar)
+            sd_pair = np.full_like(dbar, np.nan)
+        else:
+            x, y = paired(run, ref, qty)
+            N = x.shape[0]
+            d = x - y
+            dbar = d.mean(axis=0)
+            vd = d.var(axis=0, ddof=1) / N
+            s2 = run[qty].var(axis=0, ddof=1)
+            sd_pair = np.sqrt(vd * N)
+        b2 = np.maximum(0.0, dbar ** 2 - vd)
         e2 = (b2 + s2 / n) / sc ** 2
-        floor = 2.0 * np.sqrt(np.mean((s2 / max(N, 1) + sr ** 2) / sc ** 2))
         res[qty] = (float(np.sqrt(np.mean(e2))), float(np.sqrt(np.mean(b2 / sc ** 2))),
-                    float(np.sqrt(np.mean(s2 / n / sc ** 2))), float(np.sqrt(np.mean(raw2 / sc ** 2))),
-                    float(floor))
+                    float(np.sqrt(np.mean(s2 / n / sc ** 2))), float(np.sqrt(np.mean(dbar ** 2 / sc ** 2))),
+                    float(2.0 * np.sqrt(np.mean(vd / sc ** 2))), float(np.sqrt(np.mean(sd_pair ** 2 / sc ** 2))))
     return res
+
+
+def diff_rel(ra, rb, qty, refv):
+    """Paired relative difference x_a - x_b of two settings (rms over q for the spectrum) and its sd;
+    per component (signed) for extrapolation."""
+    x, y = paired(ra, rb, qty)
+    sc = scale_of(qty, refv)
+    d = (x - y) / sc
+    dbar = d.mean(axis=0)
+    sd = d.std(axis=0, ddof=1) / math.sqrt(d.shape[0])
+    return float(np.sqrt(np.mean(dbar ** 2))), float(np.sqrt(np.mean(sd ** 2))), np.atleast_1d(dbar)
 
 
 def pareto(points):
@@ -273,7 +373,7 @@ def regime_scan(cfg, cache, log):
             tau = tau_of(S, ratio)
             h = min(0.01, max_stable_step(P, s, ratio * s) / 4)
             c2 = Config("scan", (4,), (0,), (1,), 4, 4, 0, 4, 4.0, cfg.scan_tau, (), rec_dt=cfg.rec_dt)
-            r = run_stochastic(P, S, ratio, h, 4, 1000 + len(rows), c2)
+            r = run_seeded(P, S, ratio, h, 4, 1000 + len(rows), c2)
             if r["n_ok"] >= 2:
                 regs = [REGIME_NAMES[int(g)] for g in r["regime"]]
                 row = dict(S=S, omega_over_s=ratio, Lambda=Lambda_of(ratio), step=h,
@@ -293,7 +393,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small grid (about a minute on 2 cores)")
     ap.add_argument("--reduced", action="store_true",
-                    help="the full q_max range with fewer steps at q_max 8, 10 and N_ref = 8 (about 12 min)")
+                    help="the full q_max range with N = N_ref = 16 (about 10 min)")
     ap.add_argument("--out", default=os.path.join(HERE, "results"))
     ap.add_argument("--kernels", default=None, help="kernel cache directory (default: codegen's)")
     ap.add_argument("--no-scan", action="store_true")
@@ -317,6 +417,24 @@ def main(argv=None):
     rows = []           # one per (scene, setting, ensemble size)
     summary = {}
     seed = args.seed
+    c_normal = normal_cost()
+    log(f"standard normal: {c_normal * 1e9:.2f} ns CPU each (added to the timing of runs fed with the bank)")
+    ens = list(cfg.ensembles) + [2 ** k for k in range(1, 21) if cfg.n_grid < 2 ** k <= cfg.max_ensemble]
+
+    def add_rows(scene, method, q, r, m, h_max_q, ref, refv, deterministic=False):
+        for n in ([1] if deterministic else ens):
+            row = dict(scene=scene, method=method, q_max=q, step=math.nan if deterministic else r["step"],
+                       step_level=-1 if deterministic else m, h_over_hmax=math.nan if deterministic else
+                       r["step"] / h_max_q, ensemble=n, extrapolated=int(n > cfg.n_grid and not deterministic),
+                       cpu_s=r["cpu"] * n / r["n_real"], n_ok=r["n_ok"], n_run=r["n_real"], steps=r["steps"])
+            if r["n_ok"] == r["n_real"]:
+                for k, v in errors(r, ref, refv, n, deterministic).items():
+                    row.update({f"err_{k}": v[0], f"bias_{k}": v[1], f"stat_{k}": v[2], f"raw_{k}": v[3],
+                                f"floor_{k}": v[4], f"sdpair_{k}": v[5]})
+                for k in ("mean_theta", "rms_theta", "mean_A3"):
+                    row[f"value_{k}"] = float(r[k].mean())
+            rows.append(row)
+
     for scene, (S, ratio) in SCENES.items():
         s = strain_from_S(S)
         w = ratio * s
@@ -324,90 +442,93 @@ def main(argv=None):
         Pref = problem(cfg.ref_q, args.kernels)
         h_maxes = {q: max_stable_step(problem(q, args.kernels), s, w) for q in cfg.q_list}
         h_max = max_stable_step(Pref, s, w)
+        h_b = h_max / 2 ** cfg.ref_level
+        # steps h_b 2^m (nested, for the common Brownian paths); m_max(q): the largest with h <= h_max(q)
+        ms = {}
+        for q in cfg.q_list:
+            m_top = int(math.floor(math.log2(h_maxes[q] / h_b) + 1e-9))
+            lo = 1 if q == cfg.ref_q else 0
+            ms[q] = [m for m in range(m_top, m_top - cfg.levels[q], -1) if m >= lo]
+        m_all = max(max(v) for v in ms.values() if v)
+        T = (cfg.transient_tau + cfg.stretch_tau) * tau
+        n_fine = int(math.ceil(T / h_b / 2 ** m_all)) * 2 ** m_all
+        rec_pow = max(0, int(round(math.log2(cfg.rec_dt / h_b))))
         log(f"  h_max per q_max: " + ", ".join(f"{q}: {h:.4g}" for q, h in h_maxes.items()))
         log(f"scene {scene}: S={S:g}, omega/s={ratio:g}, Lambda={Lambda_of(ratio):.3f}, s={s:.4f}, omega={w:.4f} "
-            f"(1/t_kappa), tau={tau:.3f}, h_max={h_max:.4g}, stretch {cfg.stretch_tau:g} tau = "
-            f"{cfg.stretch_tau * tau * w / (2 * math.pi):.1f} flow periods")
+            f"(1/t_kappa), tau={tau:.3f}, h_max={h_max:.4g}, h_b={h_b:.4g}, {n_fine} fine steps "
+            f"(T={n_fine * h_b:.2f}), records every {h_b * 2 ** rec_pow:.4f}, stretch {cfg.stretch_tau:g} tau = "
+            f"{cfg.stretch_tau * tau * w / (2 * math.pi):.1f} flow periods; step exponents m per q_max {ms}")
         seed += 1000
-        ref = run_stochastic(Pref, S, ratio, h_max / 2 ** cfg.ref_level, cfg.n_ref, seed, cfg)
+        bank = NoiseBank(seed, cfg.n_ref, n_fine, Pref.n_modes)
+        ref = run_stochastic(Pref, S, ratio, h_b, 0, bank, cfg.n_ref, cfg, rec_pow, c_normal)
         if ref["n_ok"] < 2:
             raise RuntimeError(f"reference of {scene} failed: {ref['messages'][:3]}")
         refv = reference_values(ref)
         regs = [REGIME_NAMES[int(g)] for g in ref["regime"]]
-        log(f"  reference q={cfg.ref_q} h={h_max / 2 ** cfg.ref_level:.4g} N={ref['n_ok']}/{cfg.n_ref}: "
+        log(f"  reference q={cfg.ref_q} h={h_b:.4g} N={ref['n_ok']}/{cfg.n_ref}: "
             f"cpu {ref['cpu']:.1f}s; regimes {'/'.join(regs)}; <theta>={refv['mean_theta'][0]:.4f}"
             f"+-{refv['mean_theta'][1]:.4f}, rms={refv['rms_theta'][0]:.4f}+-{refv['rms_theta'][1]:.4f}, "
             f"A3={refv['mean_A3'][0]:.5f}+-{refv['mean_A3'][1]:.5f}")
         runs = {}
         for q in cfg.q_list:
             P = problem(q, args.kernels)
-            for lev in cfg.levels[q]:
-                h = h_maxes[q] / 2 ** lev
-                seed += 1
-                r = run_stochastic(P, S, ratio, h, cfg.n_grid, seed, cfg)
-                runs[(q, lev)] = r
-                line = f"  exp_euler q={q:2d} h={h:.4g}: cpu {r['cpu']:.2f}s ok {r['n_ok']}/{cfg.n_grid}"
+            for m in ms[q]:
+                r = run_stochastic(P, S, ratio, h_b, m, bank, cfg.n_grid, cfg, rec_pow, c_normal)
+                runs[(q, m)] = r
+                line = f"  exp_euler q={q:2d} h={r['step']:.4g}: cpu {r['cpu']:.2f}s ok {r['n_ok']}/{cfg.n_grid}"
                 if r["n_ok"] == cfg.n_grid:
-                    e = errors(r, refv, cfg.n_grid)
-                    line += " err(N) " + " ".join(f"{k}={v[0]:.3g}" for k, v in e.items())
+                    e = errors(r, ref, refv, cfg.n_grid)
+                    line += (" bias " + " ".join(f"{k}={v[1]:.3g}(+-{v[4] / 2:.2g})" for k, v in e.items()))
                 else:
                     line += " " + "; ".join(r["messages"][:1])
                 log(line)
-                for n in cfg.ensembles:
-                    row = dict(scene=scene, method="exp_euler", q_max=q, step=h, step_level=lev, ensemble=n,
-                               cpu_s=r["cpu"] * n / cfg.n_grid, n_ok=r["n_ok"], n_run=cfg.n_grid,
-                               steps=r["steps"])
-                    if r["n_ok"] == cfg.n_grid:
-                        for k, v in errors(r, refv, n).items():
-                            row.update({f"err_{k}": v[0], f"bias_{k}": v[1], f"stat_{k}": v[2], f"raw_{k}": v[3],
-                                        f"floor_{k}": v[4]})
-                        for k in ("mean_theta", "rms_theta", "mean_A3"):
-                            row[f"value_{k}"] = float(r[k].mean())
-                    rows.append(row)
+                add_rows(scene, "exp_euler", q, r, m, h_maxes[q], ref, refv)
+        del bank
         lawson = {}
         for q in cfg.lawson_q:
             P = problem(q, args.kernels)
             r = run_lawson(P, S, ratio, cfg)
             lawson[q] = r
-            row = dict(scene=scene, method="lawson_dp5", q_max=q, step=math.nan, step_level=-1, ensemble=1,
-                       cpu_s=r["cpu"], n_ok=r["n_ok"], n_run=1, steps=r["steps"])
             line = f"  lawson_dp5 q={q:2d}: cpu {r['cpu']:.3f}s steps {r['steps']}"
             if r["n_ok"]:
-                e = errors(r, refv, 1, deterministic=True)
-                for k, v in e.items():
-                    row.update({f"err_{k}": v[0], f"bias_{k}": v[1], f"stat_{k}": v[2], f"raw_{k}": v[3],
-                                f"floor_{k}": v[4]})
-                for k in ("mean_theta", "rms_theta", "mean_A3"):
-                    row[f"value_{k}"] = float(r[k].mean())
+                e = errors(r, ref, refv, 1, deterministic=True)
                 line += (f" regime {REGIME_NAMES[int(r['regime'][0])]} <theta>={r['mean_theta'][0]:.4f} "
                          f"rms={r['rms_theta'][0]:.4f} A3={r['mean_A3'][0]:.5f} err " +
                          " ".join(f"{k}={v[0]:.3g}" for k, v in e.items()))
             else:
                 line += " " + "; ".join(r["messages"])
             log(line)
-            rows.append(row)
-        # the reference's own errors: step (x(2 h_ref) at q_ref vs ref) and truncation (q_ref-2 vs q_ref)
+            add_rows(scene, "lawson_dp5", q, r, -1, math.nan, ref, refv, deterministic=True)
+        # the reference's own errors, all paired: step (q_ref at 2 h_b vs the reference at h_b; weak order 1,
+        # so this is also the estimate of the reference's step error), truncation (q_lo vs q_ref, both at
+        # 2 h_b) and its geometric extrapolation to q_ref (ratio of the q_lo2 -> q_lo and q_lo -> q_ref steps)
         own = {}
         q_lo = max(q for q in cfg.q_list if q < cfg.ref_q)
+        q_lo2 = max([q for q in cfg.q_list if q < q_lo], default=None)
+        r2 = runs.get((cfg.ref_q, 1))
+        ra = runs.get((q_lo, 1))
+        rb = runs.get((q_lo2, 1)) if q_lo2 is not None else None
+        good = [x for x in (r2, ra, rb) if x is not None and x["n_ok"] >= 2]
         for qty in QUANTITIES:
             sc = scale_of(qty, refv)
             xr, sr = refv[qty]
-            d = {"stat": float(np.sqrt(np.mean((sr / sc) ** 2)))}
-            r2 = runs.get((cfg.ref_q, cfg.ref_level - 1))
-            if r2 is not None and r2["n_ok"] >= 2:
-                d["step"] = float(np.sqrt(np.mean(((r2[qty].mean(axis=0) - xr) / sc) ** 2)))
-                d["step_noise"] = float(np.sqrt(np.mean((r2[qty].var(axis=0, ddof=1) / r2["n_ok"] + sr ** 2)
-                                                        / sc ** 2)))
-            ra = runs.get((q_lo, max(cfg.levels[q_lo])))
-            if ra is not None and ra["n_ok"] >= 2:
-                d["trunc"] = float(np.sqrt(np.mean(((ra[qty].mean(axis=0) - xr) / sc) ** 2)))
-                d["trunc_noise"] = float(np.sqrt(np.mean((ra[qty].var(axis=0, ddof=1) / ra["n_ok"] + sr ** 2)
-                                                         / sc ** 2)))
+            x_all = ref[qty]
+            d = {"stat": float(np.sqrt(np.mean((sr / sc) ** 2))),
+                 "spread": float(np.sqrt(np.mean((x_all.std(axis=0, ddof=1) / sc) ** 2)))}
+            if r2 is not None and r2 in good:
+                d["step"], d["step_noise"], _ = diff_rel(r2, ref, qty, refv)
+            if ra is not None and ra in good and r2 in good:
+                d["trunc"], d["trunc_noise"], c1 = diff_rel(ra, r2, qty, refv)
+                if rb is not None and rb in good:
+                    _, _, c0 = diff_rel(rb, ra, qty, refv)
+                    rho = np.abs(c1) / np.maximum(np.abs(c0), 1e-300)
+                    ext = np.where(rho < 1, np.abs(c1) * rho / np.maximum(1 - rho, 1e-12), np.inf)
+                    d["trunc_ext"] = float(np.sqrt(np.mean(ext ** 2)))
             own[qty] = d
         summary[scene] = dict(S=S, ratio=ratio, Lambda=Lambda_of(ratio), s=s, w=w, tau=tau, h_max=h_max,
-                              h_maxes=h_maxes,
-                              ref=ref, refv=refv, regimes=regs, own=own, q_lo=q_lo, lawson=lawson,
-                              h_ref=h_max / 2 ** cfg.ref_level)
+                              h_maxes=h_maxes, ms=ms, n_fine=n_fine, rec=h_b * 2 ** rec_pow,
+                              ref=ref, refv=refv, regimes=regs, own=own, q_lo=q_lo, q_lo2=q_lo2, lawson=lawson,
+                              h_ref=h_b)
     write_outputs(cfg, args, rows, summary, scan, time.perf_counter() - t_start, time.process_time() - c_start)
     log("done")
 
@@ -425,7 +546,8 @@ def _sha(rel):
 def _fmt_setting(r):
     if r["method"] == "lawson_dp5":
         return f"lawson_dp5 (no noise), q_max={r['q_max']}"
-    return f"exp_euler q_max={r['q_max']}, h={r['step']:.3g}, n={r['ensemble']}"
+    plus = "+" if int(r.get("extrapolated", 0) or 0) else ""
+    return f"exp_euler q_max={r['q_max']}, h={float(r['step']):.3g}, n={r['ensemble']}{plus}"
 
 
 def cheapest(rows, scene, qty, target):
@@ -435,9 +557,10 @@ def cheapest(rows, scene, qty, target):
 
 
 def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
-    keys = ["scene", "method", "q_max", "step", "step_level", "ensemble", "cpu_s", "n_ok", "n_run", "steps"]
+    keys = ["scene", "method", "q_max", "step", "step_level", "h_over_hmax", "ensemble", "extrapolated", "cpu_s",
+            "n_ok", "n_run", "steps"]
     for q in QUANTITIES:
-        keys += [f"err_{q}", f"bias_{q}", f"stat_{q}", f"raw_{q}", f"floor_{q}"]
+        keys += [f"err_{q}", f"bias_{q}", f"stat_{q}", f"raw_{q}", f"floor_{q}", f"sdpair_{q}"]
     keys += ["value_mean_theta", "value_rms_theta", "value_mean_A3"]
     with open(os.path.join(args.out, "accuracy_cost.csv"), "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=keys, restval="")
@@ -455,17 +578,21 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
     L = []
     w = L.append
     w(f"# What accuracy costs in time ({cfg.name} mode)\n")
-    w(f"Generated by `python studies/accuracy_cost.py{'' if cfg.name == 'full' else ' --' + cfg.name}` "
+    w(f"Generated by `nice -n 19 python studies/accuracy_cost.py{'' if cfg.name == 'full' else ' --' + cfg.name}` "
       f"(wall {wall / 60:.1f} min, CPU {cpu / 60:.1f} min of this process on a shared 2-core machine). "
       f"Delta = {EXCESS_AREA}, lambda = {VISCOSITY_CONTRAST:g}, kT/kappa = {THERMAL:g}; times in "
       "t_kappa = eta r0^3/kappa. Method and error definitions: the docstring of the script.\n")
-    w(f"Grid: exp_euler with q_max in {list(cfg.q_list)}, step h_max(q_max)/2^k with k per q_max "
-      f"{ {q: list(v) for q, v in cfg.levels.items()} } (h_max = max_stable_step of the scene and truncation), "
-      f"ensembles {list(cfg.ensembles)} (from {cfg.n_grid} realisations run per setting); lawson_dp5 (noise-free, "
+    w(f"Grid: exp_euler with q_max in {list(cfg.q_list)}, steps h_b 2^m, h_b = h_max({cfg.ref_q})/2^{cfg.ref_level} "
+      f"the reference step, the {cfg.levels} largest m per q_max with h_b 2^m <= h_max(q_max) (h_max = "
+      "max_stable_step of the scene and truncation; the m used are listed per scene below); "
+      f"{cfg.n_grid} realisations run per setting on the first {cfg.n_grid} Brownian paths of the reference "
+      f"(common random numbers, see below); ensembles {list(cfg.ensembles)} measured, larger ones up to "
+      f"{cfg.max_ensemble} extrapolated (marked +: bias + s^2/n with the measured s); lawson_dp5 (noise-free, "
       f"rtol 1e-6) at q_max in {list(cfg.lawson_q)}. Run length: {cfg.transient_tau:g} tau discarded + "
       f"{cfg.stretch_tau:g} tau of statistics, tau = S Lambda/(2 omega). CPU time = time.process_time of "
       "the integration only (compilation and observers excluded); an ensemble of n costs n times the "
-      f"per-realisation CPU time. Validity bound max_deformation = {MAX_DEFORMATION} (library default 0.5). "
+      f"per-realisation CPU time; runs fed with common normals get the library's cost of drawing them added "
+      f"(measured per normal). Validity bound max_deformation = {MAX_DEFORMATION} (the library default). "
       f"Library state: harmonicvesicle/integrators.py sha1 {_sha('harmonicvesicle/integrators.py')}, "
       f"spectral.py {_sha('harmonicvesicle/spectral.py')}, observe.py {_sha('harmonicvesicle/observe.py')} "
       "(the working tree when this ran).\n")
@@ -477,48 +604,100 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
             w(f"| {r['S']:g} | {r['omega_over_s']:g} | {r['Lambda']:.3f} | {r['regimes']} | "
               f"{r['mean_theta']:.3f} | {r['rms_theta']:.3f} | {r['mean_A3']:.4f} |")
         w("")
+    w("## Design: common random numbers\n")
+    w("Every setting of a scene runs on the reference's Brownian paths: the reference draws independent "
+      "standard normals per realisation, step h_b and mode; a setting with step h_b 2^m uses, per mode of its "
+      "truncation (the modes of a lower q_max are the first modes of q_max = 10, same (l, m) order), sums of "
+      "2^m consecutive normals divided by sqrt(2^m). Each setting's own noise is still independent standard "
+      "normals, so each run has the law of an ordinary run and nothing is biased; only the estimates of the "
+      "biases (paired differences x_i - x_ref,i) change, and their variance falls by the correlation of the "
+      "paired time averages. That this holds across q_max and step is measured, not assumed: the column "
+      "'paired spread' below is sd(x_i - x_ref,i)/scale per realisation, against sqrt(2) x 'spread' for "
+      "independent runs. (The pairing is not exact in law-of-path terms: the exponential-Euler noise of one "
+      "coarse step is the exact OU increment, not the sum of the fine ones, so the coupling weakens for the "
+      "stiff high modes; this only costs correlation, not validity.) The library's seeded generators would not "
+      "give comparable paths (the normals are drawn per step as a block of n_modes, so another step or q_max "
+      "reads other numbers).\n")
     w("## Scenes and references\n")
-    w(f"| scene | S | omega/s | Lambda | s, omega (1/t_kappa) | tau | h_max(q_max) | reference | regimes of the "
-      f"reference realisations | <theta> | rms theta | <A_3> | a_q^2, q=2..5 |")
-    w("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    w(f"| scene | S | omega/s | Lambda | s, omega (1/t_kappa) | tau | h_max(q_max) | m per q_max | reference | "
+      f"regimes of the reference realisations | <theta> | rms theta | <A_3> | a_q^2, q=2..5 |")
+    w("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for sc, d in summary.items():
         rv = d["refv"]
+        rg = d["regimes"]
+        regtxt = ", ".join(f"{k} {rg.count(k)}" for k in ("TT", "TR", "TU", "undetermined") if rg.count(k))
         w(f"| {sc} | {d['S']:g} | {d['ratio']:g} | {d['Lambda']:.3f} | {d['s']:.4f}, {d['w']:.4f} | {d['tau']:.3f} "
-          f"| " + ", ".join(f"{q}: {h:.3g}" for q, h in d['h_maxes'].items()) + f" | q_max={cfg.ref_q}, h={d['h_ref']:.4g}, N={d['ref']['n_ok']}, "
-          f"cpu {d['ref']['cpu']:.0f} s | {'/'.join(d['regimes'])} | {rv['mean_theta'][0]:.4f} +- "
+          f"| " + ", ".join(f"{q}: {h:.3g}" for q, h in d['h_maxes'].items()) + " | "
+          + ", ".join(f"{q}: {v}" for q, v in d["ms"].items()) +
+          f" | q_max={cfg.ref_q}, h_b={d['h_ref']:.4g}, N={d['ref']['n_ok']}, T={d['n_fine'] * d['h_ref']:.2f}, "
+          f"records every {d['rec']:.4f}, cpu {d['ref']['cpu']:.0f} s | {regtxt} | {rv['mean_theta'][0]:.4f} +- "
           f"{rv['mean_theta'][1]:.4f} | {rv['rms_theta'][0]:.4f} +- {rv['rms_theta'][1]:.4f} | "
           f"{rv['mean_A3'][0]:.3e} +- {rv['mean_A3'][1]:.1e} | "
           + ", ".join(f"{x:.2e}" for x in rv['spectrum'][0]) + " |")
     w("")
-    w("The reference's own relative errors: statistical (sigma_ref/scale); step (|x(2 h_ref) - x(h_ref)| at "
-      f"q_max = {cfg.ref_q}, +- its noise); truncation (|x(q_max-2) - x(q_max)| at the finest grid step, "
-      "+- its noise).\n")
-    w("| scene | quantity | statistical | step (2h vs h) | truncation |")
-    w("|---|---|---|---|---|")
+    w("The reference's own relative errors: statistical (sigma_ref/scale, N_ref realisations; it enters only the "
+      "reference values and the noise-free comparison, the stochastic biases are paired); step (x(2 h_b) - x(h_b) "
+      f"at q_max = {cfg.ref_q}, paired, +- its sd; weak order 1, so this is also the estimate of the reference's "
+      "own step error); truncation (x(q_lo) - x(q_ref), both at 2 h_b, paired, +- sd) and its geometric "
+      "extrapolation to the reference itself (d(q_lo, q_ref) rho/(1 - rho), rho = d(q_lo, q_ref)/d(q_lo2, q_lo) "
+      "per component; 'no geometric decrease' where a component's difference does not shrink).\n")
+    w("| scene | quantity | statistical | step (2h vs h) | truncation | reference truncation (extrapolated) |")
+    w("|---|---|---|---|---|---|")
     for sc, d in summary.items():
         for qty in QUANTITIES:
             o = d["own"][qty]
             st = f"{o['step']:.2%} +- {o['step_noise']:.2%}" if "step" in o else "-"
             tr = f"{o['trunc']:.2%} +- {o['trunc_noise']:.2%} (q {d['q_lo']} vs {cfg.ref_q})" if "trunc" in o else "-"
-            w(f"| {sc} | {QUANTITY_LABELS[qty]} | {o['stat']:.2%} | {st} | {tr} |")
+            te = "-"
+            if "trunc_ext" in o:
+                te = (f"{o['trunc_ext']:.2%}" if math.isfinite(o["trunc_ext"]) else "no geometric decrease") + \
+                    f" (from q {d['q_lo2']}, {d['q_lo']}, {cfg.ref_q})"
+            w(f"| {sc} | {QUANTITY_LABELS[qty]} | {o['stat']:.2%} | {st} | {tr} | {te} |")
+    w("")
+    w("## How many realisations each target needs\n")
+    w("From the measured spreads (relative to the scale, per realisation): 'spread' s/scale of the reference; "
+      "independent design (setting and reference each with N independent realisations, resolution floor "
+      "2 s sqrt(2/N)/scale <= target): N = 8 (s/scale)^2/target^2; paired design (floor 2 sd(d)/sqrt(N)/scale "
+      "<= target): N = 4 (sd(d)/scale)^2/target^2, for the median and the worst paired spread over the stochastic "
+      "settings of the scene; and, separately, the ensemble n a run itself needs for its sampling error alone to "
+      "reach the target, (s/scale/target)^2. Ran: N = "
+      f"{cfg.n_grid} paired, N_ref = {cfg.n_ref}.\n")
+    w("| scene | quantity | spread s/scale | N indep. 5% / 1% | paired spread median / worst | "
+      "N paired 5% / 1% (median) | N paired 5% / 1% (worst) | run ensemble n for 5% / 1% |")
+    w("|---|---|---|---|---|---|---|---|")
+    for sc, d in summary.items():
+        for qty in QUANTITIES:
+            sp = d["own"][qty]["spread"]
+            pr = [float(r[f"sdpair_{qty}"]) for r in rows if r["scene"] == sc and r["method"] == "exp_euler"
+                  and r["ensemble"] == 1 and math.isfinite(float(r.get(f"sdpair_{qty}", math.nan) or math.nan))]
+            med, worst = (float(np.median(pr)), max(pr)) if pr else (math.nan, math.nan)
+
+            def nn(c, x, t):
+                return "-" if not math.isfinite(x) else f"{max(2, math.ceil(c * x ** 2 / t ** 2))}"
+            w(f"| {sc} | {QUANTITY_LABELS[qty]} | {sp:.2%} | {nn(8, sp, .05)} / {nn(8, sp, .01)} | "
+              f"{med:.2%} / {worst:.2%} | {nn(4, med, .05)} / {nn(4, med, .01)} | {nn(4, worst, .05)} / "
+              f"{nn(4, worst, .01)} | {nn(1, sp, .05)} / {nn(1, sp, .01)} |")
     w("")
     w("## Cheapest settings reaching 5% and 1%\n")
-    w("Expected relative rms error of one run (bias and sampling error of its ensemble). A setting counts "
-      "only if also its resolution floor 2 sqrt(s^2/N + sigma_ref^2)/scale (the smallest bias this comparison "
-      "can detect) is below the target; (*) marks targets below twice the reference's own statistical "
-      "error.\n")
+    w("Expected relative rms error of one run (bias against the reference and sampling error of its ensemble of "
+      "n). A setting counts only if also its resolution floor (2 sd of its bias estimate: paired for exp_euler, "
+      "2 sigma_ref/scale for lawson_dp5) is below the target. + : ensemble larger than the realisations run "
+      "(extrapolated with the measured spread); (*) : target below twice the reference's own step error "
+      "estimate (|x(2h_b) - x(h_b)| + its sd), i.e. the error is against the reference, not against the "
+      "step-converged model; the truncation of the reference itself is in the table above.\n")
     w("| scene | quantity | <= 5%: setting | CPU s | error | <= 1%: setting | CPU s | error |")
     w("|---|---|---|---|---|---|---|---|")
     for sc, d in summary.items():
         for qty in QUANTITIES:
             cells = []
+            o = d["own"][qty]
             for target in (0.05, 0.01):
                 r = cheapest(rows, sc, qty, target)
-                flag = " (*)" if d["own"][qty]["stat"] > target / 2 else ""
+                flag = " (*)" if "step" in o and o["step"] + o["step_noise"] > target / 2 else ""
                 if r is None:
                     cells.append(f"not reached{flag} | - | -")
                 else:
-                    cells.append(f"{_fmt_setting(r)}{flag} | {r['cpu_s']:.3g} | {r[f'err_{qty}']:.2%}")
+                    cells.append(f"{_fmt_setting(r)}{flag} | {float(r['cpu_s']):.3g} | {float(r[f'err_{qty}']):.2%}")
             w(f"| {sc} | {QUANTITY_LABELS[qty]} | " + " | ".join(cells) + " |")
     w("")
     w("## What the noise-free method (lawson_dp5) gets\n")
@@ -536,20 +715,22 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
               f"{r['err_mean_theta']:.1%} | {r['err_rms_theta']:.1%} | {r['err_mean_A3']:.1%} | "
               f"{r['err_spectrum']:.1%} |")
     w("")
-    w("## Error of every stochastic setting at the largest ensemble\n")
-    nmax = max(cfg.ensembles)
-    w(f"Ensemble n = {nmax}; errors as above (bias part in brackets); failed = a realisation stopped.\n")
-    w("| scene | q_max | step | CPU s | mean theta | rms theta | mean A_3 | spectrum |")
-    w("|---|---|---|---|---|---|---|---|")
+    w("## Error of every stochastic setting at the largest measured ensemble\n")
+    nmax = cfg.n_grid
+    w(f"Ensemble n = {nmax}; error (bias part +- half the resolution floor, i.e. 1 sd of the paired bias "
+      "estimate); failed = a realisation stopped.\n")
+    w("| scene | q_max | step | h/h_max | CPU s | mean theta | rms theta | mean A_3 | spectrum |")
+    w("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["method"] != "exp_euler" or r["ensemble"] != nmax:
             continue
         if "err_mean_theta" not in r:
-            w(f"| {r['scene']} | {r['q_max']} | {r['step']:.4g} | {r['cpu_s']:.3g} | failed ({r['n_ok']}/"
-              f"{r['n_run']} ok) | | | |")
+            w(f"| {r['scene']} | {r['q_max']} | {r['step']:.4g} | {r['h_over_hmax']:.3f} | {r['cpu_s']:.3g} | "
+              f"failed ({r['n_ok']}/{r['n_run']} ok) | | | |")
             continue
-        w(f"| {r['scene']} | {r['q_max']} | {r['step']:.4g} | {r['cpu_s']:.3g} | " +
-          " | ".join(f"{r[f'err_{q}']:.1%} ({r[f'bias_{q}']:.1%})" for q in QUANTITIES) + " |")
+        w(f"| {r['scene']} | {r['q_max']} | {r['step']:.4g} | {r['h_over_hmax']:.3f} | {r['cpu_s']:.3g} | " +
+          " | ".join(f"{r[f'err_{q}']:.1%} ({r[f'bias_{q}']:.1%} +- {r[f'floor_{q}'] / 2:.1%})" for q in QUANTITIES)
+          + " |")
     w("")
     w("Figure: `accuracy_cost.png` (error against CPU time, one panel per quantity, colours per scene; "
       "dots all settings, lines the Pareto fronts, stars lawson_dp5; each error drawn as max(error, "
@@ -577,7 +758,8 @@ def plot(rows, scenes, title, path):
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), constrained_layout=True)
     for ax, qty in zip(axes.ravel(), QUANTITIES):
         for sc in scenes:
-            pts = [r for r in rows if r["scene"] == sc and r["method"] == "exp_euler" and good(r, qty)]
+            pts = [r for r in rows if r["scene"] == sc and r["method"] == "exp_euler" and good(r, qty)
+                   and not int(r.get("extrapolated", 0) or 0)]
             if pts:
                 qs = np.array([float(r["q_max"]) for r in pts])
                 ax.scatter([float(r["cpu_s"]) for r in pts], [eff(r, qty) for r in pts], s=6 + 3 * qs,
@@ -600,8 +782,8 @@ def plot(rows, scenes, title, path):
         ax.set_title(QUANTITY_LABELS[qty])
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title + "; dots: exp_euler (size ~ q_max), stars: lawson_dp5 (no noise); "
-                 "error shown as max(error, resolution floor)", fontsize=9)
+    fig.suptitle(title + "\ndots: exp_euler (size ~ q_max), stars: lawson_dp5 (no noise); "
+                 "error shown as max(error, resolution floor); fronts include extrapolated ensembles", fontsize=9)
     fig.savefig(path, dpi=130)
     plt.close(fig)
 
