@@ -57,8 +57,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit, prange
 
-from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, functional, gradients,
-                       hessian_diagonal, project_to_area, tension)
+from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, gradients, hessian_diagonal,
+                       project_to_area, tension)
 
 
 @dataclass(frozen=True)

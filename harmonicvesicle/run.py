@@ -19,14 +19,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import ParameterError
 from .integrators import (OK, FlowProtocol, integrate_deterministic, max_stable_step, realization_streams,
                           simulate_ensemble)
 from .scene import Scene

@@ -35,7 +35,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -438,11 +438,9 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
         lines = bifurcation_lines(S_fine, P.reshape(-1, 4)[0, 2], P.reshape(-1, 4)[0, 3])
         for kind, (Ss, Ls) in lines.items():
             dim = f"{kind}_line"
-            data[f"{dim}_S"] = (dim, Ss, {"long_name": f"S on the {kind.replace('_', '-')} line "
-                                                       f"(trace = 0)" if kind == "hopf" else
-                                          f"S on the saddle-node line (det = 0)", "units": "1"})
-            data[f"{dim}_Lambda"] = (dim, Ls, {"long_name": f"Lambda on the {kind.replace('_', '-')} line",
-                                               "units": "1"})
+            what = "Hopf line (trace = 0)" if kind == "hopf" else "saddle-node line (det = 0)"
+            data[f"{dim}_S"] = (dim, Ss, {"long_name": f"S on the {what}", "units": "1"})
+            data[f"{dim}_Lambda"] = (dim, Ls, {"long_name": f"Lambda on the {what}", "units": "1"})
     attrs = {
         "title": f"harmonicvesicle sweep of the {sw.model.upper()} model",
         "model": sw.model,

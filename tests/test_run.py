@@ -6,7 +6,6 @@ import subprocess
 import sys
 import textwrap
 import time
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,7 +14,7 @@ import xarray as xr
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
 from harmonicvesicle.run import prepare, run_scene
-from harmonicvesicle.scene import default_scene, load_scene, scene_from_dict, with_output
+from harmonicvesicle.scene import load_scene, with_output
 
 SMALL = """
 name = "small"
