@@ -76,6 +76,11 @@ def _cmd_report(args) -> int:
     p = Path(args.run_file)
     if not p.exists():
         raise ParameterError("run_file", str(p), None, f"no such file: {p}")
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise ParameterError("report", None, None,
+                             "the report needs matplotlib: pip install 'harmonicvesicle[plot]'") from None
     files = write_report(p, args.out)
     for f in files:
         print(f"wrote {f}")
