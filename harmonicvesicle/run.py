@@ -261,7 +261,9 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
             regime[e, j] = int(regime_from_inclination(th))
             th_mean[e, j] = float(np.mean(th))
             th_rms[e, j] = float(np.std(th))
-            period[e, j] = oscillation_period(A[e, sel, 2], dt, regime[e, j])
+            # in TT A_2 is steady up to noise: a Burg peak there measures the noise, not a motion
+            if regime[e, j] in (1, 2):
+                period[e, j] = oscillation_period(A[e, sel, 2], dt, regime[e, j])
         Aseg = A[:, sel, :]
         good = np.all(np.isfinite(Aseg), axis=(1, 2))
         if not np.any(good):
@@ -285,7 +287,8 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
         "theta_rms": (("realization", "segment"), th_rms,
                       {"long_name": "rms deviation of theta from its mean", "units": "rad"}),
         "period": (("realization", "segment"), period,
-                   {"long_name": "oscillation period: Burg spectrum of A_2 (halved frequency in TU)", "units": "s"}),
+                   {"long_name": "oscillation period: Burg spectrum of A_2 (halved frequency in TU); NaN in TT "
+                                 "(no motion) and where the spectrum has no peak", "units": "s"}),
         "tension_mean": (("segment",), sig_mean, {"long_name": "mean tension sigma r0^2/kappa", "units": "1"}),
         "A_mean": (("segment", "q"), A_mean, {"long_name": "mean contour harmonic <A_q>", "units": "um"}),
         "A_fluctuation": (("segment", "q"), A_fluct,
