@@ -20,7 +20,7 @@ from codegen.keys import TruncationKey
 from codegen.model import build_model, symbolic_drift
 from codegen.runtime_loader import KernelError, find_kernel, load_kernel
 
-KAPPA, ETA, R0 = 25 * 4.1e-21, 1.1e-3, 10e-6     # J, Pa s, m
+from kernel_checks import ETA, KAPPA, R0, assert_drift_conserves_area  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -65,22 +65,7 @@ def test_kernel_matches_exact_drift(kernel3):
 def test_area_conserved_by_deterministic_flow(kernel3):
     """With the generated tension dA/dt = grad A . du/dt = 0 to round-off, for random states and flows;
     and along an integrated trajectory A changes only at the integrator's tolerance."""
-    rng = np.random.default_rng(4)
-    n = len(kernel3.modes)
-    for _ in range(20):
-        u = 0.2 * rng.normal(size=n)
-        s, om, lam = rng.uniform(0, 5, 3)
-        d = kernel3.drift(u, s, om, lam, KAPPA, ETA, R0)
-        g = kernel3.area_gradient(u)
-        assert abs(g @ d) < 1e-12 * np.linalg.norm(g) * np.linalg.norm(d)
-    from scipy.integrate import solve_ivp
-    u0 = 0.15 * rng.normal(size=n)
-    rate = KAPPA / (ETA * R0 ** 3)
-    sol = solve_ivp(lambda t, u: kernel3.drift(u, 2 * rate, 2 * rate, 1.0, KAPPA, ETA, R0), (0, 2 / rate), u0,
-                    rtol=1e-11, atol=1e-13, method="DOP853")
-    areas = [kernel3.area(sol.y[:, i]) for i in range(sol.y.shape[1])]
-    excess = kernel3.area(u0) - 4 * np.pi
-    assert np.ptp(areas) < 1e-8 * excess   # rtol 1e-11 per step, ~1e3 steps
+    assert_drift_conserves_area(kernel3)
 
 
 def test_noise_amplitudes_and_mode_table(kernel3):

@@ -11,57 +11,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from codegen.basis import Mode, cubic_couplings, gaunt, real_harmonic_sympy
+from codegen.basis import Mode, cubic_couplings, gaunt
 from codegen.geometry import L, L1, L2, L3, evaluate_expansion, expand_functional
+from exact_shapes import surface_functions
 
-TH_S, PH_S = sp.symbols("theta phi")
-
-
-def surface_functions(modes):
-    """Numerical functions (amplitudes, u00) -> (area, volume, energy/kappa) by quadrature."""
-    amps = sp.symbols(f"a0:{len(modes)}")
-    u00 = sp.Symbol("u00")
-    rho = 1 + u00 + sum(a * real_harmonic_sympy(m, TH_S, PH_S) for a, m in zip(amps, modes))
-    er = sp.Matrix([sp.sin(TH_S) * sp.cos(PH_S), sp.sin(TH_S) * sp.sin(PH_S), sp.cos(TH_S)])
-    X = rho * er
-    Xt, Xp = X.diff(TH_S), X.diff(PH_S)
-    Xtt, Xtp, Xpp = Xt.diff(TH_S), Xt.diff(PH_S), Xp.diff(PH_S)
-    args = (TH_S, PH_S, u00) + tuple(amps)
-    exprs = [rho] + [c for v in (Xt, Xp, Xtt, Xtp, Xpp) for c in v]
-    fn = sp.lambdify(args, exprs, "numpy")
-    x, w = np.polynomial.legendre.leggauss(60)
-    n_phi = 96
-    phi = 2 * np.pi * np.arange(n_phi) / n_phi
-    TH, PH = np.meshgrid(np.arccos(x), phi, indexing="ij")
-    Wq = np.outer(w, np.full(n_phi, 2 * np.pi / n_phi))  # weights for d(cos theta) dphi
-
-    def evaluate(a, u):
-        vals = [np.asarray(v, dtype=float) * np.ones_like(TH) for v in fn(TH, PH, u, *a)]
-        r = vals[0]
-        xt, xp, xtt, xtp, xpp = (np.stack(vals[1 + 3 * i: 4 + 3 * i]) for i in range(5))
-        cr = np.cross(xt, xp, axis=0)
-        jac = np.linalg.norm(cr, axis=0)
-        n = cr / jac
-        E, F, G = (xt * xt).sum(0), (xt * xp).sum(0), (xp * xp).sum(0)
-        Lf, Mf, Nf = (xtt * n).sum(0), (xtp * n).sum(0), (xpp * n).sum(0)
-        twoH = -(E * Nf - 2 * F * Mf + G * Lf) / (E * G - F * F)
-        dA = jac / np.sin(TH)   # d theta = d(cos theta) / sin theta
-        area = np.sum(Wq * dA)
-        volume = np.sum(Wq * r ** 3 / 3)
-        energy = 0.5 * np.sum(Wq * twoH ** 2 * dA)
-        return area, volume, energy
-
-    def at_fixed_volume(a):
-        u = 0.0
-        for _ in range(30):  # Newton on V(u00) = 4 pi / 3 (dV/du00 ~ 4 pi)
-            _, v, _ = evaluate(a, u)
-            du = (v - 4 * np.pi / 3) / (4 * np.pi * (1 + u) ** 2)
-            u -= du
-            if abs(du) < 1e-16:
-                break
-        return evaluate(a, u)
-
-    return at_fixed_volume
 
 
 def test_quadratic_area_relation_and_energy_spectrum():
@@ -99,7 +52,7 @@ def test_expansions_converge_at_predicted_order(modes):
     err2 = {"area": [], "energy": []}
     for eps in eps_list:
         a = eps * base
-        A, V, F = ev(a)
+        A, V, F, _ = ev(a)
         for name, exact, exp in (("area", A, area), ("energy", F, energy)):
             s3 = evaluate_expansion(exp, modes, a, table)
             s2 = float(exp.constant) + sum(float(q2(exp)(m.l * (m.l + 1))) * x * x for m, x in zip(modes, a))
@@ -164,7 +117,7 @@ def test_cubic_energy_oracle_quadrature():
     def energy_at_area(T, Delta):
         amp = np.sqrt(Delta)
         for _ in range(40):  # secant-free fixed point on the amplitude: A - 4pi = Delta
-            A, _, F = ev(l2_sphere(T, amp))
+            A, _, F, _ = ev(l2_sphere(T, amp))
             amp_new = amp * np.sqrt(Delta / (A - 4 * np.pi))
             if abs(amp_new - amp) < 1e-15:
                 break

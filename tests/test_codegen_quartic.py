@@ -20,16 +20,10 @@ from codegen.geometry import (Expansion, L, L1, L2, L3, L4, Lam, _QUADRATIC_FORM
                               quartic_coefficients, u00_series)
 from codegen.keys import TruncationKey
 from codegen.model import build_model, symbolic_drift
+from exact_shapes import quadrature_grid, surface_functions
 
 TH_S, PH_S = sp.symbols("theta phi")
-KAPPA, ETA, R0 = 25 * 4.1e-21, 1.1e-3, 10e-6     # J, Pa s, m
-
-
-def _grid(n_theta=48, n_phi=80):
-    x, w = np.polynomial.legendre.leggauss(n_theta)
-    phi = 2 * np.pi * np.arange(n_phi) / n_phi
-    TH, PH = np.meshgrid(np.arccos(x), phi, indexing="ij")
-    return TH, PH, np.outer(w, np.full(n_phi, 2 * np.pi / n_phi))
+from kernel_checks import ETA, KAPPA, R0, assert_drift_conserves_area  # noqa: E402
 
 
 # ------------------------------------------------------------ couplings vs quadrature
@@ -43,7 +37,7 @@ QUADRUPLES = [
 
 def _fields(modes):
     """Numerical Y, grad Y (orthonormal frame) and L of each mode on the quadrature grid."""
-    TH, PH, W = _grid()
+    TH, PH, W = quadrature_grid()
     out = []
     for md in modes:
         y = real_harmonic_sympy(md, TH_S, PH_S)
@@ -116,7 +110,7 @@ def test_quartic_monomial_kernels_against_quadrature():
     lap = sp.diff(s * pt, TH_S) / s + sp.diff(pp, PH_S) / s ** 2
     p = pt ** 2 + pp ** 2 / s ** 2
     k = (pt * sp.diff(p, TH_S) + pp * sp.diff(p, PH_S) / s ** 2) / 2
-    TH, PH, W = _grid(40, 64)
+    TH, PH, W = quadrature_grid(40, 64)
     vals = [np.asarray(v, dtype=float) * np.ones_like(TH)
             for v in sp.lambdify((TH_S, PH_S), [psi, lap, p, k], "numpy")(TH, PH)]
     for mon in QUARTIC_MONOMIALS:
@@ -130,43 +124,6 @@ def test_quartic_monomial_kernels_against_quadrature():
 
 
 # ------------------------------------------------------------ expansions vs exact shapes
-def surface_functions(modes):
-    """(amplitudes) -> (area, volume, energy/kappa, u00) of the exact shape at V = 4 pi/3, by quadrature."""
-    amps = sp.symbols(f"a0:{len(modes)}")
-    u00 = sp.Symbol("u00")
-    rho = 1 + u00 + sum(a * real_harmonic_sympy(m, TH_S, PH_S) for a, m in zip(amps, modes))
-    er = sp.Matrix([sp.sin(TH_S) * sp.cos(PH_S), sp.sin(TH_S) * sp.sin(PH_S), sp.cos(TH_S)])
-    X = rho * er
-    Xt, Xp = X.diff(TH_S), X.diff(PH_S)
-    Xtt, Xtp, Xpp = Xt.diff(TH_S), Xt.diff(PH_S), Xp.diff(PH_S)
-    fn = sp.lambdify((TH_S, PH_S, u00) + tuple(amps), [rho] + [c for v in (Xt, Xp, Xtt, Xtp, Xpp) for c in v],
-                     "numpy")
-    TH, PH, Wq = _grid(60, 96)
-
-    def evaluate(a, u):
-        vals = [np.asarray(v, dtype=float) * np.ones_like(TH) for v in fn(TH, PH, u, *a)]
-        xt, xp, xtt, xtp, xpp = (np.stack(vals[1 + 3 * i: 4 + 3 * i]) for i in range(5))
-        cr = np.cross(xt, xp, axis=0)
-        jac = np.linalg.norm(cr, axis=0)
-        n = cr / jac
-        E, F, G = (xt * xt).sum(0), (xt * xp).sum(0), (xp * xp).sum(0)
-        Lf, Mf, Nf = (xtt * n).sum(0), (xtp * n).sum(0), (xpp * n).sum(0)
-        twoH = -(E * Nf - 2 * F * Mf + G * Lf) / (E * G - F * F)
-        dA = jac / np.sin(TH)
-        return np.sum(Wq * dA), np.sum(Wq * vals[0] ** 3 / 3), 0.5 * np.sum(Wq * twoH ** 2 * dA)
-
-    def at_fixed_volume(a):
-        u = 0.0
-        for _ in range(40):  # Newton on V(u00) = 4 pi/3
-            _, v, _ = evaluate(a, u)
-            du = (v - 4 * np.pi / 3) / (4 * np.pi * (1 + u) ** 2)
-            u -= du
-            if abs(du) < 1e-17:
-                break
-        A, V, F = evaluate(a, u)
-        return A, V, F, u
-
-    return at_fixed_volume
 
 
 def test_quartic_series_are_fifth_order_accurate():
@@ -349,21 +306,7 @@ def test_order4_drift_conserves_its_quartic_area(kernel4):
     """With the generated tension, dA4/dt = grad A4 . du/dt = 0 to round-off (1e-12 of |grad A| |du/dt|)
     for random states and flows, and along a trajectory A4 changes only at the integrator's tolerance
     (rtol 1e-11 per step, ~1e3 steps: 1e-8 of the excess area)."""
-    from scipy.integrate import solve_ivp
-    rng = np.random.default_rng(4)
-    n = len(kernel4.modes)
-    for _ in range(20):
-        u = 0.2 * rng.normal(size=n)
-        s, om, lam = rng.uniform(0, 5, 3)
-        d = kernel4.drift(u, s, om, lam, KAPPA, ETA, R0)
-        g = kernel4.area_gradient(u)
-        assert abs(g @ d) < 1e-12 * np.linalg.norm(g) * np.linalg.norm(d)
-    u0 = 0.15 * rng.normal(size=n)
-    rate = KAPPA / (ETA * R0 ** 3)
-    sol = solve_ivp(lambda t, u: kernel4.drift(u, 2 * rate, 2 * rate, 1.0, KAPPA, ETA, R0), (0, 2 / rate), u0,
-                    rtol=1e-11, atol=1e-13, method="DOP853")
-    areas = [kernel4.area(sol.y[:, i]) for i in range(sol.y.shape[1])]
-    assert np.ptp(areas) < 1e-8 * (kernel4.area(u0) - 4 * np.pi)
+    assert_drift_conserves_area(kernel4)
 
 
 def _trajectory_difference(Delta, outdir, q_max=2, symmetric_only=True):
