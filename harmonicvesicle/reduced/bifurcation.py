@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .models import dbpvm_jacobian_polar
+from .models import dbpvm_B, dbpvm_jacobian_polar
 
 HOPF, SADDLE_NODE = 1, 2
 
@@ -35,7 +35,7 @@ HOPF, SADDLE_NODE = 1, 2
 def _branch_state(Theta, sign, S, a1, a2):
     """(psi, Lambda) of the fixed point on branch `sign` at this Theta, or NaNs."""
     sT = math.sin(Theta)
-    B = sT - a1 * (math.cos(4.0 * Theta) + math.cos(2.0 * Theta)) - a2 * math.cos(2.0 * Theta)
+    B = dbpvm_B(Theta, a1, a2)
     if B == 0.0:
         return math.nan, math.nan
     s2p = math.cos(3.0 * Theta) / (S * B)

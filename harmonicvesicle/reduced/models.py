@@ -84,11 +84,16 @@ def kfm_polar(Theta, psi, S, Lam, a1):
 
 
 @njit(cache=True)
+def dbpvm_B(Theta, a1, a2):
+    """B(Theta) = sin Theta - a1 (cos 4Theta + cos 2Theta) - a2 cos 2Theta, the factor of S sin 2psi in dTheta/dt."""
+    return math.sin(Theta) - a1 * (math.cos(4.0 * Theta) + math.cos(2.0 * Theta)) - a2 * math.cos(2.0 * Theta)
+
+
+@njit(cache=True)
 def dbpvm_polar(Theta, psi, S, Lam, a1, a2):
     """(dTheta/dt, dpsi/dt) of DBPVM; a1 = sqrt(Delta) Lambda1, a2 = sqrt(Delta) Lambda2."""
     dpsi = 0.5 * S * (math.cos(2.0 * psi) / math.cos(Theta) * (1.0 + a2 * math.sin(Theta)) - Lam)
-    B = math.sin(Theta) - a1 * (math.cos(4.0 * Theta) + math.cos(2.0 * Theta)) - a2 * math.cos(2.0 * Theta)
-    dTheta = -S * B * math.sin(2.0 * psi) + math.cos(3.0 * Theta)
+    dTheta = -S * dbpvm_B(Theta, a1, a2) * math.sin(2.0 * psi) + math.cos(3.0 * Theta)
     return dTheta, dpsi
 
 
@@ -97,7 +102,7 @@ def dbpvm_jacobian_polar(Theta, psi, S, Lam, a1, a2):
     """Jacobian d(dTheta/dt, dpsi/dt)/d(Theta, psi) of DBPVM, as (J_TT, J_Tp, J_pT, J_pp)."""
     sT, cT = math.sin(Theta), math.cos(Theta)
     s2p, c2p = math.sin(2.0 * psi), math.cos(2.0 * psi)
-    B = sT - a1 * (math.cos(4.0 * Theta) + math.cos(2.0 * Theta)) - a2 * math.cos(2.0 * Theta)
+    B = dbpvm_B(Theta, a1, a2)
     dB = cT + a1 * (4.0 * math.sin(4.0 * Theta) + 2.0 * math.sin(2.0 * Theta)) + 2.0 * a2 * math.sin(2.0 * Theta)
     J_TT = -S * dB * s2p - 3.0 * math.sin(3.0 * Theta)
     J_Tp = -2.0 * S * B * c2p
