@@ -51,6 +51,7 @@ loop, so the same seed gives the same bits whatever the thread count.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -449,6 +450,19 @@ def real_harmonics(modes: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> np.
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _monitor_harmonics(modes_key: tuple) -> np.ndarray:
+    theta, phi = direction_grid()
+    out = np.ascontiguousarray(real_harmonics(np.array(modes_key, dtype=np.int64).reshape(-1, 2), theta, phi))
+    out.setflags(write=False)
+    return out
+
+
+def monitor_harmonics(modes: np.ndarray) -> np.ndarray:
+    """The harmonics of the validity monitor's directions, (n_directions, n_modes); computed once per truncation."""
+    return _monitor_harmonics(tuple(int(x) for x in np.asarray(modes).ravel()))
+
+
 @dataclass
 class EnsembleResult:
     """Recorded states of an ensemble: u[realization, record, mode], sigma[realization, record]."""
@@ -517,8 +531,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     # realisations that stopped in an earlier call stay stopped (their records stay NaN)
     STATUS = np.zeros((n_real, 3)) if initial_status is None else np.array(initial_status, dtype=float, copy=True)
     amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
-    theta, phi = direction_grid()
-    ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
+    ygrid = monitor_harmonics(problem.modes)
     if streams is None:
         streams = realization_streams(seed, n_real)
     chunk = max(record_every, (chunk_steps // record_every) * record_every)
@@ -548,15 +561,15 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         if np.all(STATUS[:, 0] != OK):
             break
     t = t0 + step * record_every * (np.arange(n_rec) + 1)
-    msgs = [status_message(STATUS[e], step, max_deformation, e) for e in range(n_real)]
+    msgs = [status_message(STATUS[e], step, max_deformation, e, t0) for e in range(n_real)]
     return EnsembleResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m])
 
 
-def status_message(st, step, max_deformation, realization=0) -> str:
+def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
     code = int(st[0])
     if code == OK:
         return ""
-    t = (st[1] + 1) * step
+    t = t0 + (st[1] + 1) * step
     if code == LEFT_SMALL_DEFORMATION:
         return (f"realization {realization} stopped at t = {t:.6g} t_kappa: the shape left the small-deformation "
                 f"regime (max |r/r0 - 1| = {st[2]:.3g} > max_deformation = {max_deformation:g}; "
@@ -689,8 +702,7 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     rec_s = np.full(t_out.size, np.nan)
     status = np.zeros(3)
     counters = np.zeros(2, dtype=np.int64)
-    theta, phi = direction_grid()
-    ygrid = np.ascontiguousarray(real_harmonics(problem.modes, theta, phi))
+    ygrid = monitor_harmonics(problem.modes)
     if method == "radau":
         return _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid, t0)
     h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
