@@ -6,43 +6,44 @@ asked, the raw mode amplitudes) as the run goes on, and finally calls
 :meth:`RunWriter.finish` with the per-segment analysis. This module knows
 nothing of the integrator or the observers; it only stores arrays.
 
-On-disk design
---------------
-* While the run goes on the data live in a *partial file* ``PATH.part`` in the
-  classic netCDF3 64-bit-offset format (``NETCDF3_64BIT_OFFSET``). Its header
-  is written once, at creation, and never grows: the record data are appended
-  along the unlimited ``time`` dimension, and after each chunk the library
-  flushes them and rewrites the record count (4 bytes at offset 4) in place.
-  A process killed at any moment (SIGKILL included) therefore leaves a file
-  whose header and previously flushed records are intact; unlike HDF5 there is
-  no B-tree or free-space metadata that a kill can leave half updated.
-* The resume state (step, time, the state ``u``, the status of every
-  realisation and the ``bit_generator.state`` of every realisation's RNG as
-  JSON text, which keeps the 128-bit PCG64 words exact) is stored in fixed-size
-  *non-record* variables with two slots, written alternately and each guarded
-  by a CRC-32. Each slot records how many records and how many file bytes it
-  covers. One append is: write the records, sync (and fsync); write the other
-  slot, sync (and fsync). A kill during the records leaves the previous slot
-  valid; a kill during the slot write leaves a slot whose CRC fails, and the
-  other slot is used. :meth:`RunWriter.resume` takes the newest valid slot and
-  cuts the file back to it (record count in the header and the file length),
-  so continuing gives the same content as an uninterrupted run.
-* :meth:`RunWriter.finish` writes a fresh, tidy final file ``PATH.tmp``
-  (netCDF4/HDF5 with compression by default, dimensions ordered
-  ``(realization, time, ...)``, the internal resume variables dropped, the
-  summary variables added, ``complete = 1``), fsyncs it and renames it to
-  ``PATH`` (atomic on POSIX), then removes the partial file. A crash while
-  finishing leaves the partial file untouched, so the run can be resumed.
+On-disk design (three files beside the output ``PATH`` while a run goes on)
+--------------------------------------------------------------------------
+* ``PATH.part``: the records, a classic netCDF file (64-bit offsets). Its
+  header is written once, at creation; the records are appended along the
+  unlimited ``time`` dimension. The file is readable (xarray, ncdump) at any
+  time. A kill leaves a header and previously synced records intact (classic
+  netCDF has no B-tree or free-space metadata that a kill can tear).
+* ``PATH.part.state``: the resume state, JSON: a digest of the scene and of
+  the file's layout, the sha256 of the header bytes and of every chunk's
+  record bytes, and the state at the last chunk (step, time, ``u``, status,
+  and every realisation's ``bit_generator.state``; JSON keeps the 128-bit
+  PCG64 words and every float exactly). One append is: write and sync the
+  records; write the new state beside the old one, sync it and rename it over
+  the old one. A kill at any moment leaves the previous state valid. Resuming
+  verifies the header and every chunk against their digests (flipped bytes
+  are found, and the message says in which records), cuts the record file
+  back to the state's record count, and continues; the result is the same file
+  as an uninterrupted run. Resuming with another scene is refused, naming the
+  fields that differ.
+* ``PATH.lock``: held (``flock``) by the one process that writes ``PATH``; a
+  second run on the same path is refused while the first holds it; the kernel
+  releases it when the holder dies.
+
+:meth:`RunWriter.finish` writes a fresh, tidy final file (netCDF4/HDF5 with
+compression by default, dimensions ordered ``(realization, time, ...)``, the
+summary variables added, ``complete = 1``) under a temporary name, renames it
+to ``PATH`` (atomic on POSIX) and only then removes the partial files. A crash
+while finishing leaves the partial files untouched, so the run can be resumed.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import numbers
 import os
 import struct
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,23 +51,23 @@ import netCDF4
 import numpy as np
 
 from .errors import ParameterError
+from .fileio import PathBusyError, PathLock, atomic_write, atomic_write_bytes, fsync_directory
 
 __all__ = ["RunWriter", "ResumeState", "WriterError", "NothingToResumeError", "AlreadyCompleteError",
-           "CorruptPartialFileError", "partial_path", "PARTIAL_SUFFIX", "TEMPORARY_SUFFIX"]
+           "CorruptPartialFileError", "SceneMismatchError", "OutputBusyError", "partial_path", "state_path",
+           "record_bytes", "PARTIAL_SUFFIX", "STATE_SUFFIX", "TEMPORARY_SUFFIX"]
 
 PARTIAL_SUFFIX = ".part"
+STATE_SUFFIX = ".part.state"
 TEMPORARY_SUFFIX = ".tmp"
-WRITER_FORMAT_VERSION = 1
+WRITER_FORMAT_VERSION = 2
 PARTIAL_FORMAT = "NETCDF3_64BIT_OFFSET"
 FINAL_FORMATS = ("NETCDF4", "NETCDF3_64BIT_OFFSET")
 SUMMARY_DIMS = ("realization", "segment", "q", "snapshot", "phi")
 SEGMENT_KEYS = ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")
-RESERVED_ATTRS = ("Conventions", "complete", "status", "r0_um", "harmonicvesicle_writer_format",
-                  "harmonicvesicle_writer_final_format", "harmonicvesicle_writer_complevel")
+OPTIONAL_SEGMENT_KEYS = ("S", "Lambda")      # NaN where the segment has no strain
+RESERVED_ATTRS = ("Conventions", "complete", "status", "r0_um", "harmonicvesicle_writer_format")
 N_STATUS_FIELDS = 3
-# resume_scalars columns
-_GEN, _NREC, _STEP, _TIME, _SIZE = range(5)
-_N_SCALARS = 5
 _INT32_MIN, _INT32_MAX = -2 ** 31, 2 ** 31 - 1
 _COPY_BLOCK_ELEMENTS = 1 << 21  # values copied per block when writing the final file
 
@@ -84,7 +85,15 @@ class AlreadyCompleteError(WriterError):
 
 
 class CorruptPartialFileError(WriterError):
-    """The partial file cannot be read or is not a partial file of this writer."""
+    """The partial file cannot be read, is not a partial file of this writer, or fails its checksums."""
+
+
+class SceneMismatchError(WriterError):
+    """The partial file belongs to another scene (or another layout) than the run that tries to resume it."""
+
+
+class OutputBusyError(WriterError):
+    """Another process is writing the same output path."""
 
 
 @dataclass(frozen=True)
@@ -106,9 +115,15 @@ class ResumeState:
 
 
 def partial_path(path) -> Path:
-    """The partial file of the run whose final output is ``path``."""
+    """The partial record file of the run whose final output is ``path``."""
     path = Path(path)
     return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def state_path(path) -> Path:
+    """The resume state of the run whose final output is ``path``."""
+    path = Path(path)
+    return path.with_name(path.name + STATE_SUFFIX)
 
 
 def _temporary_path(path) -> Path:
@@ -116,21 +131,14 @@ def _temporary_path(path) -> Path:
     return path.with_name(path.name + TEMPORARY_SUFFIX)
 
 
+def record_bytes(n_realizations: int, q_obs: int, n_modes: int, write_modes: bool) -> int:
+    """Bytes of one time record in the partial file (the final file is at most as large, uncompressed)."""
+    per = 8 + 4 + n_realizations * 8 * (1 + (q_obs + 1) + 1 + (n_modes if write_modes else 0))
+    return per + (-per) % 4
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # small helpers
-
-
-def _fsync_directory(directory: Path) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def _encode_json_value(obj):
@@ -170,18 +178,43 @@ def _decode_json_value(obj):
     return obj
 
 
-def _crc32_int32(*blobs: bytes) -> int:
-    crc = 0
-    for blob in blobs:
-        crc = zlib.crc32(blob, crc)
-    return int(np.array(crc, dtype=np.uint32).view(np.int32))
+
+def _sha256(*blobs: bytes) -> str:
+    h = hashlib.sha256()
+    for b in blobs:
+        h.update(b)
+    return h.hexdigest()
 
 
-def _slot_crc(scalars: np.ndarray, u: np.ndarray, status: np.ndarray, rng_chars: np.ndarray) -> int:
-    return _crc32_int32(np.ascontiguousarray(scalars, dtype="<f8").tobytes(),
-                        np.ascontiguousarray(u, dtype="<f8").tobytes(),
-                        np.ascontiguousarray(status, dtype="<f8").tobytes(),
-                        np.ascontiguousarray(rng_chars, dtype="S1").tobytes())
+def _canonical(obj) -> bytes:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True).encode()
+
+
+def _flat(obj, prefix=""):
+    """Nested dicts as {dotted.key: value} (for naming what differs between two scenes)."""
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: obj}
+
+
+def _differences(stored: dict, wanted: dict) -> list[str]:
+    """Human-readable differences of two attribute dicts (the scene JSON compared field by field)."""
+    out = []
+    for name in sorted(set(stored) | set(wanted)):
+        a, b = stored.get(name), wanted.get(name)
+        if name == "scene" and isinstance(a, str) and isinstance(b, str):
+            try:
+                fa, fb = _flat(json.loads(a)), _flat(json.loads(b))
+            except ValueError:
+                fa, fb = {"scene": a}, {"scene": b}
+            out += [f"scene {k}: {fa.get(k)!r} in the file, {fb.get(k)!r} now" for k in sorted(set(fa) | set(fb))
+                    if fa.get(k) != fb.get(k)]
+        elif _canonical(_encode_json_value(a)) != _canonical(_encode_json_value(b)):
+            out.append(f"{name}: {a!r} in the file, {b!r} now")
+    return out
 
 
 def _check_attr_value(name: str, value):
@@ -219,6 +252,7 @@ def _as_float_array(name: str, value, shape) -> np.ndarray:
     return arr
 
 
+
 # ----------------------------------------------------------------------------------------------------------------
 # the writer
 
@@ -230,93 +264,115 @@ class RunWriter:
     never call the constructor directly.
     """
 
-    def __init__(self, *, path: Path, nc: netCDF4.Dataset, fd: int, n_records: int, generation: int,
-                 last_time_s: float, last_step: int, fsync: bool):
+    def __init__(self, *, path: Path, nc: netCDF4.Dataset, lock: PathLock, state: dict, fsync: bool):
         self.path = Path(path)
         self.partial_path = partial_path(self.path)
+        self.state_path = state_path(self.path)
         self._nc = nc
-        self._fd = fd
-        self._n_records = n_records
-        self._generation = generation
-        self._last_time_s = last_time_s
-        self._last_step = last_step
+        self._lock = lock
+        self._state = state
         self._fsync = fsync
         self._broken = False
         self._closed = False
-        self.n_realizations = len(nc.dimensions["realization"])
-        self.q_obs = len(nc.dimensions["q"]) - 1
-        self.n_modes = len(nc.dimensions["resume_mode"])
-        self.n_segments = len(nc.dimensions["segment"])
-        self.write_modes = "mode" in nc.dimensions
-        self.rng_state_chars = len(nc.dimensions["rng_state_char"])
-        self.final_format = str(nc.getncattr("harmonicvesicle_writer_final_format"))
-        self.complevel = int(nc.getncattr("harmonicvesicle_writer_complevel"))
+        layout = state["layout"]
+        self.n_realizations = int(layout["n_realizations"])
+        self.q_obs = int(layout["q_obs"])
+        self.n_modes = int(layout["n_modes"])
+        self.n_segments = int(layout["n_segments"])
+        self.write_modes = bool(layout["write_modes"])
+        self.final_format = str(layout["final_format"])
+        self.complevel = int(layout["complevel"])
+        chunks = state["chunks"]
+        self._n_records = chunks[-1]["end"] if chunks else 0
+        self._last_time_s = chunks[-1]["t_last"] if chunks else -math.inf
+        self._last_step = int(state["resume"]["step"]) if state["resume"] else 0
 
     # ------------------------------------------------------------------------------------------------ creation
     @classmethod
     def create(cls, path, *, n_realizations: int, mode_lm, q_obs: int, write_modes: bool, segments: list,
-               attrs: dict, r0_um: float, overwrite: bool = False, rng_state_chars: int = 1024,
-               fsync: bool = True, final_format: str = "NETCDF4", complevel: int = 4,
-               A_units: str = "um") -> "RunWriter":
-        """Create the partial file ``path + '.part'`` of a new run, with every dimension, variable and attribute.
+               attrs: dict, r0_um: float, overwrite: bool = False, fsync: bool = True,
+               final_format: str = "NETCDF4", complevel: int = 4, A_units: str = "um") -> "RunWriter":
+        """Create the partial files of a new run, with every dimension, variable and attribute.
 
-        Parameters beyond the run loop's interface: ``overwrite`` replaces an
-        existing output (the old final file stays in place until the new one is
-        finished) or a stale partial file; ``rng_state_chars`` is the space per
-        realisation for the JSON of its ``bit_generator.state`` (PCG64, SFC64 and
-        Philox need < 400; MT19937 needs about 7000); ``fsync`` also forces each
-        chunk to the disk (survives power loss, not only a killed process);
-        ``final_format`` and ``complevel`` choose the final file's format and
-        zlib level (NETCDF4 only); ``A_units`` is the unit of A ("um" or "1" for
-        units of r0).
+        ``overwrite`` replaces an existing output (the old final file stays in place until the new
+        one is finished) or the partial files of an interrupted run; without it either is refused.
+        ``fsync`` also forces each chunk to the disk (survives power loss, not only a killed
+        process); ``final_format`` and ``complevel`` choose the final file's format and zlib level
+        (NETCDF4 only); ``A_units`` is the unit of A ("um" or "1" for units of r0).
 
-        Raises :class:`~harmonicvesicle.errors.ParameterError` for bad values and
-        :class:`WriterError` for a bad path, before anything is written.
+        Raises :class:`~harmonicvesicle.errors.ParameterError` for bad values, :class:`OutputBusyError`
+        when another process writes the path, and :class:`WriterError` for a bad path, before
+        anything is written.
         """
         path = Path(path)
         n_real, lm, q_obs, seg_table, stored_attrs, r0_um = cls._validate_create(
             n_realizations, mode_lm, q_obs, segments, attrs, r0_um)
-        if int(rng_state_chars) < 64:
-            raise ParameterError("rng_state_chars", rng_state_chars, ">= 64")
         if final_format not in FINAL_FORMATS:
             raise ParameterError("final_format", final_format, " or ".join(FINAL_FORMATS))
         if not (isinstance(complevel, numbers.Integral) and 0 <= complevel <= 9):
             raise ParameterError("complevel", complevel, "an integer 0..9")
         if A_units not in ("um", "1"):
             raise ParameterError("A_units", A_units, '"um" (micrometres) or "1" (units of r0)')
-        part = cls._check_paths_for_create(path, overwrite)
-
-        nc = None
-        fd = None
+        cls._check_paths_for_create(path, overwrite=True)          # directory and type checks
+        lock = _take_lock(path)
         try:
-            if overwrite and part.exists():
-                part.unlink()
-            nc = netCDF4.Dataset(part, "w", format=PARTIAL_FORMAT, clobber=False)
-            cls._define(nc, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=bool(write_modes),
-                        seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um, rng_state_chars=int(rng_state_chars),
-                        final_format=final_format, complevel=int(complevel), A_units=A_units)
-            nc.sync()
-            fd = os.open(part, os.O_RDONLY)
-            if fsync:
-                os.fsync(fd)
-                _fsync_directory(part.parent)
-        except BaseException as exc:
-            if nc is not None:
-                try:
-                    nc.close()
-                except Exception:
-                    pass
-            if fd is not None:
-                os.close(fd)
+            part = cls._check_paths_for_create(path, overwrite)
+            spath = state_path(path)
+            if overwrite:
+                for p in (part, spath):
+                    if p.exists():
+                        p.unlink()
+            elif spath.exists():
+                raise WriterError(f"resume state {str(spath)!r} of an interrupted run exists; resume it or pass "
+                                  "overwrite=True to start afresh")
+            nc = None
             try:
-                part.unlink()
-            except OSError:
-                pass
-            if isinstance(exc, (ParameterError, KeyboardInterrupt, SystemExit)):
-                raise
-            raise WriterError(f"cannot create the partial output file {str(part)!r}: {exc}") from exc
-        return cls(path=path, nc=nc, fd=fd, n_records=0, generation=0, last_time_s=-math.inf, last_step=0,
-                   fsync=fsync)
+                nc = netCDF4.Dataset(part, "w", format=PARTIAL_FORMAT, clobber=False)
+                cls._define(nc, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=bool(write_modes),
+                            seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um, final_format=final_format,
+                            complevel=int(complevel), A_units=A_units)
+                nc.sync()
+                if fsync:
+                    fd = os.open(part, os.O_RDONLY)
+                    try:
+                        os.fsync(fd)
+                    finally:
+                        os.close(fd)
+                begin = part.stat().st_size
+                with open(part, "rb") as fh:
+                    head = fh.read(begin)
+                state = {
+                    "writer_format": WRITER_FORMAT_VERSION,
+                    "attrs": _encode_json_value(dict(attrs)),
+                    "layout": {"n_realizations": n_real, "q_obs": q_obs, "n_modes": int(lm.shape[0]),
+                               "mode_lm": lm.tolist(), "n_segments": int(seg_table.shape[0]),
+                               "write_modes": bool(write_modes), "final_format": final_format,
+                               "complevel": int(complevel), "A_units": A_units},
+                    "record_begin": begin,
+                    "record_size": record_bytes(n_real, q_obs, int(lm.shape[0]), bool(write_modes)),
+                    "header_sha256": _sha256(head[:4], head[8:]),
+                    "chunks": [],
+                    "resume": None,
+                }
+                _write_state(spath, state, fsync)
+            except BaseException as exc:
+                if nc is not None:
+                    try:
+                        nc.close()
+                    except Exception:
+                        pass
+                for p in (part, spath):
+                    try:
+                        p.unlink()
+                    except OSError:
+                        pass
+                if isinstance(exc, (ParameterError, KeyboardInterrupt, SystemExit)):
+                    raise
+                raise WriterError(f"cannot create the partial output file {str(part)!r}: {exc}") from exc
+        except BaseException:
+            lock.release()
+            raise
+        return cls(path=path, nc=nc, lock=lock, state=state, fsync=fsync)
 
     @staticmethod
     def _validate_create(n_realizations, mode_lm, q_obs, segments, attrs, r0_um):
@@ -349,8 +405,11 @@ class RunWriter:
                                      "only the keys " + ", ".join(SEGMENT_KEYS))
             for j, key in enumerate(SEGMENT_KEYS):
                 value = seg[key]
-                if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-                    raise ParameterError(f"segments[{i}].{key}", value, "a finite number")
+                missing_ok = key in OPTIONAL_SEGMENT_KEYS and isinstance(value, float) and math.isnan(value)
+                if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
+                        not (math.isfinite(value) or missing_ok):
+                    raise ParameterError(f"segments[{i}].{key}", value, "a finite number"
+                                         + (" (or NaN: no strain)" if key in OPTIONAL_SEGMENT_KEYS else ""))
                 seg_table[i, j] = float(value)
             if not seg_table[i, 1] > seg_table[i, 0]:
                 raise ParameterError(f"segments[{i}].end_s", seg_table[i, 1], f"> start_s = {seg_table[i, 0]!r}")
@@ -367,6 +426,7 @@ class RunWriter:
         if isinstance(r0_um, bool) or not isinstance(r0_um, numbers.Real) or not (math.isfinite(r0_um) and r0_um > 0):
             raise ParameterError("r0_um", r0_um, "a finite number > 0")
         return int(n_realizations), lm.astype(np.int32), int(q_obs), seg_table, stored_attrs, float(r0_um)
+
 
     @staticmethod
     def _check_paths_for_create(path: Path, overwrite: bool) -> Path:
@@ -392,8 +452,9 @@ class RunWriter:
                               "overwrite=True to start afresh")
         return part
 
+
     @staticmethod
-    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um, rng_state_chars, final_format,
+    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um, final_format,
                 complevel, A_units):
         n_modes = lm.shape[0]
         n_seg = seg_table.shape[0]
@@ -417,11 +478,6 @@ class RunWriter:
         if write_modes:
             nc.createDimension("mode", n_modes)
         nc.createDimension("segment", n_seg)
-        nc.createDimension("resume_slot", 2)
-        nc.createDimension("resume_scalar", _N_SCALARS)
-        nc.createDimension("resume_mode", n_modes)
-        nc.createDimension("status_field", N_STATUS_FIELDS)
-        nc.createDimension("rng_state_char", rng_state_chars)
 
         def var(name, dtype, dims, units, long_name, fill=None, **more):
             v = nc.createVariable(name, dtype, dims, fill_value=fill)
@@ -447,7 +503,10 @@ class RunWriter:
                                     "excess area combined) of the flow segment")}
         for j, key in enumerate(SEGMENT_KEYS):
             units, long_name = seg_meta[key]
-            var(f"segment_{key}", "f8", ("segment",), units, long_name)[:] = seg_table[:, j]
+            v = var(f"segment_{key}", "f8", ("segment",), units, long_name, fill=nan)
+            if key in OPTIONAL_SEGMENT_KEYS:
+                v.setncattr("comment", "missing (NaN) for a segment without strain")
+            v[:] = seg_table[:, j]
         if write_modes:
             var("mode", "i4", ("mode",), "1", "index of the spherical-harmonic mode")[:] = \
                 np.arange(n_modes, dtype=np.int32)
@@ -471,114 +530,65 @@ class RunWriter:
             var("modes", "f8", ("time", "realization", "mode"), "1", "real spherical-harmonic shape amplitude u_lm",
                 fill=nan, coordinates="mode_l mode_m", comment=f"in units of r0 = {r0_um!r} um")
 
-        # resume state: fixed-size, rewritten in place every chunk, two slots each guarded by a CRC-32
-        internal = "internal resume state of the writer (not part of the results; dropped from the final file)"
-        var("resume_scalars", "f8", ("resume_slot", "resume_scalar"), "1", "resume slot: generation, records, "
-            "step, time (s) and file size (bytes) of the stored resume point", fill=nan, comment=internal)
-        var("resume_u", "f8", ("resume_slot", "realization", "resume_mode"), "1",
-            "resume slot: state u at the resume point", comment=internal)
-        var("resume_status", "f8", ("resume_slot", "realization", "status_field"), "1",
-            "resume slot: status of each realisation at the resume point", comment=internal)
-        rng = var("resume_rng", "S1", ("resume_slot", "realization", "rng_state_char"), "1",
-                  "resume slot: JSON of each realisation's numpy bit_generator.state", comment=internal)
-        rng.set_auto_chartostring(False)
-        var("resume_crc", "i4", ("resume_slot",), "1", "resume slot: CRC-32 of the slot's contents",
-            comment=internal)
 
     # ------------------------------------------------------------------------------------------------ resume
     @classmethod
-    def resume(cls, path, *, fsync: bool = True) -> tuple["RunWriter", ResumeState]:
+    def resume(cls, path, *, attrs: dict | None = None, fsync: bool = True) -> tuple["RunWriter", ResumeState]:
         """Reopen the partial file of an interrupted run at its last completely stored chunk.
 
-        Records written after that point are cut off (header record count and
-        file length), so that continuing from the returned state reproduces an
-        uninterrupted run. Raises :class:`NothingToResumeError` when there is no
-        partial file (or no completed chunk in it), :class:`AlreadyCompleteError`
-        when the run is complete, :class:`CorruptPartialFileError` when the
-        partial file cannot be read.
+        ``attrs`` are the attributes the resuming run would write (the scene above all): if they
+        differ from the stored ones the resume is refused with :class:`SceneMismatchError`, naming
+        what differs. The header and every chunk are checked against their sha256 digests
+        (:class:`CorruptPartialFileError` names the damaged records). Records written after the last
+        stored chunk are cut off, so that continuing from the returned state reproduces an
+        uninterrupted run. Raises :class:`NothingToResumeError` when there is no partial file (or no
+        completed chunk in it) and :class:`AlreadyCompleteError` when the run is complete.
         """
         path = Path(path)
-        part = partial_path(path)
-        if not part.exists():
+        part, spath = partial_path(path), state_path(path)
+        if not part.exists() and not spath.exists():
             if path.exists() and _is_complete_output(path):
                 raise AlreadyCompleteError(f"output file {str(path)!r} is complete already; nothing to resume")
             if path.exists():
                 raise NothingToResumeError(f"no partial file {str(part)!r} to resume; {str(path)!r} exists but "
                                            "is not a complete run of this writer")
             raise NothingToResumeError(f"no partial file {str(part)!r} to resume (and no output {str(path)!r})")
-        if part.is_dir():
-            raise CorruptPartialFileError(f"partial file {str(part)!r} is a directory")
-        tmp = _temporary_path(path)
+        lock = _take_lock(path)
         try:
-            with open(part, "rb") as fh:
-                magic = fh.read(4)
-            if magic != b"CDF\x02":
-                raise CorruptPartialFileError(f"{str(part)!r} is not a netCDF3 64-bit-offset file (magic {magic!r})")
-            nc = netCDF4.Dataset(part, "r")
-        except CorruptPartialFileError:
-            raise
-        except Exception as exc:
-            raise CorruptPartialFileError(f"cannot read the partial file {str(part)!r}: {exc}") from exc
-        try:
-            nc.set_auto_mask(False)
-            if "harmonicvesicle_writer_format" not in nc.ncattrs() or "resume_crc" not in nc.variables:
-                raise CorruptPartialFileError(f"{str(part)!r} is not a partial file of harmonicvesicle.writer")
-            if int(nc.getncattr("complete")) != 0:
-                raise AlreadyCompleteError(f"partial file {str(part)!r} is marked complete; nothing to resume")
-            slot = cls._newest_valid_slot(nc, part)
-            if slot is None:
+            state = _read_state(spath, part)
+            if attrs is not None:
+                diff = _differences(_decode_json_value(state["attrs"]), dict(attrs))
+                if diff:
+                    raise SceneMismatchError(f"{str(part)!r} was written by another scene than the one resumed ("
+                                             + "; ".join(diff[:6]) + ("; ..." if len(diff) > 6 else "")
+                                             + "); resume with the original scene, or start afresh with overwrite")
+            if state["resume"] is None:
                 raise NothingToResumeError(f"partial file {str(part)!r} holds no completely stored chunk; start "
                                            "the run afresh (overwrite=True)")
-            scalars, u, status, rng_chars = slot
-            n_keep = int(scalars[_NREC])
-            size_keep = int(scalars[_SIZE])
-            n_stored = len(nc.dimensions["time"])
-            last_time = float(nc.variables["time"][n_keep - 1]) if n_keep > 0 else -math.inf
-            rng_states = [_decode_json_value(json.loads(bytes(row).rstrip(b"\0").decode("ascii")))
-                          for row in rng_chars]
-        finally:
-            nc.close()
-        size_now = part.stat().st_size
-        if n_stored < n_keep or size_now < size_keep:
-            raise CorruptPartialFileError(f"partial file {str(part)!r} is shorter than its resume point "
-                                          f"({n_stored} < {n_keep} records or {size_now} < {size_keep} bytes)")
-        if n_stored > n_keep or size_now > size_keep:
-            with open(part, "r+b") as fh:
-                fh.seek(4)
-                fh.write(struct.pack(">i", n_keep))  # numrecs of the classic/64-bit-offset formats
-                fh.truncate(size_keep)
-                fh.flush()
-                os.fsync(fh.fileno())
-        if tmp.exists():
-            tmp.unlink()  # a final file left half-written by a crash during finish
-        try:
-            nc = netCDF4.Dataset(part, "a")
-        except Exception as exc:
-            raise CorruptPartialFileError(f"cannot reopen the partial file {str(part)!r}: {exc}") from exc
-        nc.variables["resume_rng"].set_auto_chartostring(False)
-        fd = os.open(part, os.O_RDONLY)
-        writer = cls(path=path, nc=nc, fd=fd, n_records=n_keep, generation=int(scalars[_GEN]),
-                     last_time_s=last_time, last_step=int(scalars[_STEP]), fsync=fsync)
-        state = ResumeState(step=int(scalars[_STEP]), time_s=float(scalars[_TIME]), u=u, rng_states=rng_states,
-                            status=status, n_records=n_keep)
-        return writer, state
-
-    @staticmethod
-    def _newest_valid_slot(nc, part):
-        best = None
-        for s in range(2):
-            scalars = np.asarray(nc.variables["resume_scalars"][s], dtype=np.float64)
-            u = np.asarray(nc.variables["resume_u"][s], dtype=np.float64)
-            status = np.asarray(nc.variables["resume_status"][s], dtype=np.float64)
-            rng_var = nc.variables["resume_rng"]
-            rng_var.set_auto_chartostring(False)
-            rng_chars = np.asarray(rng_var[s], dtype="S1")
-            crc = int(nc.variables["resume_crc"][s])
-            if not np.all(np.isfinite(scalars)) or crc != _slot_crc(scalars, u, status, rng_chars):
-                continue  # never written, or torn by a kill during its write
-            if best is None or scalars[_GEN] > best[0][_GEN]:
-                best = (scalars, u, status, rng_chars)
-        return best
+            n_keep = _verify_records(part, state)
+            size_keep = state["record_begin"] + n_keep * state["record_size"]
+            if part.stat().st_size > size_keep or _numrecs(part) != n_keep:
+                with open(part, "r+b") as fh:
+                    fh.seek(4)
+                    fh.write(struct.pack(">i", n_keep))  # numrecs of the classic/64-bit-offset formats
+                    fh.truncate(size_keep)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            tmp = _temporary_path(path)
+            if tmp.exists():
+                tmp.unlink()  # a final file left half-written by a crash during finish
+            try:
+                nc = netCDF4.Dataset(part, "a")
+            except Exception as exc:
+                raise CorruptPartialFileError(f"cannot reopen the partial file {str(part)!r}: {exc}") from exc
+        except BaseException:
+            lock.release()
+            raise
+        r = state["resume"]
+        resume_state = ResumeState(step=int(r["step"]), time_s=float(r["time_s"]),
+                                   u=np.array(r["u"], dtype=np.float64), rng_states=_decode_json_value(r["rng"]),
+                                   status=np.array(r["status"], dtype=np.float64), n_records=n_keep)
+        return cls(path=path, nc=nc, lock=lock, state=state, fsync=fsync), resume_state
 
     # ------------------------------------------------------------------------------------------------ append
     @property
@@ -588,7 +598,7 @@ class RunWriter:
 
     def append(self, time_s, theta, A, tension, segment, modes=None, *, step: int, u, rng_states, status,
                state_time_s: float | None = None) -> None:
-        """Append k records along ``time`` and store the resume state; the file is consistent on disk after.
+        """Append k records along ``time`` and store the resume state; the files are consistent on disk after.
 
         ``state_time_s`` is the time of the state ``u`` at ``step`` (default:
         the last record's time). ``modes`` is required when the writer was
@@ -632,11 +642,21 @@ class RunWriter:
         state_time_s = float(state_time_s)
         if not math.isfinite(state_time_s):
             raise ParameterError("state_time_s", state_time_s, "a finite time")
-        rng_chars = self._encode_rng_states(rng_states)
-
+        if not isinstance(rng_states, (list, tuple)) or len(rng_states) != n_real:
+            raise ParameterError("rng_states", type(rng_states).__name__,
+                                 f"a list of {n_real} bit_generator.state dicts")
+        rng = []
+        for i, st in enumerate(rng_states):
+            if not isinstance(st, dict):
+                raise ParameterError(f"rng_states[{i}]", type(st).__name__, "a bit_generator.state dict")
+            try:
+                rng.append(_encode_json_value(st))
+            except TypeError as exc:
+                raise ParameterError(f"rng_states[{i}]", st, f"a JSON-storable state dict ({exc})") from exc
         nc = self._nc
         n0 = self._n_records
         try:
+            chunk = None
             if k:
                 sl = slice(n0, n0 + k)
                 nc.variables["time"][sl] = time_s
@@ -647,9 +667,13 @@ class RunWriter:
                 if self.write_modes:
                     nc.variables["modes"][sl, :, :] = modes.transpose(1, 0, 2)
                 self._sync()  # records (and the header's record count) on disk before the resume point moves
+                chunk = {"start": n0, "end": n0 + k, "t_first": float(time_s[0]), "t_last": float(time_s[-1]),
+                         "sha256": _chunk_digest(self.partial_path, self._state, n0, n0 + k)}
+            self._store_resume_state(chunk, {"step": int(step), "time_s": state_time_s, "u": u.tolist(),
+                                             "status": status.tolist(), "rng": rng})
+            if k:
                 self._n_records = n0 + k
                 self._last_time_s = float(time_s[-1])
-            self._store_resume_state(int(step), state_time_s, u, status, rng_chars)
             self._last_step = int(step)
         except BaseException as exc:
             self._broken = True
@@ -658,49 +682,19 @@ class RunWriter:
                                   "last resume point (resume it)") from exc
             raise
 
-    def _encode_rng_states(self, rng_states) -> np.ndarray:
-        n_real = self.n_realizations
-        if not isinstance(rng_states, (list, tuple)) or len(rng_states) != n_real:
-            raise ParameterError("rng_states", type(rng_states).__name__,
-                                 f"a list of {n_real} bit_generator.state dicts")
-        cap = self.rng_state_chars
-        out = np.zeros((n_real, cap), dtype="S1")
-        for i, st in enumerate(rng_states):
-            if not isinstance(st, dict):
-                raise ParameterError(f"rng_states[{i}]", type(st).__name__, "a bit_generator.state dict")
-            try:
-                text = json.dumps(_encode_json_value(st), separators=(",", ":"), sort_keys=True)
-            except TypeError as exc:
-                raise ParameterError(f"rng_states[{i}]", st, f"a JSON-storable state dict ({exc})") from exc
-            blob = text.encode("ascii")
-            if len(blob) > cap:
-                raise ParameterError(f"rng_states[{i}]", f"{len(blob)} characters of JSON",
-                                     f"at most rng_state_chars = {cap} (pass a larger rng_state_chars to create)")
-            out[i, :len(blob)] = np.frombuffer(blob, dtype="S1")
-        return out
-
-    def _store_resume_state(self, step, time_s, u, status, rng_chars):
-        generation = self._generation + 1
-        s = generation % 2  # the slot not holding the current resume point
-        scalars = np.zeros(_N_SCALARS)
-        scalars[_GEN] = generation
-        scalars[_NREC] = self._n_records
-        scalars[_STEP] = step
-        scalars[_TIME] = time_s
-        scalars[_SIZE] = os.fstat(self._fd).st_size
-        nc = self._nc
-        nc.variables["resume_scalars"][s, :] = scalars
-        nc.variables["resume_u"][s, :, :] = u
-        nc.variables["resume_status"][s, :, :] = status
-        nc.variables["resume_rng"][s, :, :] = rng_chars
-        nc.variables["resume_crc"][s] = np.int32(_slot_crc(scalars, u, status, rng_chars))
-        self._sync()
-        self._generation = generation
+    def _store_resume_state(self, chunk, resume):
+        state = dict(self._state, chunks=self._state["chunks"] + ([chunk] if chunk else []), resume=resume)
+        _write_state(self.state_path, state, self._fsync)
+        self._state = state
 
     def _sync(self):
         self._nc.sync()
         if self._fsync:
-            os.fsync(self._fd)
+            fd = os.open(self.partial_path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
 
     # ------------------------------------------------------------------------------------------------ finish
     def finish(self, summary: dict, drop: tuple = ()) -> Path:
@@ -710,38 +704,29 @@ class RunWriter:
         among realization, segment, q and attrs holding at least ``units`` and
         ``long_name`` (summary-only dimensions ``snapshot`` and ``phi`` are sized by the values).
         ``drop`` names record variables kept in the partial file (for the analysis) but left out
-        of the final file. The partial file is removed; returns the final path.
+        of the final file. The partial files are removed; returns the final path.
         """
         self._check_open()
         summary = self._validate_summary(summary)
         if self._n_records < 1:
             raise WriterError(f"cannot finish {str(self.path)!r}: no records were appended")
-        tmp = _temporary_path(self.path)
-        if tmp.is_dir():
-            raise WriterError(f"cannot finish {str(self.path)!r}: {str(tmp)!r} is a directory")
         if self.path.is_dir():
             raise WriterError(f"cannot finish {str(self.path)!r}: it is a directory")
         try:
-            if tmp.exists():
-                tmp.unlink()
-            self._write_final(tmp, summary, tuple(drop))
-            os.replace(tmp, self.path)
-            _fsync_directory(self.path.parent)
+            atomic_write(self.path, lambda tmp: self._write_final(tmp, summary, tuple(drop)), fsync=self._fsync)
         except BaseException as exc:
-            try:
-                tmp.unlink()
-            except OSError:
-                pass
             if isinstance(exc, Exception):
                 raise WriterError(f"finishing {str(self.path)!r} failed: {exc}; the partial file "
                                   f"{str(self.partial_path)!r} is kept (resume it)") from exc
             raise
-        self._close_handles()
-        try:
-            self.partial_path.unlink()
-        except OSError:
-            pass
-        _fsync_directory(self.path.parent)
+        self._close_handles(release=False)
+        for p in (self.partial_path, self.state_path):
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        fsync_directory(self.path.parent if str(self.path.parent) else Path("."))
+        self._lock.release()
         return self.path
 
     def _validate_summary(self, summary):
@@ -876,6 +861,7 @@ class RunWriter:
         finally:
             os.close(fd)
 
+
     # ------------------------------------------------------------------------------------------------ closing
     def _check_open(self):
         if self._closed:
@@ -883,17 +869,18 @@ class RunWriter:
         if self._broken:
             raise WriterError(f"writer of {str(self.path)!r} failed during an append; resume the partial file")
 
-    def _close_handles(self):
+    def _close_handles(self, release: bool = True):
         if self._closed:
             return
         self._closed = True
         try:
             self._nc.close()
         finally:
-            os.close(self._fd)
+            if release:
+                self._lock.release()
 
     def close(self) -> None:
-        """Close without finishing: the partial file stays, at its last resume point, and can be resumed."""
+        """Close without finishing: the partial files stay, at their last resume point, and can be resumed."""
         self._close_handles()
 
     def __enter__(self):
@@ -908,6 +895,87 @@ class RunWriter:
         return f"RunWriter({str(self.path)!r}, {state})"
 
 
+# ----------------------------------------------------------------------------------------------------------------
+# the resume state and its checks
+
+
+def _take_lock(path: Path) -> PathLock:
+    try:
+        return PathLock(path).acquire()
+    except PathBusyError as exc:
+        raise OutputBusyError(str(exc)) from None
+    except OSError as exc:
+        raise WriterError(f"cannot lock the output path {str(path)!r}: {exc}") from None
+
+
+def _write_state(spath: Path, state: dict, fsync: bool) -> None:
+    body = _canonical(state)
+    atomic_write_bytes(spath, _canonical({"sha256": _sha256(body), "state": state}), fsync=fsync)
+
+
+def _read_state(spath: Path, part: Path) -> dict:
+    if not part.exists():
+        raise CorruptPartialFileError(f"the resume state {str(spath)!r} has no record file {str(part)!r}; "
+                                      "start the run afresh (overwrite)")
+    if not spath.exists():
+        raise CorruptPartialFileError(f"partial file {str(part)!r} has no resume state {str(spath)!r} (not a "
+                                      "partial file of this writer version, or its state was removed); start the "
+                                      "run afresh (overwrite)")
+    try:
+        doc = json.loads(spath.read_bytes())
+        state = doc["state"]
+        ok = doc["sha256"] == _sha256(_canonical(state))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CorruptPartialFileError(f"cannot read the resume state {str(spath)!r}: {exc}") from None
+    if not ok:
+        raise CorruptPartialFileError(f"the resume state {str(spath)!r} does not match its checksum (damaged); "
+                                      "start the run afresh (overwrite)")
+    if state.get("writer_format") != WRITER_FORMAT_VERSION:
+        raise CorruptPartialFileError(f"{str(spath)!r} was written by writer format {state.get('writer_format')}, "
+                                      f"this version reads {WRITER_FORMAT_VERSION}")
+    return state
+
+
+def _numrecs(part: Path) -> int:
+    with open(part, "rb") as fh:
+        head = fh.read(8)
+    return struct.unpack(">i", head[4:8])[0] if len(head) == 8 else -1
+
+
+def _chunk_digest(part: Path, state: dict, start: int, end: int) -> str:
+    size = state["record_size"]
+    with open(part, "rb") as fh:
+        fh.seek(state["record_begin"] + start * size)
+        data = fh.read((end - start) * size)
+    if len(data) != (end - start) * size:
+        raise WriterError(f"{str(part)!r} is shorter than its records {start}..{end - 1}")
+    return _sha256(data)
+
+
+def _verify_records(part: Path, state: dict) -> int:
+    """Check the header and every stored chunk against their digests; returns the records to keep."""
+    begin = state["record_begin"]
+    try:
+        with open(part, "rb") as fh:
+            head = fh.read(begin)
+    except OSError as exc:
+        raise CorruptPartialFileError(f"cannot read the partial file {str(part)!r}: {exc}") from None
+    if len(head) != begin or _sha256(head[:4], head[8:]) != state["header_sha256"]:
+        raise CorruptPartialFileError(f"the header of {str(part)!r} does not match its checksum (damaged); start "
+                                      "the run afresh (overwrite)")
+    for i, c in enumerate(state["chunks"]):
+        try:
+            digest = _chunk_digest(part, state, c["start"], c["end"])
+        except WriterError:
+            digest = None
+        if digest != c["sha256"]:
+            raise CorruptPartialFileError(
+                f"chunk {i} of {str(part)!r} (records {c['start']}..{c['end'] - 1}, t = {c['t_first']:g} .. "
+                f"{c['t_last']:g} s) {'is missing' if digest is None else 'does not match its checksum'} (damaged "
+                "on disk); its data cannot be trusted: start the run afresh (overwrite)")
+    return state["chunks"][-1]["end"] if state["chunks"] else 0
+
+
 def _is_complete_output(path: Path) -> bool:
     """Whether ``path`` is a finished output of this writer (``complete`` = 1)."""
     try:
@@ -915,3 +983,4 @@ def _is_complete_output(path: Path) -> bool:
             return int(nc.getncattr("complete")) == 1 and "harmonicvesicle_writer_format" in nc.ncattrs()
     except Exception:
         return False
+

@@ -11,6 +11,7 @@ append (injected in the child).
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -24,8 +25,9 @@ import pytest
 import xarray as xr
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.writer import (AlreadyCompleteError, CorruptPartialFileError, NothingToResumeError, RunWriter,
-                                    WriterError, partial_path)
+from harmonicvesicle.writer import (AlreadyCompleteError, CorruptPartialFileError, NothingToResumeError,
+                                    OutputBusyError, RunWriter, SceneMismatchError, WriterError, partial_path,
+                                    state_path)
 
 N_REAL = 3
 MODE_LM = np.array([[2, -2], [2, -1], [2, 0], [2, 1], [2, 2], [3, -1], [3, 0], [3, 1]])
@@ -111,24 +113,29 @@ def inject_crash(point, at_chunk):
     original_store = w.RunWriter._store_resume_state
     original_append = w.RunWriter.append
 
-    if point == "after_records":          # records written and synced, resume slot not yet written
+    if point == "after_records":          # records written and synced, resume state not yet written
         def store(self, *args):
             calls["n"] += 1
             if calls["n"] == at_chunk:
                 _kill_self()
             return original_store(self, *args)
         w.RunWriter._store_resume_state = store
-    elif point == "torn_slot":            # half of the new resume slot reaches the disk
-        def store(self, step, time_s, u, status, rng_chars):
-            calls["n"] += 1
-            if calls["n"] == at_chunk:
-                s = (self._generation + 1) % 2
-                self._nc.variables["resume_scalars"][s, :] = [self._generation + 1, self._n_records, step, time_s,
-                                                              os.fstat(self._fd).st_size]
-                self._nc.variables["resume_u"][s, :, :] = u
-                self._sync()
+    elif point == "torn_state":           # half of the new resume state reaches the disk (temporary name)
+        original_write = w.atomic_write_bytes
+
+        def write(path, data, fsync=True):
+            if Path(path).name.endswith(w.STATE_SUFFIX) and calls["n"] == at_chunk:
+                with open(str(path) + ".torn.tmp", "wb") as fh:
+                    fh.write(data[:len(data) // 2])
+                    fh.flush()
+                    os.fsync(fh.fileno())
                 _kill_self()
-            return original_store(self, step, time_s, u, status, rng_chars)
+            return original_write(path, data, fsync=fsync)
+
+        def store(self, *args):
+            calls["n"] += 1
+            return original_store(self, *args)
+        w.atomic_write_bytes = write
         w.RunWriter._store_resume_state = store
     elif point == "mid_records":          # theta written and the record count synced, A not written
         class KillOnWrite:
@@ -271,7 +278,7 @@ def test_partial_file_readable_and_header_never_grows(tmp_path):
     assert part.exists()
 
 
-@pytest.mark.parametrize("crash", ["after_records", "torn_slot", "mid_records"])
+@pytest.mark.parametrize("crash", ["after_records", "torn_state", "mid_records"])
 def test_kill_inside_an_append_then_resume(tmp_path, reference, crash):
     """SIGKILL at the worst points inside the 4th append: the partial file opens with xarray, holds the
     earlier chunks exactly, is marked incomplete; resume cuts back to chunk 3 and continuing gives a file
@@ -358,7 +365,8 @@ def test_finish_is_atomic(tmp_path, monkeypatch):
     with pytest.raises(WriterError, match="partial file .* is kept"):
         w.finish({})
     monkeypatch.undo()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc.part"]
+    w.close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.nc.part", "run.nc.part.state"]
     w, state = RunWriter.resume(out)
     np.testing.assert_array_equal(state.u, np.ones((1, N_MODES)))
     assert w.finish({}) == out
@@ -390,7 +398,8 @@ def test_bad_paths_fail_before_writing(tmp_path, reference):
     with pytest.raises(WriterError, match="interrupted.nc.part.*resume it"):
         RunWriter.create(interrupted, **kwargs)
     RunWriter.create(interrupted, overwrite=True, **kwargs).close()  # explicit overwrite starts afresh
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir.nc", "afile", "interrupted.nc.part"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir.nc", "afile", "interrupted.nc.part",
+                                                         "interrupted.nc.part.state"]
     if os.geteuid() != 0:  # root may write anywhere
         locked = tmp_path / "locked"
         locked.mkdir()
@@ -425,9 +434,8 @@ def test_rng_states_resume_exactly(tmp_path, bit_generator):
     g = np.random.Generator(getattr(np.random, bit_generator)(12345))
     g.standard_normal(7)
     g.integers(0, 10, 3, dtype=np.uint32)  # leaves a buffered 32-bit half-word in some generators
-    chars = 8000 if bit_generator == "MT19937" else 1024
     w = RunWriter.create(out, n_realizations=1, mode_lm=MODE_LM, q_obs=1, write_modes=False, segments=SEGMENTS,
-                         attrs={}, r0_um=1.0, rng_state_chars=chars)
+                         attrs={}, r0_um=1.0)
     w.append([0.5], np.zeros((1, 1)), np.zeros((1, 1, 2)), np.zeros((1, 1)), [0], step=1, u=np.zeros((1, N_MODES)),
              rng_states=[g.bit_generator.state], status=np.zeros((1, 3)))
     w.close()
@@ -440,7 +448,7 @@ def test_rng_states_resume_exactly(tmp_path, bit_generator):
 
 def test_bad_values_are_named(tmp_path):
     """Validation at the boundary: nested attributes, bad segments, wrong shapes, time going backwards and
-    an RNG state too large for its slot raise ParameterError naming the field."""
+    an RNG state that JSON cannot hold raise ParameterError naming the field."""
     kw = dict(n_realizations=2, mode_lm=MODE_LM, q_obs=2, write_modes=False, segments=SEGMENTS, r0_um=5.0)
     with pytest.raises(ParameterError, match="attrs\\['scene'\\].*JSON"):
         RunWriter.create(tmp_path / "a.nc", attrs={"scene": {"a": 1}}, **kw)
@@ -457,9 +465,97 @@ def test_bad_values_are_named(tmp_path):
     w.append([1.0], np.zeros((2, 1)), np.zeros((2, 1, 3)), np.zeros((2, 1)), [0], **good)
     with pytest.raises(ParameterError, match="time_s.*increasing"):
         w.append([0.5], np.zeros((2, 1)), np.zeros((2, 1, 3)), np.zeros((2, 1)), [0], **good)
-    with pytest.raises(ParameterError, match="rng_states\\[0\\].*rng_state_chars"):
+    with pytest.raises(ParameterError, match="rng_states\\[0\\].*JSON"):
         w.append([2.0], np.zeros((2, 1)), np.zeros((2, 1, 3)), np.zeros((2, 1)), [0],
-                 **{**good, "rng_states": [{"key": "x" * 2000}, {}]})
+                 **{**good, "rng_states": [{"key": object()}, {}]})
     with pytest.raises(ParameterError, match="summary\\['x'\\] attrs"):
         w.finish({"x": (("segment",), np.zeros(2), {"units": "1"})})
     w.close()
+
+
+def test_resume_with_another_scene_is_refused(tmp_path):
+    """The resume state holds the scene: resuming with another one is refused, naming the fields that differ,
+    and the partial files are left as they were."""
+    out = tmp_path / "run.nc"
+    w = RunWriter.create(out, n_realizations=N_REAL, mode_lm=MODE_LM, q_obs=Q_OBS, write_modes=False,
+                         segments=SEGMENTS, attrs=ATTRS, r0_um=10.0)
+    w.append([0.1], np.zeros((N_REAL, 1)), np.zeros((N_REAL, 1, Q_OBS + 1)), np.zeros((N_REAL, 1)), [0], step=1,
+             u=np.zeros((N_REAL, N_MODES)), rng_states=[{}] * N_REAL, status=np.zeros((N_REAL, 3)))
+    w.close()
+    before = partial_path(out).read_bytes()
+    other = {**SCENE, "vesicle": {**SCENE["vesicle"], "excess_area": 0.5}, "run": {**SCENE["run"], "seed": 8}}
+    with pytest.raises(SceneMismatchError, match="run.seed: 7 in the file, 8 now; scene vesicle.excess_area: 0.71 in the file, 0.5 now"):
+        RunWriter.resume(out, attrs={**ATTRS, "scene": json.dumps(other, sort_keys=True)})
+    with pytest.raises(SceneMismatchError, match="code_version"):
+        RunWriter.resume(out, attrs={**ATTRS, "code_version": "0.2.0"})
+    assert partial_path(out).read_bytes() == before
+    w, state = RunWriter.resume(out, attrs=ATTRS)          # the same scene resumes
+    assert state.n_records == 1
+    w.close()
+
+
+def test_one_run_per_output_path(tmp_path):
+    """A second writer on a path that another process writes is refused (nothing of the first is touched,
+    with or without overwrite); when the holder is killed the lock is free again."""
+    out = tmp_path / "run.nc"
+    proc = _child(out, sleep_s=0.3)
+    assert proc.stdout.readline().startswith("chunk 1"), proc.stderr.read()
+    for overwrite in (False, True):
+        with pytest.raises(OutputBusyError, match="run.nc is being written by another run \\(process"):
+            RunWriter.create(out, n_realizations=1, mode_lm=MODE_LM, q_obs=2, write_modes=False,
+                             segments=SEGMENTS, attrs={}, r0_um=5.0, overwrite=overwrite)
+    with pytest.raises(OutputBusyError):
+        RunWriter.resume(out)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    with xr.open_dataset(partial_path(out)) as ds:
+        assert ds.sizes["time"] >= K
+    w, state = RunWriter.resume(out)      # the killed holder left no stuck lock
+    assert state.n_records >= K
+    w.close()
+
+
+def test_flipped_record_byte_found_on_resume(tmp_path):
+    """Each chunk's record bytes carry a sha256: one flipped byte in chunk 1 is found on resume and the
+    message names the chunk, its records and times."""
+    out = tmp_path / "run.nc"
+    produce(out, n_chunks=3)
+    out.unlink()
+    w = RunWriter.create(out, n_realizations=N_REAL, mode_lm=MODE_LM, q_obs=Q_OBS, write_modes=True,
+                         segments=SEGMENTS, attrs=ATTRS, r0_um=10.0)
+    rng = np.random.default_rng(0)
+    for c in range(3):
+        t = DT * (np.arange(K) + 1 + c * K)
+        w.append(t, rng.random((N_REAL, K)), rng.random((N_REAL, K, Q_OBS + 1)), rng.random((N_REAL, K)),
+                 np.zeros(K, int), rng.random((N_REAL, K, N_MODES)), step=(c + 1) * K,
+                 u=rng.random((N_REAL, N_MODES)), rng_states=[{}] * N_REAL, status=np.zeros((N_REAL, 3)))
+    w.close()
+    state = json.loads(state_path(out).read_text())["state"]
+    offset = state["record_begin"] + (K + 2) * state["record_size"] + 13      # inside chunk 1
+    data = bytearray(partial_path(out).read_bytes())
+    data[offset] ^= 0x10
+    partial_path(out).write_bytes(bytes(data))
+    with pytest.raises(CorruptPartialFileError, match=f"chunk 1 .*records {K}..{2 * K - 1}, t = 0.6 .. 1 s.*"
+                                                      "does not match its checksum"):
+        RunWriter.resume(out)
+    state_path(out).write_text(state_path(out).read_text().replace('"end":5', '"end":6', 1))
+    with pytest.raises(CorruptPartialFileError, match="resume state .* does not match its checksum"):
+        RunWriter.resume(out)
+
+
+def test_segment_without_strain_stores_missing_lambda(tmp_path):
+    """S and Lambda of a segment without strain are missing values (NaN), not 0 (which would mean pure strain)."""
+    out = tmp_path / "run.nc"
+    segs = [dict(SEGMENTS[0], strain_rate_per_s=0.0, vorticity_per_s=0.0, S=math.nan, Lambda=math.nan),
+            SEGMENTS[1]]
+    w = RunWriter.create(out, n_realizations=1, mode_lm=MODE_LM, q_obs=2, write_modes=False, segments=segs,
+                         attrs={}, r0_um=5.0)
+    w.append([1.0], np.zeros((1, 1)), np.zeros((1, 1, 3)), np.zeros((1, 1)), [0], step=1, u=np.zeros((1, N_MODES)),
+             rng_states=[{}], status=np.zeros((1, 3)))
+    w.finish({})
+    with xr.open_dataset(out) as ds:
+        assert np.isnan(ds.segment_Lambda.values[0]) and np.isnan(ds.segment_S.values[0])
+        assert ds.segment_Lambda.values[1] == 2.1
+    with pytest.raises(ParameterError, match="segments\\[0\\].start_s"):
+        RunWriter.create(tmp_path / "b.nc", n_realizations=1, mode_lm=MODE_LM, q_obs=2, write_modes=False,
+                         segments=[dict(SEGMENTS[0], start_s=math.nan)], attrs={}, r0_um=5.0)
