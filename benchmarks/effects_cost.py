@@ -17,7 +17,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from harmonicvesicle.run import prepare, run_scene
+from harmonicvesicle.run import make_plan, run_scene
 from harmonicvesicle.scene import default_scene, with_output
 
 
@@ -41,16 +41,16 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         for label, sc in variants():
             sc = with_output(sc, os.path.join(d, "x.nc"))
-            prep = prepare(sc)                       # derive/compile once, not timed
-            run_scene(replace(sc, flow=sc.flow[:1], run=replace(sc.run, chunk_samples=50)))   # warm the integrator
+            plan = make_plan(sc)                     # derive/compile once, not timed
+            run_scene(replace(sc, flow=sc.flow[:1], run=replace(sc.run, chunk_samples=50)), overwrite=True)   # warm the integrator
             t0 = time.perf_counter()
-            run_scene(sc)
+            run_scene(sc, overwrite=True)
             wall = time.perf_counter() - t0
             key = sc.truncation()
-            rows.append((label, prep.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
+            rows.append((label, plan.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
                          f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}",
                          "exp_euler" if sc.model.noise else ("radau" if sc.model.q_max >= 8 else "lawson_dp5"),
-                         prep.step * prep.t_kappa_s, wall))
+                         plan.step * plan.t_kappa_s, wall))
             print(rows[-1], flush=True)
     lines = ["| scene variant | modes | truncation | integrator | step [s] | wall [s] |", "|---|---|---|---|---|---|"]
     lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.2f} |" for r in rows]

@@ -7,6 +7,7 @@ and reports errors as one line naming the field (exit status 2).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -49,21 +50,34 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .run import run_scene
+    from .run import RunFailedError, run_scene
     from .scene import default_scene, load_scene, with_output
     from .sweep import check_writable
+    from .writer import partial_path, state_path
 
+    if args.resume and args.overwrite:
+        raise ParameterError("--resume", None, None, "--resume and --overwrite exclude each other: continue the "
+                             "interrupted run, or discard it and start afresh")
     scene = load_scene(args.scene) if args.scene else default_scene()
     scene = with_output(scene, args.output)
     out = check_writable(scene.output.path, "-o" if args.output else "output.path")
-    if not args.resume and out.exists() and not args.overwrite:
-        raise ParameterError("-o", str(out), None,
-                             f"{out} exists; pass --overwrite to replace it (or --resume to continue a partial run)")
+    interrupted = partial_path(out).exists() or state_path(out).exists()
+    if not args.resume and not args.overwrite:
+        if interrupted:
+            raise ParameterError("-o", str(out), None,
+                                 f"an interrupted run's partial file {partial_path(out)} exists; pass --resume to "
+                                 "continue it, or --overwrite to discard it and start afresh")
+        if out.exists():
+            raise ParameterError("-o", str(out), None, f"{out} exists; pass --overwrite to replace it")
     print(f"run: {scene.name or (args.scene or 'scene')}: {len(scene.flow)} flow segment(s), "
           f"{scene.duration_s:g} s, q_max = {scene.model.q_max}, noise = {scene.model.noise}, "
           f"{scene.run.ensemble if scene.model.noise else 1} realisation(s) -> {out}", flush=True)
     t0 = time.perf_counter()
-    path = run_scene(scene, resume=args.resume, progress=not args.quiet, overwrite=True)
+    try:
+        path = run_scene(scene, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
+    except RunFailedError as e:
+        print(f"harmonicvesicle run: failed: {e}", file=sys.stderr)
+        return 1
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -137,9 +151,32 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except ParameterError as e:
-        print(f"harmonicvesicle {args.command}: error: {e}", file=sys.stderr)
+    except _user_errors() as e:
+        print(f"harmonicvesicle {args.command}: error: {_one_line(e)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"harmonicvesicle {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:          # a defect, not a user error: still one line, the traceback on request
+        if os.environ.get("HARMONICVESICLE_TRACEBACK") == "1":
+            raise
+        print(f"harmonicvesicle {args.command}: internal error: {type(e).__name__}: {_one_line(e)} "
+              "(set HARMONICVESICLE_TRACEBACK=1 to see where)", file=sys.stderr)
+        return 1
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def _user_errors() -> tuple:
+    """The errors a user can cause (bad input, busy or damaged files, missing kernels): one line, status 2."""
+    from codegen.keys import TruncationError
+    from codegen.runtime_loader import KernelError
+
+    from .writer import WriterError
+
+    return (ParameterError, WriterError, KernelError, TruncationError, OSError)
 
 
 if __name__ == "__main__":

@@ -51,19 +51,43 @@ loop, so the same seed gives the same bits whatever the thread count.
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from numba import njit, prange
 
+from .rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
 from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, gradients, hessian_diagonal,
                        project_to_area, tension)
 
 
+class Status(enum.IntEnum):
+    """How a realisation's integration ended (the first field of its status row)."""
+
+    OK = 0
+    LEFT_SMALL_DEFORMATION = 1
+    NON_FINITE = 2
+    STEP_SIZE_UNDERFLOW = 3
+    CONSTRAINT_FAILED = 4
+
+
+OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED = (int(s) for s in Status)
+STATUS_NAMES = {int(s): s.name.lower() for s in Status}
+
+
 @dataclass(frozen=True)
 class Stepper:
+    """A registered time stepper: its properties and the function that advances an ensemble with it.
+
+    ``advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
+    rtol, atol) -> SolverResult`` advances the states U (n_realizations, n_modes) in place from t0
+    through n_records records spaced record_dt; realisations whose status is not OK stay as they are.
+    """
+
     name: str
     stochastic: bool
     adaptive: bool
@@ -71,6 +95,7 @@ class Stepper:
     weak_order: float | None
     deterministic_order: int
     description: str
+    advance: Callable = field(repr=False, compare=False, default=None)
     strong_order_additive: float | None = None   # without the constraint (additive noise)
 
 
@@ -82,20 +107,17 @@ def register(st: Stepper) -> Stepper:
     return st
 
 
-register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
-                 "exponential Euler, exact OU increments of the stiff diagonal, projection on the area, "
-                 "correction drift for the fixed-area law; strong order 1 on unconstrained problems with "
-                 "additive noise", strong_order_additive=1.0))
-register(Stepper("lawson_dp5", False, True, None, None, 5,
-                 "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area"))
-register(Stepper("radau", False, True, None, None, 5,
-                 "implicit Radau IIA (scipy) on the compiled drift with a compiled Jacobian: L-stable, for "
-                 "truncations whose off-diagonal couplings are stiff too (high q_max, strong flow)"))
+def choose_stepper(noise: bool, q_max: int) -> str:
+    """The stepper a scene runs with: the one place where it is chosen.
 
-# status codes per realisation
-OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED = 0, 1, 2, 3, 4
-STATUS_NAMES = {OK: "ok", LEFT_SMALL_DEFORMATION: "left_small_deformation", NON_FINITE: "non_finite",
-                STEP_SIZE_UNDERFLOW: "step_size_underflow", CONSTRAINT_FAILED: "constraint_failed"}
+    With noise ``exp_euler``; noise free ``lawson_dp5`` up to q_max 7 and ``radau`` from q_max 8 on,
+    where the off-diagonal couplings (l^4 growth of the cubic forces' Jacobian) make the explicit
+    pair's stability limit, not its accuracy, set the step.
+    """
+    if noise:
+        return "exp_euler"
+    return "radau" if q_max >= 8 else "lawson_dp5"
+
 
 DEFAULT_MAX_DEFORMATION = 0.8   # |r/r0 - 1| beyond which the shape is budding or pinching
 AREA_TOL = 1e-14
@@ -280,22 +302,6 @@ def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_
                        ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
-# Dormand-Prince 5(4) tableau for the Lawson scheme
-_DP_C = np.array([0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0])
-_DP_A = np.array([
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
-])
-_DP_B = np.array([35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0, 0.0])
-_DP_BHAT = np.array([5179.0 / 57600.0, 0.0, 7571.0 / 16695.0, 393.0 / 640.0, -92097.0 / 339200.0, 187.0 / 2100.0,
-                     1.0 / 40.0])
-
-
 @njit(cache=True)
 def _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, out):
     """N(u) = f(u) - L u for the frozen diagonal L."""
@@ -388,7 +394,7 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
                 return
             continue
         if enorm > 1.0:
-            h = hh * max(0.2, 0.9 * enorm ** -0.2)
+            h = new_step(hh, enorm, 1.0)
             rejected += 1
             if h < 1e-14 * max(1.0, abs(t)):
                 status[0] = STEP_SIZE_UNDERFLOW
@@ -411,7 +417,7 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
             counters[0] = steps
             counters[1] = rejected
             return
-        h = hh * min(5.0, max(0.2, 0.9 * enorm ** -0.2)) if enorm > 0 else hh * 5.0
+        h = new_step(hh, enorm, 5.0)
         while j < t_out.shape[0] and t_out[j] <= t:
             for i in range(n):
                 rec_u[j, i] = u[i]
@@ -464,28 +470,43 @@ def monitor_harmonics(modes: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class EnsembleResult:
-    """Recorded states of an ensemble: u[realization, record, mode], sigma[realization, record]."""
+class SolverResult:
+    """What every stepper returns: records of an ensemble and how each realisation's run went.
+
+    ``u[realization, record, mode]`` and ``sigma[realization, record]`` (NaN where a realisation had
+    stopped), ``status[realization] = (code, step, value)`` with code a :class:`Status`, one message
+    per stopped realisation, the stepper's name, its (initial) step, and per realisation the steps
+    taken and the drift evaluations made.
+    """
 
     t: np.ndarray
     u: np.ndarray
     sigma: np.ndarray
-    status: np.ndarray        # per realisation: (code, step, value)
+    status: np.ndarray
     stepper: str
     step: float
     messages: list = field(default_factory=list)
+    n_steps: np.ndarray | None = None
+    n_evals: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
         return bool(np.all(self.status[:, 0] == OK))
 
+    @property
+    def codes(self) -> list[Status]:
+        return [Status(int(c)) for c in self.status[:, 0]]
+
+    @property
+    def message(self) -> str:
+        return "; ".join(self.messages) if self.messages else "all realisations ran to the end"
+
     def n_valid(self, realization: int) -> int:
         """Number of records before the realisation stopped (all of them if it did not)."""
-        if self.status[realization, 0] == OK:
-            return self.u.shape[1]
-        every = max(1, int(round((self.t[1] - self.t[0]) / self.step))) if self.t.size > 1 else \
-            max(1, int(round(self.t[0] / self.step))) if self.t.size else 1
-        return int(self.status[realization, 1]) // every
+        return int(np.sum(np.all(np.isfinite(self.u[realization]), axis=-1)))
+
+
+EnsembleResult = SolverResult      # the name used before the result type was shared by every stepper
 
 
 def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
@@ -562,7 +583,9 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
             break
     t = t0 + step * record_every * (np.arange(n_rec) + 1)
     msgs = [status_message(STATUS[e], step, max_deformation, e, t0) for e in range(n_real)]
-    return EnsembleResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m])
+    taken = STATUS[:, 1].copy()
+    return SolverResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m], n_steps=taken,
+                        n_evals=taken.copy())
 
 
 def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
@@ -655,7 +678,7 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
             if not sol.success:
                 status[0] = NON_FINITE
                 status[2] = t
-                return rec_u, rec_s, status, np.array([steps, nfev])
+                return rec_u, rec_s, status, (steps, nfev)
             states = [project(sol.sol(t_out[j])) for j in sel]
             u = project(sol.y[:, -1])
         else:
@@ -666,27 +689,28 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
             if _shape_deviation(y, ygrid) > max_deformation:
                 status[0] = LEFT_SMALL_DEFORMATION
                 status[2] = t_out[j]
-                return rec_u, rec_s, status, np.array([steps, nfev])
+                return rec_u, rec_s, status, (steps, nfev)
         t = seg_end
         if last:
             break
     status[0] = OK
     status[1] = steps
     status[2] = t
-    return rec_u, rec_s, status, np.array([steps, nfev])
+    return rec_u, rec_s, status, (steps, nfev)
 
 
 def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.ndarray, *,
                             flow: FlowProtocol | None = None, rtol: float = 1e-8, atol: float = 1e-12,
                             max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION,
-                            method: str = "lawson_dp5", t0: float = 0.0):
+                            method: str = "lawson_dp5", t0: float = 0.0) -> SolverResult:
     """Adaptive integration of one noise-free trajectory; states at the times t_out.
 
     method: ``lawson_dp5`` (compiled; exact stiff diagonal) or ``radau`` (scipy's implicit Radau IIA
     with a compiled drift and Jacobian; for stiff off-diagonal couplings). The state u0 is taken at
-    time t0 (the flow protocol's clock; t_out >= t0). Returns
-    (u (len(t_out), n), sigma (len(t_out),), status (code, steps, t), counters (steps, rejected));
-    for ``radau`` the counters are (steps, right-hand-side evaluations).
+    time t0 (the flow protocol's clock; t_out >= t0). Returns a :class:`SolverResult` with one
+    realisation: ``u[0]`` (len(t_out), n), ``sigma[0]``, ``status[0]`` = (code, steps, t), the steps
+    taken and the drift evaluations (for ``lawson_dp5`` 7 per attempted step; for ``radau`` scipy's
+    count).
     """
     if method not in ("lawson_dp5", "radau"):
         raise ValueError(f"method = {method!r}; allowed: lawson_dp5, radau")
@@ -698,18 +722,33 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     g = np.empty(u.size)
     gradients(u, *tabs, ge, g)
     project_to_area(u, problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
-    rec_u = np.full((t_out.size, u.size), np.nan)
-    rec_s = np.full(t_out.size, np.nan)
-    status = np.zeros(3)
-    counters = np.zeros(2, dtype=np.int64)
     ygrid = monitor_harmonics(problem.modes)
     if method == "radau":
-        return _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid, t0)
-    h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
-    _lawson_run(u, t0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
-                problem.gamma, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, rtol, atol,
-                h0, max_steps, ygrid, max_deformation, rec_u, rec_s, status, counters)
-    return rec_u, rec_s, status, counters
+        rec_u, rec_s, status, (steps, evals) = _integrate_radau(problem, u, t_out, flow, rtol, atol,
+                                                                max_deformation, ygrid, t0)
+    else:
+        rec_u = np.full((t_out.size, u.size), np.nan)
+        rec_s = np.full(t_out.size, np.nan)
+        status = np.zeros(3)
+        counters = np.zeros(2, dtype=np.int64)
+        h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
+        _lawson_run(u, t0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
+                    problem.gamma, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, rtol, atol,
+                    h0, max_steps, ygrid, max_deformation, rec_u, rec_s, status, counters)
+        steps, evals = int(counters[0]), 7 * int(counters[0] + counters[1])
+    msg = _deterministic_message(status, max_deformation)
+    return SolverResult(t_out, rec_u[None], rec_s[None], status[None], method, math.nan, [msg] if msg else [],
+                        n_steps=np.array([steps]), n_evals=np.array([evals]))
+
+
+def _deterministic_message(st, max_deformation) -> str:
+    code = int(st[0])
+    if code == OK:
+        return ""
+    if code == LEFT_SMALL_DEFORMATION:
+        return (f"stopped at t = {st[2]:.6g} t_kappa: the shape left the small-deformation regime "
+                f"(max_deformation = {max_deformation:g}; budding or pinching is beyond this model)")
+    return f"stopped at t = {st[2]:.6g} t_kappa: {STATUS_NAMES.get(code, code)}"
 
 
 @njit(cache=True)
@@ -786,3 +825,52 @@ def equilibrium_variance_quadratic(problem: SpectralProblem, sigma_bar: float) -
     """<u_i^2> = (kT/kappa) / ((l-1)(l+2)[l(l+1) + sigma_bar]) of the unconstrained quadratic model."""
     l = problem.degrees.astype(float)
     return problem.thermal / ((l - 1) * (l + 2) * (l * (l + 1) + sigma_bar))
+
+
+# ------------------------------------------------------------------ the registry
+def _advance_exp_euler(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
+                       rtol=None, atol=None) -> SolverResult:
+    every = int(round(record_dt / step))
+    r = simulate_ensemble(problem, U, t_end=n_records * every * step, step=step, record_every=every, flow=flow,
+                          streams=streams, max_deformation=max_deformation, t0=t0, initial_status=status)
+    last = r.u[:, -1]
+    U[:] = np.where(np.isfinite(last), last, U)
+    return r
+
+
+def _advance_deterministic(method):
+    def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step=None,
+                rtol=1e-8, atol=1e-12) -> SolverResult:
+        n_real, n = U.shape
+        t_out = t0 + record_dt * (np.arange(n_records) + 1)
+        rec_u = np.full((n_real, n_records, n), np.nan)
+        rec_s = np.full((n_real, n_records), np.nan)
+        st = np.array(status, dtype=float, copy=True)
+        steps = np.zeros(n_real, dtype=np.int64)
+        evals = np.zeros(n_real, dtype=np.int64)
+        msgs = []
+        for e in range(n_real):
+            if st[e, 0] != OK:
+                continue
+            r = integrate_deterministic(problem, U[e], np.concatenate([[t0], t_out]), flow=flow, rtol=rtol,
+                                        atol=atol, max_deformation=max_deformation, method=method, t0=t0)
+            rec_u[e], rec_s[e] = r.u[0, 1:], r.sigma[0, 1:]
+            st[e], steps[e], evals[e] = r.status[0], r.n_steps[0], r.n_evals[0]
+            msgs += [f"realization {e} {m}" for m in r.messages]
+            if np.all(np.isfinite(r.u[0, -1])):
+                U[e] = r.u[0, -1]
+        return SolverResult(t_out, rec_u, rec_s, st, method, math.nan, msgs, n_steps=steps, n_evals=evals)
+    return advance
+
+
+register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
+                 "exponential Euler, exact OU increments of the stiff diagonal, projection on the area, "
+                 "correction drift for the fixed-area law; strong order 1 on unconstrained problems with "
+                 "additive noise", advance=_advance_exp_euler, strong_order_additive=1.0))
+register(Stepper("lawson_dp5", False, True, None, None, 5,
+                 "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area",
+                 advance=_advance_deterministic("lawson_dp5")))
+register(Stepper("radau", False, True, None, None, 5,
+                 "implicit Radau IIA (scipy) on the compiled drift with a compiled Jacobian: L-stable, for "
+                 "truncations whose off-diagonal couplings are stiff too (high q_max, strong flow)",
+                 advance=_advance_deterministic("radau")))

@@ -68,7 +68,7 @@ import numpy as np
 from numba import njit
 
 from .errors import ParameterError
-from .reduced.regimes import TR, TT, TU, UNDETERMINED
+from .regimes import TR, TT, TU, UNDETERMINED
 
 __all__ = [
     "UNDETERMINED", "TT", "TR", "TU",

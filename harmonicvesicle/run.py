@@ -1,17 +1,17 @@
 """The main job: run a scene, observe it as a microscope would, write netCDF.
 
-Stage: orchestration (scene -> truncation key -> kernel -> integrator ->
-observers -> writer). Each stage is called through its public interface only.
-
-Per chunk of ``run.chunk_samples`` samples the ensemble is advanced (the
-stochastic ``exp_euler`` with one random stream per realisation, or the
-deterministic integrator when the scene has no noise), the equatorial section
-of every sampled state is reduced to theta(t) and A_q(t), and the chunk is
-appended to the partial file together with everything needed to continue
-(state, step, random-stream states). At the end the per-segment analysis
-(empirical regime, mean and rms theta, period by Burg's method, mean and
-fluctuation spectra beside the thermal prediction and the exact projection of
-the simulated 3D spectrum) is written and the file is renamed into place.
+Stage: orchestration. ``make_plan`` reads the scene once and decides
+everything downstream reads (truncation key and kernel, model, stepper and
+step, sampling, observers, output schema and its size); ``run_scene`` then
+drives the chosen stepper from the registry (``STEPPERS[plan.stepper]``)
+chunk by chunk, reduces the equatorial section of every sampled state to
+theta(t) and A_q(t), and appends each chunk to the crash-safe writer with
+everything needed to continue (state, status, random-stream states). At the
+end the per-segment analysis (empirical regime, mean and rms theta, period by
+Burg's method, mean and fluctuation spectra beside the thermal prediction and
+the exact projection of the simulated 3D spectrum) is written and the file
+appears atomically. A run in which every realisation stopped, or that holds
+no finite record, raises :class:`RunFailedError` after its file is written.
 """
 
 from __future__ import annotations
@@ -19,16 +19,28 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .integrators import (OK, FlowProtocol, integrate_deterministic, max_stable_step, realization_streams,
-                          simulate_ensemble)
+from .errors import ParameterError
+from .regimes import flag_attrs
+from .integrators import (OK, STEPPERS, Status, FlowProtocol, choose_stepper, max_stable_step, realization_streams,
+                          status_message)
 from .scene import Scene
 from .spectral import problem_from_kernel, sphere_state
+from .writer import RunWriter, record_bytes
+
+
+class RunFailedError(RuntimeError):
+    """The run ended without a usable result (every realisation stopped, or no finite record)."""
+
+    def __init__(self, message: str, path: Path | None = None):
+        super().__init__(message)
+        self.path = path
 
 
 def kernel_for(key, cache_dir: str | None = None):
@@ -44,19 +56,34 @@ def kernel_for(key, cache_dir: str | None = None):
         return load_kernel(emit(key, cache_dir), key)
 
 
-@dataclass
-class Prepared:
+@dataclass(frozen=True)
+class RunPlan:
+    """Everything a run does, decided once from the scene; every later stage reads this, not the scene."""
+
     scene: Scene
+    key: object                 # the truncation key (codegen.keys.TruncationKey)
     kernel: object
-    problem: object
+    problem: object             # spectral.SpectralProblem bound to the vesicle
     flow: FlowProtocol          # in units of 1/t_kappa, times in t_kappa
-    step: float                 # t_kappa
-    record_every: int
+    stepper: str                # a name in integrators.STEPPERS
+    step: float                 # t_kappa (NaN for the adaptive steppers: they choose their own)
+    sample_dt: float            # t_kappa between records
     n_samples: int
+    n_realizations: int
     t_kappa_s: float
+    segments: tuple             # per flow segment: start_s, end_s, rates, S, Lambda (NaN without strain), label
+    attrs: dict                 # global attributes of the output file
+    keep_modes: bool            # the final file keeps the mode amplitudes
+    bytes_partial: int          # size of the record file while running
+    bytes_final: int            # upper bound of the final file (uncompressed)
+
+    @property
+    def bytes_total(self) -> int:
+        return self.bytes_partial + self.bytes_final
 
 
-def prepare(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> Prepared:
+def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> RunPlan:
+    """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes."""
     key = truncation or scene.truncation()
     kernel = kernel_for(key, cache_dir)
     problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
@@ -66,81 +93,119 @@ def prepare(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> P
                                  [s.strain_rate_per_s * tk for s in scene.flow],
                                  [s.vorticity_per_s * tk for s in scene.flow])
     dt = scene.run.sample_interval_s / tk
-    if scene.run.step_s is not None:
+    stepper = choose_stepper(scene.model.noise, scene.model.q_max)
+    if not STEPPERS[stepper].stochastic:
+        step = math.nan
+    elif scene.run.step_s is not None:
         step = scene.run.step_s / tk
     else:
         u = sphere_state(problem)
         h = min(max_stable_step(problem, float(s), float(w), u) for s, w in zip(flow.strain_rate, flow.vorticity))
         step = dt / math.ceil(dt / h * (1 - 1e-12))
-    record_every = int(round(dt / step))
+    n_real = scene.run.ensemble if scene.model.noise else 1
     n_samples = int(round(scene.duration_s / scene.run.sample_interval_s))
-    return Prepared(scene, kernel, problem, flow, step, record_every, n_samples, tk)
+    segs = tuple(scene.segment_groups())
+    attrs = {
+        "title": f"harmonicvesicle run: {scene.name or Path(scene.output.path).stem}",
+        "scene": _scene_json_without_path(scene),
+        "harmonicvesicle_version": __version__,
+        "kernel": os.path.basename(kernel.path),
+        "kernel_inputs": json.dumps(kernel.inputs, sort_keys=True),
+        "integrator": stepper,
+        "integrator_description": STEPPERS[stepper].description,
+        "step_s": step * tk if math.isfinite(step) else "adaptive",
+        "t_kappa_s": tk,
+        "tau_s": _tau_s(scene),
+        "segment_labels": json.dumps([g["label"] for g in segs]),
+        "n_modes": problem.n_modes,
+        "source": "harmonicvesicle run",
+    }
+    n_modes, q_obs = problem.n_modes, scene.output.q_obs
+    return RunPlan(scene, key, kernel, problem, flow, stepper, step, dt, n_samples, n_real, tk, segs, attrs,
+                   scene.output.modes, n_samples * record_bytes(n_real, q_obs, n_modes, True),
+                   n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes))
 
 
-def _observe(prep: Prepared, u: np.ndarray):
+def _scene_json_without_path(scene: Scene) -> str:
+    """The scene as stored in the file: everything but the output path (a file does not name itself, and a
+    run resumed from another working directory is the same run)."""
+    d = json.loads(scene.to_json())
+    d.get("output", {}).pop("path", None)
+    return json.dumps(d, sort_keys=True)
+
+
+def check_output_size(plan: RunPlan, directory: Path) -> None:
+    """Refuse, before anything starts, a run whose files would exceed output.max_size_gb or the free space."""
+    gb = 1e9
+    need = plan.bytes_total
+    what = (f"about {need / gb:.3g} GB ({plan.bytes_partial / gb:.3g} GB of records while running, up to "
+            f"{plan.bytes_final / gb:.3g} GB final; {plan.n_samples} samples x {plan.n_realizations} realisation(s))")
+    advice = "shorten the run, raise run.sample_interval_s, or lower run.ensemble or output.q_obs"
+    limit = plan.scene.output.max_size_gb
+    if need > limit * gb:
+        raise ParameterError("output.max_size_gb", limit, None,
+                             f"the run would write {what}, more than output.max_size_gb = {limit:g}; {advice} "
+                             "(or raise output.max_size_gb)")
+    free = shutil.disk_usage(directory).free
+    if need > free:
+        raise ParameterError("output.path", str(plan.scene.output.path), None,
+                             f"the run would write {what}, but only {free / gb:.3g} GB are free in {directory}; "
+                             f"{advice}")
+
+
+def _observe(plan: RunPlan, u: np.ndarray):
     """theta (n_real, k) and A_q (n_real, k, q_obs + 1) in um of recorded states (NaN where not simulated)."""
     from .observe import section_observables
 
-    sc = prep.scene
+    sc = plan.scene
     ok = np.all(np.isfinite(u), axis=-1)
     theta = np.full(u.shape[:2], np.nan)
     amps = np.full(u.shape[:2] + (sc.output.q_obs + 1,), np.nan)
     if np.any(ok):
-        obs = section_observables(prep.problem.modes, u[ok], sc.vesicle.radius_um, sc.output.q_obs)
+        obs = section_observables(plan.problem.modes, u[ok], sc.vesicle.radius_um, sc.output.q_obs)
         theta[ok] = obs.theta
         amps[ok] = obs.amplitudes
     return theta, amps
 
 
-def _segment_index(prep: Prepared, t_s: np.ndarray) -> np.ndarray:
-    starts = np.array([g["start_s"] for g in prep.scene.segment_groups()])
-    return (np.searchsorted(starts, t_s - 1e-9 * prep.scene.run.sample_interval_s, side="right") - 1).astype(np.int32)
+def _segment_index(plan: RunPlan, t_s: np.ndarray) -> np.ndarray:
+    starts = np.array([g["start_s"] for g in plan.segments])
+    return (np.searchsorted(starts, t_s - 1e-9 * plan.scene.run.sample_interval_s, side="right") - 1).astype(np.int32)
 
 
-def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cache_dir: str | None = None,
-              overwrite: bool = True, truncation=None, stop_after_chunks: int | None = None) -> Path:
+def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, progress: bool = False,
+              cache_dir: str | None = None, truncation=None, stop_after_chunks: int | None = None) -> Path:
     """Run a scene to its netCDF file; returns the path of the finished file.
 
-    ``resume`` continues an interrupted run from its partial file; ``stop_after_chunks`` stops (leaving
-    the partial file) after that many chunks, for tests of interruption.
+    ``resume`` continues an interrupted run from its partial file (refused if the file belongs to
+    another scene); ``overwrite`` replaces an existing output or an interrupted run's partial file
+    (without it both are refused). ``stop_after_chunks`` stops (leaving the partial file) after that
+    many chunks, for tests of interruption. Raises :class:`RunFailedError` (after writing the file)
+    when every realisation stopped or no record is finite.
     """
-    from .writer import RunWriter
-
-    prep = prepare(scene, truncation=truncation, cache_dir=cache_dir)
+    plan = make_plan(scene, truncation=truncation, cache_dir=cache_dir)
     sc = scene
-    P = prep.problem
-    n_real = sc.run.ensemble if sc.model.noise else 1
+    P = plan.problem
+    n_real = plan.n_realizations
     path = Path(sc.output.path)
-    segs = sc.segment_groups()
-    attrs = {
-        "title": f"harmonicvesicle run: {sc.name or path.stem}",
-        "scene": sc.to_json(),
-        "harmonicvesicle_version": __version__,
-        "kernel": os.path.basename(prep.kernel.path),
-        "kernel_inputs": str(prep.kernel.inputs),
-        "integrator": "exp_euler" if sc.model.noise else "lawson_dp5",
-        "step_s": prep.step * prep.t_kappa_s,
-        "t_kappa_s": prep.t_kappa_s,
-        "tau_s": _tau_s(sc),
-        "segment_labels": json.dumps([g["label"] for g in segs]),
-        "n_modes": P.n_modes,
-        "source": "harmonicvesicle run",
-    }
+    if not resume:
+        check_output_size(plan, path.parent if str(path.parent) else Path("."))
+    stepper = STEPPERS[plan.stepper]
     if resume:
-        writer, state = RunWriter.resume(path)
+        writer, state = RunWriter.resume(path, attrs=plan.attrs)
         U = np.array(state.u, dtype=np.float64)
         streams = [np.random.default_rng() for _ in range(n_real)]
         for g, st in zip(streams, state.rng_states):
             g.bit_generator.state = st
-        done = int(state.step) // prep.record_every
+        done = state.n_records
         status = np.array(state.status, dtype=float)
     else:
-        seg_table = [{k: (g[k] if math.isfinite(g[k]) else 0.0) for k in
-                      ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")} for g in segs]
+        seg_table = [{k: g[k] for k in ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")}
+                     for g in plan.segments]
         # the modes are always kept in the partial file (analysis: contour snapshots, simulated 3D
         # spectrum); the final file has them only when output.modes asks for them
         writer = RunWriter.create(path, n_realizations=n_real, mode_lm=P.modes, q_obs=sc.output.q_obs,
-                                  write_modes=True, segments=seg_table, attrs=attrs,
+                                  write_modes=True, segments=seg_table, attrs=plan.attrs,
                                   r0_um=sc.vesicle.radius_um, overwrite=overwrite)
         U = np.repeat(sphere_state(P)[None], n_real, axis=0)
         streams = realization_streams(sc.run.seed, n_real)
@@ -151,55 +216,56 @@ def run_scene(scene: Scene, *, resume: bool = False, progress: bool = False, cac
         try:
             from tqdm import tqdm
 
-            bar = tqdm(total=prep.n_samples, initial=done, unit="sample", desc="run")
+            bar = tqdm(total=plan.n_samples, initial=done, unit="sample", desc="run")
         except ImportError:
             bar = None
     chunks = 0
-    dt = sc.run.sample_interval_s / prep.t_kappa_s
+    dt = plan.sample_dt
     try:
-        while done < prep.n_samples:
-            k = min(sc.run.chunk_samples, prep.n_samples - done)
+        while done < plan.n_samples:
+            k = min(sc.run.chunk_samples, plan.n_samples - done)
             t0 = done * dt
-            if sc.model.noise:
-                r = simulate_ensemble(P, U, t_end=k * dt, step=prep.step, record_every=prep.record_every,
-                                      flow=prep.flow, streams=streams, max_deformation=sc.run.max_deformation,
-                                      t0=t0, initial_status=status)
-                u_rec, sig = r.u, r.sigma
-                for e in range(n_real):
-                    if r.status[e, 0] != OK and status[e, 0] == OK:
-                        status[e] = r.status[e]
-                        status[e, 1] += done * prep.record_every       # global step index
-                U = np.where(np.isfinite(u_rec[:, -1]), u_rec[:, -1], U)
-            else:
-                t_out = t0 + dt * (np.arange(k) + 1)
-                uu, ss, st, _ = integrate_deterministic(P, U[0], np.concatenate([[t0], t_out]), flow=prep.flow,
-                                                        max_deformation=sc.run.max_deformation,
-                                                        method="radau" if sc.model.q_max >= 8 else "lawson_dp5",
-                                                        t0=t0)
-                u_rec, sig = uu[None, 1:], ss[None, 1:]
-                if st[0] != OK and status[0, 0] == OK:
-                    status[0] = st
-                if np.all(np.isfinite(uu[-1])):
-                    U = uu[-1][None].copy()
-            theta, amps = _observe(prep, u_rec)
-            t_s = (t0 + dt * (np.arange(k) + 1)) * prep.t_kappa_s
+            r = stepper.advance(P, U, t0=t0, record_dt=dt, n_records=k, flow=plan.flow, streams=streams,
+                                status=status, max_deformation=sc.run.max_deformation, step=plan.step)
+            for e in range(n_real):
+                if r.status[e, 0] != OK and status[e, 0] == OK:
+                    status[e] = r.status[e]
+            theta, amps = _observe(plan, r.u)
+            t_s = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s
             done += k
-            writer.append(t_s, theta, amps, sig, _segment_index(prep, t_s), u_rec,
-                          step=done * prep.record_every, u=U, rng_states=[g.bit_generator.state for g in streams],
-                          status=status)
+            writer.append(t_s, theta, amps, r.sigma, _segment_index(plan, t_s), r.u, step=done, u=U,
+                          rng_states=[g.bit_generator.state for g in streams], status=status)
             if bar:
                 bar.update(k)
             chunks += 1
             if np.all(status[:, 0] != OK):
                 break
-            if stop_after_chunks is not None and chunks >= stop_after_chunks and done < prep.n_samples:
+            if stop_after_chunks is not None and chunks >= stop_after_chunks and done < plan.n_samples:
                 writer.close()
-                return Path(str(path) + ".part")
-        summary = analyse(prep, _read_partial(writer.partial_path), status)
-        return writer.finish(summary, drop=() if sc.output.modes else ("modes",))
+                return writer.partial_path
+        records = _read_partial(writer.partial_path)
+        summary = analyse(plan, records, status)
+        out = writer.finish(summary, drop=() if plan.keep_modes else ("modes",))
+    except BaseException:
+        writer.close()
+        raise
     finally:
         if bar:
             bar.close()
+    _raise_if_failed(plan, records, status, out)
+    return out
+
+
+def _raise_if_failed(plan: RunPlan, records: dict, status: np.ndarray, path: Path) -> None:
+    stopped = status[:, 0] != OK
+    step = plan.step if math.isfinite(plan.step) else plan.sample_dt
+    if np.all(stopped):
+        why = status_message(status[0], step, plan.scene.run.max_deformation, 0)
+        raise RunFailedError(f"every realisation stopped ({why or 'see realization_status'}"
+                             f"{'; and others' if len(status) > 1 else ''}); the records up to then are in {path}",
+                             path)
+    if not np.any(np.isfinite(records["theta"])):
+        raise RunFailedError(f"no finite record: the run produced no usable state; see {path}", path)
 
 
 def _read_partial(part: Path) -> dict:
@@ -223,12 +289,12 @@ def _tau_s(sc: Scene) -> float:
                                                                        math.sqrt(sc.vesicle.excess_area))
 
 
-def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
+def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     """Per-segment statistics of the recorded observables: (dims, values, attrs) per variable."""
     from .observe import equilibrium_section_spectrum, oscillation_period, regime_from_inclination, thermal_spectrum
 
-    sc = prep.scene
-    segs = sc.segment_groups()
+    sc = plan.scene
+    segs = plan.segments
     t = rec["time"]
     theta = rec["theta"]           # (n_real, n_t)
     A = rec["A"]                   # (n_real, n_t, nq)
@@ -275,9 +341,9 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
         if sc.model.noise:
             with np.errstate(invalid="ignore", divide="ignore"):
                 eps[j, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, sig_mean[j])
-                proj[j] = equilibrium_section_spectrum(prep.problem.modes, r0, kT_over_kappa, 1.0, sig_mean[j],
+                proj[j] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0, sig_mean[j],
                                                        nq - 1)
-    flags = {"flag_values": np.array([-1, 0, 1, 2], dtype=np.int32), "flag_meanings": "undetermined TT TR TU"}
+    flags = flag_attrs()
     out = {
         "regime": (("realization", "segment"), regime,
                    {"long_name": "regime by the experiments' rule on theta over the segment (after "
@@ -297,8 +363,9 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
                         {"long_name": "thermal prediction r0^2 kT/(kappa (q-1)(q+2)[q(q+1) + sigma r0^2/kappa]) with "
                                       "the segment's mean tension", "units": "um2"}),
         "realization_status": (("realization",), status[:, 0].astype(np.int32),
-                               {"long_name": "0 ok, 1 left the small-deformation regime, 2 non-finite, "
-                                             "4 constraint failed", "units": "1"}),
+                               {"long_name": "how the realisation's integration ended", "units": "1",
+                                "flag_values": np.array([int(c) for c in Status], dtype=np.int32),
+                                "flag_meanings": " ".join(c.name.lower() for c in Status)}),
     }
     if "u" in rec:
         from .observe import equatorial_radius, projected_section_spectrum
@@ -315,12 +382,12 @@ def analyse(prep: Prepared, rec: dict, status: np.ndarray) -> dict:
             good = np.all(np.isfinite(uu), axis=(1, 2))
             if sel.sum() >= 4 and np.any(good):
                 var = (uu[good] ** 2).mean(axis=(0, 1)) - uu[good].mean(axis=(0, 1)) ** 2
-                proj_sim[j] = projected_section_spectrum(prep.problem.modes, var, r0, nq - 1)
+                proj_sim[j] = projected_section_spectrum(plan.problem.modes, var, r0, nq - 1)
             for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
                 tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
                 i = int(np.argmin(np.abs(t - tk)))
                 if np.all(np.isfinite(rec["u"][0, i])):
-                    snaps[j, k] = equatorial_radius(prep.problem.modes, rec["u"][0, i], phi, r0)
+                    snaps[j, k] = equatorial_radius(plan.problem.modes, rec["u"][0, i], phi, r0)
                     snap_t[j, k] = t[i]
         out["eps_projected_simulated"] = (("segment", "q"), proj_sim,
                                           {"long_name": "the simulated 3D mode variances of the segment projected "

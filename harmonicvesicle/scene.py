@@ -65,6 +65,7 @@ class OutputOptions:
     path: str = "run.nc"
     modes: bool = False
     q_obs: int = 16
+    max_size_gb: float = 20.0          # a run whose files would be larger is refused before it starts
 
 
 @dataclass(frozen=True)
@@ -329,7 +330,8 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         path = os.path.join(str(base_dir), path)
     output = OutputOptions(path=path, modes=_bool(o, "modes", "output", False),
                            q_obs=_number(o, "q_obs", "output", integer=True, lower=2, lower_open=False, upper=64,
-                                         default=16))
+                                         default=16),
+                           max_size_gb=_number(o, "max_size_gb", "output", lower=0.0, default=20.0))
     name = d.get("name", "")
     if not isinstance(name, str):
         raise _err("name", name, "a string")

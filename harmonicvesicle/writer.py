@@ -191,11 +191,16 @@ def _canonical(obj) -> bytes:
 
 
 def _flat(obj, prefix=""):
-    """Nested dicts as {dotted.key: value} (for naming what differs between two scenes)."""
+    """Nested dicts and lists as {dotted.key[i]: value} (for naming what differs between two scenes)."""
     if isinstance(obj, dict):
         out = {}
         for k, v in obj.items():
             out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    if isinstance(obj, list):
+        out = {}
+        for i, v in enumerate(obj):
+            out.update(_flat(v, f"{prefix[:-1]}[{i}]."))
         return out
     return {prefix[:-1]: obj}
 

@@ -271,8 +271,8 @@ def run_lawson(P, S, ratio, cfg, rtol=1e-6):
     flow = FlowProtocol.constant(s, w)
     integrate_deterministic(P, u0, t_out[:2], flow=flow, rtol=rtol, max_deformation=MAX_DEFORMATION)
     c0 = time.process_time()
-    u, sig, status, counters = integrate_deterministic(P, u0, t_out, flow=flow, rtol=rtol,
-                                                       max_deformation=MAX_DEFORMATION)
+    r = integrate_deterministic(P, u0, t_out, flow=flow, rtol=rtol, max_deformation=MAX_DEFORMATION)
+    u, status, counters = r.u[0], r.status[0], r.n_steps
     cpu = time.process_time() - c0
     out = {"cpu": cpu, "n_ok": int(status[0] == 0), "n_real": 1, "steps": int(counters[0]),
            "messages": [] if status[0] == 0 else [f"lawson status {status}"]}

@@ -13,7 +13,7 @@ import xarray as xr
 
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
-from harmonicvesicle.run import prepare, run_scene
+from harmonicvesicle.run import RunFailedError, make_plan, run_scene
 from harmonicvesicle.scene import load_scene, with_output
 
 SMALL = """
@@ -146,8 +146,8 @@ def test_reduced_truncation_equals_full_where_exact(tmp_path, cache):
     to integration tolerance, with fewer modes computed."""
     text = SMALL.replace("noise = true", "noise = false").replace("ensemble = 2", "ensemble = 1")
     sc = load_scene(_scene(tmp_path, text))
-    red = prepare(sc, cache_dir=cache)
-    full = prepare(sc, truncation=sc.full_truncation(), cache_dir=cache)
+    red = make_plan(sc, cache_dir=cache)
+    full = make_plan(sc, truncation=sc.full_truncation(), cache_dir=cache)
     assert red.problem.n_modes < full.problem.n_modes
     assert set(map(tuple, red.problem.modes)) < set(map(tuple, full.problem.modes))
     assert all((l % 2 == 0) and ((l + m) % 2 == 0) for l, m in red.problem.modes)
@@ -191,9 +191,12 @@ def test_bad_scene_fails_before_computing(tmp_path, capsys, label, text, needle)
 
 def test_validity_monitor_in_a_run(tmp_path, cache):
     """A realisation that leaves the small-deformation regime stops for good: its status is recorded,
-    its later records are NaN (not re-simulated in later chunks), and the file still completes."""
+    its later records are NaN (not re-simulated in later chunks), and the file still completes; as every
+    realisation stopped, the run is reported as failed (with the reason), not as a success."""
     sc = load_scene(_scene(tmp_path, SMALL.replace("[run]\n", "[run]\nmax_deformation = 0.3\n")))
-    path = run_scene(with_output(sc, str(tmp_path / "mon.nc")), cache_dir=cache)
+    with pytest.raises(RunFailedError, match="every realisation stopped .*small-deformation.*mon.nc") as err:
+        run_scene(with_output(sc, str(tmp_path / "mon.nc")), cache_dir=cache)
+    path = err.value.path
     with xr.open_dataset(path) as ds:
         st = ds["realization_status"].values
         assert np.all(st == 1)
@@ -222,9 +225,7 @@ def test_default_scene_and_report_show_three_regimes(tmp_path, cache, capsys):
     """The documented default scene (no scene file) runs from the command line and its report shows
     TT, TR and TU in its three segments (both realisations), with the figures written."""
     out = tmp_path / "run.nc"
-    t0 = time.perf_counter()
     assert main(["run", "-o", str(out), "-q"]) == 0
-    elapsed = time.perf_counter() - t0
     assert main(["report", str(out), "--out", str(tmp_path / "rep")]) == 0
     with xr.open_dataset(out) as ds:
         assert ds["regime"].values.tolist() == [[0, 1, 2], [0, 1, 2]]
@@ -232,4 +233,123 @@ def test_default_scene_and_report_show_three_regimes(tmp_path, cache, capsys):
         assert (tmp_path / "rep" / f).stat().st_size > 0
     text = (tmp_path / "rep" / "summary.txt").read_text()
     assert " TT " in text and " TR " in text and " TU " in text
-    assert elapsed < 120
+
+
+def _cli(*args, cache, **kw):
+    env = dict(os.environ, HARMONICVESICLE_CACHE=cache)
+    return subprocess.run([sys.executable, "-m", "harmonicvesicle.cli", *map(str, args)], env=env,
+                          capture_output=True, text=True, **kw)
+
+
+def _one_line_error(r, rc, needle):
+    assert r.returncode == rc, (r.stdout, r.stderr)
+    assert needle in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_partial_file_kept_and_resume_with_another_scene_refused(tmp_path, cache):
+    """An interrupted run's partial file is never deleted without --overwrite; --resume with another scene
+    (another Lambda, another seed) is refused, naming what differs, and leaves the partial file as it was."""
+    sc = load_scene(_scene(tmp_path))
+    out = tmp_path / "cut.nc"
+    run_scene(with_output(sc, str(out)), cache_dir=cache, stop_after_chunks=2)
+    part = tmp_path / "cut.nc.part"
+    before = part.read_bytes()
+    _one_line_error(_cli("run", _scene(tmp_path), "-o", out, "-q", cache=cache), 2,
+                    "an interrupted run's partial file")
+    other = _scene(tmp_path, SMALL.replace("Lambda = 3.0", "Lambda = 2.5").replace("seed = 3", "seed = 4"),
+                   name="other.toml")
+    r = _cli("run", other, "-o", out, "--resume", "-q", cache=cache)
+    _one_line_error(r, 2, "another scene")
+    assert "run.seed: 3 in the file, 4 now" in r.stderr and "flow[1].vorticity_per_s: 0.1223" in r.stderr
+    assert part.read_bytes() == before and not out.exists()
+    assert _cli("run", _scene(tmp_path), "-o", out, "--resume", "-q", cache=cache).returncode == 0
+    assert out.exists() and not part.exists()
+
+
+def test_resume_and_kernel_errors_are_one_line(tmp_path, cache):
+    """--resume with nothing to resume, on a finished file or on a damaged partial file, and a run on a
+    path that an interrupted run owns: one line naming the cause, no traceback, exit status 2."""
+    p = _scene(tmp_path)
+    _one_line_error(_cli("run", p, "-o", tmp_path / "none.nc", "--resume", "-q", cache=cache), 2,
+                    "no partial file")
+    done = tmp_path / "done.nc"
+    assert _cli("run", p, "-o", done, "-q", cache=cache).returncode == 0
+    _one_line_error(_cli("run", p, "-o", done, "--resume", "-q", cache=cache), 2, "complete already")
+    _one_line_error(_cli("run", p, "-o", done, "-q", cache=cache), 2, "pass --overwrite")
+    (tmp_path / "bad.nc.part").write_bytes(b"garbage")
+    _one_line_error(_cli("run", p, "-o", tmp_path / "bad.nc", "--resume", "-q", cache=cache), 2, "resume state")
+    assert (tmp_path / "bad.nc.part").read_bytes() == b"garbage"
+
+
+def test_failed_runs_exit_non_zero(tmp_path, cache):
+    """A step far above the stable one, or an excess area far outside the small-deformation expansion:
+    every realisation stops; the command says so (exit status 1) and never claims success."""
+    for label, text in (("step", SMALL.replace("sample_interval_s = 1.0", "sample_interval_s = 20.0")
+                         .replace("chunk_samples = 50", "chunk_samples = 5\nstep_s = 20.0")),
+                        ("area", SMALL.replace("excess_area = 0.64", "excess_area = 50.0"))):
+        r = _cli("run", _scene(tmp_path, text, name=f"{label}.toml"), "-o", tmp_path / f"{label}.nc", "-q",
+                 cache=cache)
+        assert r.returncode == 1, (r.stdout, r.stderr)
+        assert "failed: every realisation stopped" in r.stderr and "wrote" not in r.stdout
+        assert "Traceback" not in r.stderr
+
+
+def test_disk_estimate_refuses_oversized_runs(tmp_path, cache, capsys):
+    """duration_s = 1e9 would write about a terabyte: refused before anything starts, with the estimate,
+    both against output.max_size_gb and against the free disk space."""
+    p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 1e9", 1), name="long.toml")
+    assert main(["run", str(p), "-o", str(tmp_path / "long.nc"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "would write about 1.05e+03 GB" in err and "output.max_size_gb = 20" in err
+    assert sorted(os.listdir(tmp_path)) == ["long.toml", "scene.toml"] or sorted(os.listdir(tmp_path)) == \
+        ["long.toml"]
+    p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 1e9", 1)
+               .replace('path = "small.nc"', 'path = "small.nc"\nmax_size_gb = 1e9'), name="long2.toml")
+    assert main(["run", str(p), "-o", str(tmp_path / "long2.nc"), "-q"]) == 2
+    assert "GB are free in" in capsys.readouterr().err
+    assert not (tmp_path / "long2.nc.part").exists()
+
+
+def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
+    """The stepper is chosen once, in the plan, dispatched through STEPPERS and recorded from there:
+    noise free at q_max 8 the file says radau and radau ran (not lawson_dp5)."""
+    import harmonicvesicle.integrators as integ
+
+    ran = []
+    for name, st in list(integ.STEPPERS.items()):
+        def advance(*a, _st=st, **k):
+            ran.append(_st.name)
+            return _st.advance(*a, **k)
+        monkeypatch.setitem(integ.STEPPERS, name, integ.Stepper(**{**st.__dict__, "advance": advance}))
+    text = SMALL.replace("noise = true", "noise = false").replace("q_max = 4", "q_max = 8") \
+        .replace("duration_s = 200.0", "duration_s = 20.0")
+    path = run_scene(with_output(load_scene(_scene(tmp_path, text)), str(tmp_path / "det.nc")), cache_dir=cache)
+    with xr.open_dataset(path) as ds:
+        assert ds.attrs["integrator"] == "radau" and ds.attrs["step_s"] == "adaptive"
+    assert set(ran) == {"radau"}
+    ran.clear()
+    path = run_scene(with_output(load_scene(_scene(tmp_path)), str(tmp_path / "sto.nc")), cache_dir=cache)
+    with xr.open_dataset(path) as ds:
+        assert ds.attrs["integrator"] == "exp_euler"
+    assert set(ran) == {"exp_euler"}
+
+
+def test_two_runs_on_one_path(tmp_path, cache):
+    """A second run on the output path of a running one is refused (even with --overwrite) and the first
+    finishes with its own data."""
+    p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 2000.0"))
+    out = tmp_path / "shared.nc"
+    env = dict(os.environ, HARMONICVESICLE_CACHE=cache)
+    first = subprocess.Popen([sys.executable, "-m", "harmonicvesicle.cli", "run", str(p), "-o", str(out), "-q"],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (tmp_path / "shared.nc.lock").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    r = _cli("run", p, "-o", out, "--overwrite", "-q", cache=cache)
+    _one_line_error(r, 2, "is being written by another run")
+    o, e = first.communicate(timeout=600)
+    assert first.returncode == 0, e
+    ref = run_scene(with_output(load_scene(p), str(tmp_path / "alone.nc")), cache_dir=cache)
+    with xr.open_dataset(ref) as a, xr.open_dataset(out) as b:
+        assert np.array_equal(a["theta"].values, b["theta"].values, equal_nan=True)

@@ -439,9 +439,9 @@ def test_deterministic_accuracy(kernels, method):
     flow = FlowProtocol.segments([1.0, 1.0], [s, s], [s, 2 * s])
     P = _problem(kernels, 4, thermal=0.0, excess_area=Delta)
     t_out = np.linspace(0, 2.0, 11)
-    u, sig, status, counters = integrate_deterministic(P, sphere_state(P), t_out, flow=flow, rtol=1e-8,
-                                                       atol=1e-12, method=method)
-    assert status[0] == OK
+    r = integrate_deterministic(P, sphere_state(P), t_out, flow=flow, rtol=1e-8, atol=1e-12, method=method)
+    assert r.ok and r.stepper == method, r.message
+    u = r.u[0]
     for x in u:
         assert abs(functional(x, *P.tables(), 1, P.area_constant) - P.area0) < 1e-10 * P.area0
     out = np.empty(P.n_modes)
@@ -469,10 +469,10 @@ def test_radau_is_not_limited_by_the_fastest_mode(kernels):
     work, rates = {}, {}
     for q in (4, 12):
         P = _problem(kernels, q, thermal=0.0, excess_area=Delta)
-        u, sig, status, counters = integrate_deterministic(P, sphere_state(P), np.linspace(0, 2.0, 5), flow=flow,
-                                                           rtol=1e-6, atol=1e-10, method="radau")
-        assert status[0] == OK
-        work[q] = counters[0]
+        r = integrate_deterministic(P, sphere_state(P), np.linspace(0, 2.0, 5), flow=flow, rtol=1e-6, atol=1e-10,
+                                    method="radau")
+        assert r.ok, r.message
+        work[q] = r.n_steps[0]
         rates[q] = float(np.max(P.gamma * 2 * P.quad[:, 0]))
     assert rates[12] / rates[4] > 20
     assert work[12] < 3 * work[4], work

@@ -36,19 +36,9 @@ from numba import njit, prange
 
 from .models import sphere_rhs, sphere_to_polar
 
-# Dormand-Prince 5(4) tableau
-C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
-A21 = 1.0 / 5.0
-A31, A32 = 3.0 / 40.0, 9.0 / 40.0
-A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-A61, A62, A63, A64, A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
-A71, A73, A74, A75, A76 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
-E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
-                          22.0 / 525.0, -1.0 / 40.0)
-D1, D3, D4, D5, D6, D7 = (-12715105075.0 / 11282082432.0, 87487479700.0 / 32700410799.0,
-                          -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0,
-                          -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0)
+from ..rk import (A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74,  # noqa: F401
+                  A75, A76, C2, C3, C4, C5, D1, D3, D4, D5, D6, D7, E1, E3, E4, E5, E6, E7)
+from ..rk import new_step
 
 # status codes
 ST_FIXED_POINT = 0
@@ -149,13 +139,6 @@ def _normalize(y):
 
 
 @njit(cache=True)
-def _new_step(h, err):
-    if err == 0.0:
-        return h * 10.0
-    return h * min(10.0, max(0.2, 0.9 * err ** -0.2))
-
-
-@njit(cache=True)
 def solve_core(p, n0, t_eval, rtol, atol, max_steps, out):
     """Integrate from t_eval[0] (state n0) and write the dense-output state at each t_eval into out.
 
@@ -205,7 +188,7 @@ def solve_core(p, n0, t_eval, rtol, atol, max_steps, out):
                 f0[i] = K[6, i]
             _normalize(y)
             steps += 1
-            h = _new_step(h, err)
+            h = new_step(h, err, 10.0)
         else:
             rejected += 1
             h = h * max(0.2, 0.9 * err ** -0.2)
@@ -502,7 +485,7 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
         lon = lon_new
         path += dpath
         steps += 1
-        h = _new_step(h, err)
+        h = new_step(h, err, 10.0)
         if found_cycle:
             status = ST_CYCLE
             break

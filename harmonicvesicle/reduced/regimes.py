@@ -31,10 +31,8 @@ from numba import njit, prange
 from . import integrate as _int
 from .fixedpoints import FP_PSI, FP_THETA, FP_TRACE, fixed_points, stable_mask
 
-UNDETERMINED, TT, TR, TU, TT_NEGATIVE_PSI = -1, 0, 1, 2, 3
-REGIME_FLAG_VALUES = np.array([-1, 0, 1, 2, 3], dtype=np.int8)
-REGIME_FLAG_MEANINGS = "undetermined TT TR TU TT_negative_psi"
-REGIME_NAMES = {UNDETERMINED: "undetermined", TT: "TT", TR: "TR", TU: "TU", TT_NEGATIVE_PSI: "TT_negative_psi"}
+from ..regimes import (REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU,  # noqa: F401
+                       UNDETERMINED)
 
 # columns of the classification table
 (C_REGIME, C_REGIME_EMP, C_PSI_MEAN, C_PSI_RMS, C_THETA_MEAN, C_PERIOD, C_WINDING, C_STATUS, C_T_END,
