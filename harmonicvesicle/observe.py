@@ -1,4 +1,4 @@
-"""Observers: what the microscope sees of a simulated vesicle (physics.md section 4).
+"""Observers: what the microscope sees of a simulated vesicle (docs/physics.md section 4).
 
 Stage: observers (modes -> equatorial contour -> theta, A_q; regime; spectra;
 period). Reads mode amplitudes only, never integrator internals; plain
@@ -340,7 +340,7 @@ def section_observables(modes_lm, u, r0: float, q_obs: int, n_phi: int | None = 
 
 # ------------------------------------------------------------------ regimes
 def regime_from_inclination(theta, axis: int = -1):
-    """The experiments' rule on a stretch of theta(t) (physics.md section 4).
+    """The experiments' rule on a stretch of theta(t) (docs/physics.md section 4).
 
     rms(theta) > pi/5 -> TU (2); else mean(theta) > rms(theta) -> TT (0); else TR (1). rms is the
     standard deviation about the mean (ddof = 0; the root-mean-square of theta itself would make

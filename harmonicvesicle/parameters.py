@@ -1,5 +1,5 @@
 """Physical inputs, the dimensionless groups of the reduced-model literature,
-and conversions between them (physics.md section 1).
+and conversions between them (docs/physics.md section 1).
 
 Stage: boundary. Everything a user types passes through here, is validated,
 and is turned into SI values and dimensionless groups.

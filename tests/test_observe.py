@@ -1,4 +1,4 @@
-"""Observers (physics.md section 4): equatorial section, contour observables, regime rule, spectra, period.
+"""Observers (docs/physics.md section 4): equatorial section, contour observables, regime rule, spectra, period.
 
 Each test names the statement it checks; tolerances come from the error estimate written beside them.
 """
@@ -252,7 +252,7 @@ def test_nan_contour_gives_nan_not_an_error():
 
 # ------------------------------------------------------------------ regimes
 def test_regime_rule_on_synthetic_inclinations():
-    """physics.md section 4: rms > pi/5 -> TU; else mean > rms -> TT; else TR, rms = standard deviation.
+    """docs/physics.md section 4: rms > pi/5 -> TU; else mean > rms -> TT; else TR, rms = standard deviation.
     A steady tilt with small noise is TT; an oscillation about a small mean is TR; a rotating major axis
     (theta wrapped into [-pi/2, pi/2], std pi/sqrt(12) = 0.91 > pi/5) is TU; NaN or one sample: -1."""
     rng = np.random.default_rng(0)

@@ -1,4 +1,4 @@
-"""Parameters and dimensionless groups (physics.md section 1): conversions, round trips, validation."""
+"""Parameters and dimensionless groups (docs/physics.md section 1): conversions, round trips, validation."""
 
 import math
 
@@ -22,7 +22,7 @@ def test_reduced_volume_round_trip_and_sphere_limit():
 
 
 def test_groups_from_physical_values_match_the_defining_formulas():
-    """S, Lambda, chi, tau from physical inputs equal the formulas of physics.md, evaluated independently."""
+    """S, Lambda, chi, tau from physical inputs equal the formulas of docs/physics.md, evaluated independently."""
     ves = Vesicle(radius_um=10.0, excess_area=0.71, viscosity_contrast=1.0, bending_rigidity_kT=25.0)
     med = Medium(viscosity_mPa_s=10.0, temperature_K=295.0)
     flow = PlanarFlow(strain_rate_per_s=0.2, vorticity_per_s=0.25)

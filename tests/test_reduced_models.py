@@ -1,4 +1,4 @@
-"""The reduced two-ODE models (physics.md section 2): the three published forms, the
+"""The reduced two-ODE models (docs/physics.md section 2): the three published forms, the
 singularity-free sphere form used for integration, and the Jacobian used for stability."""
 
 import math

@@ -88,7 +88,7 @@ def test_classification_does_not_depend_on_the_initial_state_inside_a_basin():
 
 
 def test_empirical_rule():
-    """physics.md section 4: rms > pi/5 -> TU; else mean > rms -> TT; else TR."""
+    """docs/physics.md section 4: rms > pi/5 -> TU; else mean > rms -> TT; else TR."""
     assert empirical_regime(0.3, 0.05) == TT
     assert empirical_regime(0.0, 0.3) == TR
     assert empirical_regime(0.1, 0.7) == TU

@@ -1,4 +1,4 @@
-"""The reduced two-variable models LTV, KFM and DBPVM (physics.md section 2).
+"""The reduced two-variable models LTV, KFM and DBPVM (docs/physics.md section 2).
 
 Stage: reference models. Time is measured in units of tau; the parameters of
 all three models are

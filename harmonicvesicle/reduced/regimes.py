@@ -1,4 +1,4 @@
-"""Regime classification of the reduced models, two ways (physics.md sections 2 and 4).
+"""Regime classification of the reduced models, two ways (docs/physics.md sections 2 and 4).
 
 Stage: analysis of the reference models.
 
@@ -64,7 +64,7 @@ class ClassifyOptions:
 
 @njit(cache=True)
 def empirical_regime(mean, rms):
-    """The experiments' rule (physics.md section 4) on the mean and rms (std) of the angle."""
+    """The experiments' rule (docs/physics.md section 4) on the mean and rms (std) of the angle."""
     if not (math.isfinite(mean) and math.isfinite(rms)):
         return UNDETERMINED
     if rms > math.pi / 5.0:
