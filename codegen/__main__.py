@@ -1,6 +1,6 @@
 """Command line of the code generator: ``python -m codegen --q-max N [...]`` (stage: codegen).
 
-Derives the model of a truncation key, emits its numba module into the cache
+Derives the model of a truncation key, emits its kernel module (data only) into the cache
 directory ($HARMONICVESICLE_CACHE, default ~/.cache/harmonicvesicle) or --out
 DIR, and prints the path and the cost. ``harmonicvesicle codegen ...`` should
 forward to :func:`main`.
@@ -36,7 +36,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--energy-order", type=int, choices=(3, 4), default=3)
     p.add_argument("--out", default=None, help="output directory (default: $HARMONICVESICLE_CACHE or "
                                                 "~/.cache/harmonicvesicle)")
-    p.add_argument("--style", choices=("table", "straight"), default="table", help=argparse.SUPPRESS)
     return p
 
 
@@ -65,12 +64,9 @@ def main(argv=None) -> int:
         from .model import build_model
         model = build_model(key)
         t1 = time.perf_counter()
-        path = emit(key, args.out, args.style)
+        path = emit(key, args.out)
         t2 = time.perf_counter()
     except TruncationError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except ValueError as exc:   # e.g. --style straight with --energy-order 4
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(path)

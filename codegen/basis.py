@@ -39,14 +39,17 @@ from Green's identities::
 
     int Y_i grad Y_j . grad Y_k = (L_j + L_k - L_i)/2 * gaunt(i,j,k),   L = l(l+1)
 
-All tables are lru-cached; :func:`cubic_couplings` also caches to disk.
+All tables are lru-cached; :func:`cubic_couplings` also caches to disk (verified JSON, never pickle).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
-import pickle
+import re
+import tempfile
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import lru_cache
@@ -123,6 +126,15 @@ class Surd:
         import sympy as sp
         return self.sign * sp.sqrt(sp.Rational(self.q.numerator, self.q.denominator)) \
             * sp.pi ** sp.Rational(self.pi_exp.numerator, self.pi_exp.denominator)
+
+    def to_sympy_float(self, digits: int = 30):
+        """sympy Float correct to ``digits`` significant digits (evaluated with 10 guard digits)."""
+        import mpmath
+        import sympy as sp
+        with mpmath.workdps(digits + 10):
+            v = self.sign * mpmath.sqrt(mpmath.mpf(self.q.numerator) / self.q.denominator) \
+                * mpmath.pi ** (mpmath.mpf(self.pi_exp.numerator) / self.pi_exp.denominator)
+            return sp.Float(v, digits)
 
     def to_float(self) -> float:
         """Correctly rounded double (evaluated with 40 significant digits)."""
@@ -314,32 +326,136 @@ def real_harmonic_numeric(mode: Mode, theta, phi):
 
 
 # ------------------------------------------------------ bulk cubic couplings
+COUPLINGS_FORMAT = "harmonicvesicle.gaunt/1"
+
+
 def _cache_dir() -> str:
-    return os.environ.get("HARMONICVESICLE_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "harmonicvesicle"))
+    return os.environ.get("HARMONICVESICLE_CACHE") or os.path.join(os.path.expanduser("~"), ".cache",
+                                                                   "harmonicvesicle")
 
 
-def cubic_couplings(modes: tuple[Mode, ...], use_disk_cache: bool = True) -> dict:
-    """All nonzero gaunt(i, j, k) for index triples i <= j <= k of ``modes``.
+def _canonical(obj) -> bytes:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True).encode()
 
-    Returns {(i, j, k): Surd}. Cached on disk (pickle keyed by the mode list)
-    in $HARMONICVESICLE_CACHE/couplings so large truncations are derived once.
-    """
-    import hashlib
+
+def _fraction_text(x: Fraction) -> str:
+    return f"{x.numerator}/{x.denominator}"
+
+
+_FRACTION_RE = re.compile(r"-?[0-9]+/[1-9][0-9]*")
+
+
+def _parse_fraction(text) -> Fraction:
+    """Strict inverse of _fraction_text (canonical "num/den" only); ValueError otherwise."""
+    if not isinstance(text, str) or not _FRACTION_RE.fullmatch(text):
+        raise ValueError(f"not a fraction: {text!r}")
+    num, den = (int(x) for x in text.split("/"))
+    f = Fraction(num, den)
+    if f.numerator != num or f.denominator != den:
+        raise ValueError(f"fraction not in lowest terms: {text!r}")
+    return f
+
+
+def couplings_cache_path(modes: tuple[Mode, ...], cache_dir: str | None = None) -> str:
+    """Where :func:`cubic_couplings` caches the table of a mode list (named by the modes and the sources)."""
+    from .keys import source_digest
     tag = hashlib.sha256(repr([(m.l, m.m) for m in modes]).encode()).hexdigest()[:20]
-    path = os.path.join(_cache_dir(), "couplings", f"gaunt_{tag}.pkl")
-    if use_disk_cache and os.path.exists(path):
-        try:
-            with open(path, "rb") as fh:
-                data = pickle.load(fh)
-            if data.get("modes") == [(m.l, m.m) for m in modes]:
-                return {k: Surd(*v) for k, v in data["table"].items()}
-        except Exception:  # corrupted cache: recompute
-            pass
+    return os.path.join(cache_dir or _cache_dir(), "couplings", f"gaunt_{tag}_{source_digest()[:12]}.json")
+
+
+def _couplings_document(modes: tuple[Mode, ...], table: dict) -> dict:
+    """The JSON document of a coupling table, with the sha256 of its canonical content."""
+    from .keys import source_digest
+    doc = {
+        "format": COUPLINGS_FORMAT,
+        "modes": [[m.l, m.m] for m in modes],
+        "source_sha256": source_digest(),
+        "table": [[i, j, k, g.sign, _fraction_text(g.q), _fraction_text(g.pi_exp)]
+                  for (i, j, k), g in sorted(table.items())],
+    }
+    doc["content_sha256"] = hashlib.sha256(_canonical(doc)).hexdigest()
+    return doc
+
+
+def _selection_rules_allow(a: Mode, b: Mode, c: Mode) -> bool:
+    if (a.l + b.l + c.l) % 2 or c.l > a.l + b.l or c.l < abs(a.l - b.l) or a.l > b.l + c.l or b.l > a.l + c.l:
+        return False
+    if sum(1 for x in (a.m, b.m, c.m) if x < 0) % 2:
+        return False
+    m1, m2, m3 = abs(a.m), abs(b.m), abs(c.m)
+    return m1 + m2 == m3 or m1 + m3 == m2 or m2 + m3 == m1
+
+
+def read_couplings_cache(path: str, modes: tuple[Mode, ...]) -> dict | None:
+    """The verified table stored at ``path``, or None if the file is absent or fails any check.
+
+    JSON only (loading cannot run code). Accepted only if the format tag, the mode list and the
+    derivation-source digest are this process's, the recorded content_sha256 is the sha256 of the
+    canonical content, and every entry is well formed (indices i <= j <= k in range, sign +-1,
+    q > 0 in lowest terms, pi exponent -1/2, a triple the selection rules allow). The content hash
+    detects corruption and edits that did not recompute it; it cannot authenticate the file against
+    someone who rewrites it with a fresh hash (the cache directory must be trusted for that).
+    """
+    from .keys import source_digest
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError:
+        return None
+    try:
+        doc = json.loads(raw.decode("utf-8"))
+        if not isinstance(doc, dict) or set(doc) != {"format", "modes", "source_sha256", "table",
+                                                     "content_sha256"}:
+            return None
+        if doc["format"] != COUPLINGS_FORMAT or doc["modes"] != [[m.l, m.m] for m in modes] \
+                or doc["source_sha256"] != source_digest():
+            return None
+        body = {k: v for k, v in doc.items() if k != "content_sha256"}
+        if hashlib.sha256(_canonical(body)).hexdigest() != doc["content_sha256"]:
+            return None
+        n = len(modes)
+        table = {}
+        last = None
+        for row in doc["table"]:
+            if not isinstance(row, list) or len(row) != 6:
+                return None
+            i, j, k, sign, q, pe = row
+            if not all(type(x) is int for x in (i, j, k, sign)) or not 0 <= i <= j <= k < n or sign not in (1, -1):
+                return None
+            if last is not None and (i, j, k) <= last:
+                return None
+            last = (i, j, k)
+            qf, pf = _parse_fraction(q), _parse_fraction(pe)
+            if qf <= 0 or pf != Fraction(-1, 2) or not _selection_rules_allow(modes[i], modes[j], modes[k]):
+                return None
+            table[(i, j, k)] = Surd(sign, qf, pf)
+        return table
+    except (ValueError, TypeError, KeyError, UnicodeDecodeError, RecursionError):
+        return None
+
+
+def write_couplings_cache(path: str, modes: tuple[Mode, ...], table: dict) -> None:
+    """Write the table atomically (temporary file in the same directory, fsync, os.replace)."""
+    directory = os.path.dirname(path)
+    os.makedirs(directory, exist_ok=True)
+    data = _canonical(_couplings_document(modes, table))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp_gaunt_", suffix=".json", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _compute_cubic_couplings(modes: tuple[Mode, ...]) -> dict:
     n = len(modes)
     table = {}
-    by_l = {}
-    for idx, md in enumerate(modes):
-        by_l.setdefault(md.l, []).append(idx)
     for i in range(n):
         a = modes[i]
         for j in range(i, n):
@@ -356,14 +472,27 @@ def cubic_couplings(modes: tuple[Mode, ...], use_disk_cache: bool = True) -> dic
                 g = gaunt(a, b, c)
                 if not g.is_zero():
                     table[(i, j, k)] = g
-    if use_disk_cache:
+    return table
+
+
+def cubic_couplings(modes: tuple[Mode, ...], use_disk_cache: bool = True) -> dict:
+    """All nonzero gaunt(i, j, k) for index triples i <= j <= k of ``modes``.
+
+    Returns {(i, j, k): Surd}. Cached on disk in $HARMONICVESICLE_CACHE/couplings as JSON
+    (sign, q as "num/den", pi exponent as "num/den"; see :func:`read_couplings_cache` for the checks),
+    named by the mode list and the derivation-source digest. A file that fails verification is
+    ignored, recomputed and rewritten atomically. Nothing is ever unpickled.
+    """
+    modes = tuple(modes)
+    path = couplings_cache_path(modes) if use_disk_cache else None
+    if path is not None:
+        table = read_couplings_cache(path, modes)
+        if table is not None:
+            return table
+    table = _compute_cubic_couplings(modes)
+    if path is not None:
         try:
-            os.makedirs(os.path.dirname(path), exist_ok=True)
-            tmp = path + f".tmp{os.getpid()}"
-            with open(tmp, "wb") as fh:
-                pickle.dump({"modes": [(m.l, m.m) for m in modes],
-                             "table": {k: (v.sign, v.q, v.pi_exp) for k, v in table.items()}}, fh)
-            os.replace(tmp, path)
+            write_couplings_cache(path, modes, table)
         except OSError:
             pass
     return table

@@ -3,9 +3,11 @@
 Stage: codegen tooling. Each measurement runs in a fresh Python process, so
 that in-process caches (lru_cache, imported modules) do not hide costs; the
 on-disk Gaunt cache is disabled for the derivation timing by pointing
-HARMONICVESICLE_CACHE at an empty directory.
+HARMONICVESICLE_CACHE at an empty directory, and numba's cache by pointing
+NUMBA_CACHE_DIR at one ("compile" is then the first call of the
+harmonicvesicle.spectral functions the kernel uses, the same for every kernel).
 
-    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--style table|straight] [--energy-order 3|4]
+    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--energy-order 3|4]
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from codegen.emit import emit
 key = TruncationKey({q}, energy_order={order})
 m = build_model(key)
 t1 = time.perf_counter()
-p = emit(key, {out!r}, {style!r})
+p = emit(key, {out!r})
 t2 = time.perf_counter()
 print(json.dumps(dict(path=p, derive=t1 - t0, emit=t2 - t1, size=os.path.getsize(p), n=len(m.modes),
                       nc=len(m.cubic), nq=len(m.quartic))))
@@ -37,18 +39,24 @@ import time, json
 t0 = time.perf_counter()
 import numpy as np
 from codegen.runtime_loader import load_kernel
+from harmonicvesicle import spectral
 k = load_kernel({path!r})
 u = 0.01 * np.cos(np.arange(len(k.modes)))
 k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0); k.tension(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 k.area(u); k.area_gradient(u); k.energy(u); k.noise_amplitudes(1.0, 1.0, 1.0, 1.0)
 t1 = time.perf_counter()
-mod, tb = k.module, k.tables
+gamma, c = k._coefficients(1.0)
+args = (1.0, 1.0, c, gamma, *k.spectral_tables, *k.flow_tables)
+out = np.empty(len(k.modes))
 n = 2000 if len(k.modes) < 60 else 200
 t2 = time.perf_counter()
 for _ in range(n):
-    mod.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, *tb)
+    spectral.drift(u, *args, out)
 t3 = time.perf_counter()
-print(json.dumps(dict(first=t1 - t0, drift=(t3 - t2) / n)))
+for _ in range(n):
+    k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+t4 = time.perf_counter()
+print(json.dumps(dict(first=t1 - t0, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n)))
 """
 
 
@@ -60,48 +68,39 @@ def _py(code: str, env) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def measure(q: int, style: str = "table", energy_order: int = 3) -> dict:
+def measure(q: int, energy_order: int = 3) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, HARMONICVESICLE_CACHE=os.path.join(tmp, "cache"),
                    NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
-        d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), style=style, order=energy_order), env)
+        d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), order=energy_order), env)
         compile_run = _py(_RUN.format(path=d["path"]), env)     # compiles and writes the numba cache
         cached = _py(_RUN.format(path=d["path"]), env)          # imports from the caches
-        return dict(q_max=q, style=style, energy_order=energy_order, modes=d["n"], cubic=d["nc"], quartic=d["nq"],
-                    derive=d["derive"] + d["emit"],
-                    size=d["size"], compile=compile_run["first"] - cached["first"] + 0.0,
-                    first_call_cold=compile_run["first"], import_cached=cached["first"], drift=cached["drift"])
+        return dict(q_max=q, energy_order=energy_order, modes=d["n"], cubic=d["nc"], quartic=d["nq"],
+                    derive=d["derive"] + d["emit"], size=d["size"],
+                    first_call_cold=compile_run["first"], import_cached=cached["first"], drift=cached["drift"],
+                    kernel_drift=cached["kernel_drift"])
 
 
 def table(rows) -> str:
-    if any(r.get("energy_order", 3) == 4 for r in rows):
-        out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | file (kB) | "
-               "compile (s) | import from cache (s) | drift (us) |",
-               "|---|---|---|---|---|---|---|---|---|---|"]
-        for r in rows:
-            out.append(f"| {r['q_max']} | {r['energy_order']} | {r['modes']} | {r['cubic']} | {r['quartic']} | "
-                       f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | "
-                       f"{r['import_cached']:.2f} | {r['drift'] * 1e6:.1f} |")
-        return "\n".join(out)
-    out = ["| q_max | style | modes | cubic couplings | derive+emit (s) | file (kB) | compile (s) | "
-           "import from cache (s) | drift (us) |",
-           "|---|---|---|---|---|---|---|---|---|"]
+    out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | file (kB) | "
+           "first call, empty numba cache (s) | import + first call, cached (s) | spectral.drift (us) | "
+           "Kernel.drift (us) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['q_max']} | {r['style']} | {r['modes']} | {r['cubic']} | {r['derive']:.1f} | "
-                   f"{r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | {r['import_cached']:.2f} | "
-                   f"{r['drift'] * 1e6:.1f} |")
+        out.append(f"| {r['q_max']} | {r['energy_order']} | {r['modes']} | {r['cubic']} | {r['quartic']} | "
+                   f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | "
+                   f"{r['import_cached']:.2f} | {r['drift'] * 1e6:.1f} | {r['kernel_drift'] * 1e6:.1f} |")
     return "\n".join(out)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser()
     p.add_argument("--q", type=int, nargs="+", default=[2, 3, 4, 6, 8, 10, 12])
-    p.add_argument("--style", choices=("table", "straight"), default="table")
     p.add_argument("--energy-order", type=int, choices=(3, 4), default=3)
     args = p.parse_args(argv)
     rows = []
     for q in args.q:
-        rows.append(measure(q, args.style, args.energy_order))
+        rows.append(measure(q, args.energy_order))
         print(json.dumps(rows[-1]), file=sys.stderr)
     print(table(rows))
 

@@ -2,17 +2,52 @@
 
 Stage: shared by codegen (derivation, emission) and the runtime loader, so
 that the runtime can compute a kernel's content hash without sympy.
+
+A kernel's key is its truncation plus the codegen version plus
+:func:`source_digest`, the sha256 of the derivation's own source files
+(:data:`DERIVATION_SOURCES`, read as bytes, never imported): a change to the
+derivation gives new kernel names even without a version bump, so stale
+kernels are never reused.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import asdict, dataclass
 
 from . import CODEGEN_VERSION
 
-__all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS"]
+__all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS", "DERIVATION_SOURCES",
+           "source_digest"]
+
+# Every codegen module whose content influences the emitted text: ``emit`` and everything it imports
+# from codegen, transitively (tests/test_kernel_cache.py checks the closure with ``ast``). Fixed order.
+DERIVATION_SOURCES = ("__init__.py", "basis.py", "emit.py", "geometry.py", "hydro.py", "keys.py", "model.py")
+
+# directory the sources are read from (tests point it at an edited copy)
+SOURCE_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def source_digest() -> str:
+    """sha256 of the derivation sources, read as bytes in the fixed order of DERIVATION_SOURCES.
+
+    Each file contributes its name, its length and its bytes (so that content cannot move between
+    files unnoticed). Computed afresh on every call (about 0.1 ms); imports nothing.
+    """
+    h = hashlib.sha256(b"harmonicvesicle codegen sources v1\n")
+    for name in DERIVATION_SOURCES:
+        path = os.path.join(SOURCE_DIR, name)
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read()
+        except OSError as exc:
+            raise RuntimeError(f"cannot read derivation source {path} for the kernel key ({exc}); "
+                               "codegen must be installed with its sources") from None
+        h.update(name.encode() + b"\0" + str(len(data)).encode() + b"\0")
+        h.update(data)
+    return h.hexdigest()
 
 HYDRODYNAMICS = ("leading", "second")
 ENERGY_ORDERS = (3, 4)
@@ -54,11 +89,11 @@ class TruncationKey:
     def as_dict(self) -> dict:
         d = asdict(self)
         d["codegen_version"] = CODEGEN_VERSION
+        d["source_sha256"] = source_digest()
         return d
 
     def canonical_json(self) -> str:
         return json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
-
 
     def sha256(self) -> str:
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()

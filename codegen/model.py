@@ -2,7 +2,8 @@
 
 Stage: codegen (symbolic layer). Assembles ``basis``, ``geometry`` and ``hydro``
 into the data that ``emit`` writes out, and a sympy form of the drift for
-small truncations (used by the reduction test).
+small truncations (used by the reduction test, and to check the one runtime
+drift, harmonicvesicle.spectral.drift, in tests/test_codegen_runtime_drift.py).
 
 Equations (real orthonormal modes a_i = u_lm, radius r0, dimensionless F~ = F/kappa,
 A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
@@ -116,32 +117,46 @@ def build_model(key: TruncationKey) -> SpectralModel:
                          energy.constant, area.constant, quartic)
 
 
-def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta=1, r0=1):
-    """Sympy drift da/dt and tension sigma_bar for symbols/expressions ``a`` (small truncations)."""
+def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta=1, r0=1, *, contrast=None,
+                   digits=None):
+    """Sympy drift da/dt and tension sigma_bar for symbols/expressions ``a`` (small truncations).
+
+    ``contrast``: a value of the viscosity contrast lambda substituted into the mobility and the strain
+    coefficient (default: keep the symbol ``hydro.viscosity_contrast``). ``digits``: use the exact
+    coefficients (surds) as sympy Floats correct to that many digits instead of radicals: the same
+    construction, evaluated numerically, much faster for numerical ``a`` at q_max >= 4.
+    """
     n = len(model.modes)
     lam = viscosity_contrast
+
+    def coef(c: Surd):
+        return c.to_sympy() if digits is None else c.to_sympy_float(digits)
+
+    def at_contrast(expr):
+        return expr if contrast is None else expr.subs(lam, sp.sympify(contrast))
+
     gF = [2 * sp.Rational(model.energy_quadratic[i].numerator, model.energy_quadratic[i].denominator) * a[i]
           for i in range(n)]
     gA = [2 * sp.Rational(model.area_quadratic[i].numerator, model.area_quadratic[i].denominator) * a[i]
           for i in range(n)]
     for (i, j, k, ce, ca) in model.cubic:
-        for coef, g in ((ce.to_sympy(), gF), (ca.to_sympy(), gA)):
-            g[i] += coef * a[j] * a[k]
-            g[j] += coef * a[i] * a[k]
-            g[k] += coef * a[i] * a[j]
+        for c, g in ((coef(ce), gF), (coef(ca), gA)):
+            g[i] += c * a[j] * a[k]
+            g[j] += c * a[i] * a[k]
+            g[k] += c * a[i] * a[j]
     for (i, j, k, l, ce, ca) in model.quartic:
-        for coef, g in ((ce.to_sympy(), gF), (ca.to_sympy(), gA)):
-            g[i] += coef * a[j] * a[k] * a[l]
-            g[j] += coef * a[i] * a[k] * a[l]
-            g[k] += coef * a[i] * a[j] * a[l]
-            g[l] += coef * a[i] * a[j] * a[k]
+        for c, g in ((coef(ce), gF), (coef(ca), gA)):
+            g[i] += c * a[j] * a[k] * a[l]
+            g[j] += c * a[i] * a[k] * a[l]
+            g[k] += c * a[i] * a[j] * a[l]
+            g[l] += c * a[i] * a[j] * a[k]
     v0 = [sp.Integer(0)] * n
     for (i, j, c) in model.rotation:
         v0[i] += vorticity * c * a[j]
     for i, e in model.strain.items():
-        v0[i] += strain_rate * model.strain_coef * e.to_sympy()
+        v0[i] += strain_rate * at_contrast(model.strain_coef) * coef(e)
     m = sp.sympify(kappa) / (sp.sympify(eta) * sp.sympify(r0) ** 3)
-    Gam = [model.mobility_by_degree[md.l] for md in model.modes]
+    Gam = [at_contrast(model.mobility_by_degree[md.l]) for md in model.modes]
     num = sum(gA[i] * v0[i] for i in range(n)) - m * sum(Gam[i] * gA[i] * gF[i] for i in range(n))
     den = m * sum(Gam[i] * gA[i] ** 2 for i in range(n))
     sigma = num / den

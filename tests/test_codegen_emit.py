@@ -1,4 +1,5 @@
-"""Tests of the emitted numba kernels, the loader and the command line.
+"""Tests of the emitted kernels (data modules), the loader (whose methods run harmonicvesicle.spectral)
+and the command line.
 
 Tolerances: comparisons of the compiled kernel with the exact (sympy) drift
 are at double round-off, 1e-12 relative to the largest term; area
