@@ -106,10 +106,6 @@ class PathLock:
         self.path = lock_path(path)
         self._fd = None
 
-    @property
-    def held(self) -> bool:
-        return self._fd is not None
-
     def acquire(self) -> "PathLock":
         if self._fd is not None:
             return self

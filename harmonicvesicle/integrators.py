@@ -165,7 +165,7 @@ def _shape_deviation(u, ygrid):
 
 
 @njit(cache=True)
-def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, constrained, quad, ci, cc, qi, qc, ri,
+def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, constrained, quad, ci, cc, qi, qc, ri,
                     rc, si, sv, area_constant, area0, xi, work):
     """One exponential-Euler step in place; returns the tension acting in the step (the deterministic
     Lagrange multiplier plus the Ito part of the constraint force, sigma r0^2/kappa).
@@ -189,10 +189,14 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, const
     # tension of the exact diagonal: the deterministic tension plus the Ito part of the constraint
     # force, sigma_Ito = (kT/kappa) [sum_i Gamma_i H_ii - v.H v / g] / g (v = Gamma grad A,
     # g = grad A . v, H the area Hessian, its diagonal taken from the quadratic area): the normal
-    # drift that keeps A constant against the noise (Ito's formula for dA = 0). It is applied through
-    # the integrating factor (not compensated in N), so the stiff modes relax at the rate they
-    # actually see; the projection only corrects the remainder. A normal drift does not change the
-    # limit of a projected scheme (the projection fixes the normal motion), so consistency holds.
+    # drift that keeps A constant against the noise (Ito's formula for dA = 0). Its diagonal part
+    # sigma_Ito Gamma 2 A2 u is applied through the integrating factor, so the stiff modes relax at the
+    # rate they actually see. The force of a tension acts along Gamma grad A, not along the gradient of
+    # the quadratic area: with the cubic (quartic) area the difference,
+    # -sigma_Ito Gamma (grad A - 2 A2 u), is added to N (ito_full). Without it the scheme carries a
+    # tangential drift of order kT Gamma (grad A - grad A_quadratic) that no step refinement removes
+    # (a bias of the sampled law of a few per cent at l >= 4, excess area 0.64, kappa = 25 kT). The
+    # normal part is then fixed by the projection, so the limit is the projected scheme's.
     sig_ref = sig
     if constrained and thermal > 0.0 and g > 0.0:
         area_hessian_times(u, v, quad, ci, cc, qi, qc, hv)
@@ -202,6 +206,9 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, const
             vhv += v[i] * hv[i]
             tr += gamma[i] * 2.0 * quad[i, 1]
         sig_ref = sig + thermal * (tr - vhv / g) / g
+        if ito_full:
+            for i in range(n):
+                f[i] -= (sig_ref - sig) * gamma[i] * (ga[i] - 2.0 * quad[i, 1] * u[i])
         if correction:
             for i in range(n):
                 f[i] -= thermal * gamma[i] * hv[i] / g
@@ -248,7 +255,7 @@ def _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, di
 
 
 @njit(cache=True)
-def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
+def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
                    constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
                    rec_u, rec_sigma, status):
     """n_steps steps from time t0, recording every record_every-th state; status = [code, step, value]."""
@@ -258,7 +265,7 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
     for k in range(n_steps):
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
-        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, constrained, quad, ci, cc,
+        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, constrained, quad, ci, cc,
                               qi, qc, ri, rc, si, sv, area_constant, area0, xi[k], work)
         finite = True
         for i in range(n):
@@ -291,14 +298,14 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
 
 
 @njit(parallel=True, cache=True)
-def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction,
+def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
                         constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
                         REC_U, REC_SIG, STATUS):
     for e in prange(U.shape[0]):
         if STATUS[e, 0] != OK:
             continue
         _exp_euler_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                       correction, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
+                       correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
                        ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
@@ -516,7 +523,7 @@ def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
 
 def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float, step: float,
                       record_every: int = 1, flow: FlowProtocol | None = None, seed: int = 0,
-                      streams: list | None = None, correction: bool = True,
+                      streams: list | None = None, correction: bool = True, ito_tension: str = "full",
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
                       noise: np.ndarray | None = None, constrained: bool = True,
                       t0: float = 0.0, initial_status: np.ndarray | None = None) -> EnsembleResult:
@@ -526,10 +533,15 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     Times in t_kappa, starting at t0 (the flow protocol's clock). ``initial_status`` (n_real, 3):
     realisations whose code is not OK are not advanced (continuing a run in chunks). ``noise`` (optional,
     (n_real, n_steps, n_modes)) replaces the
-    generated standard normals, for convergence studies on common Brownian paths.
+    generated standard normals, for convergence studies on common Brownian paths. ``ito_tension``:
+    "full" applies the Ito part of the tension along Gamma grad A (the correct law); "quadratic" along
+    the quadratic area's gradient only, as the scheme did before (kept to measure that bias).
     """
     if not (step > 0 and math.isfinite(step)):
         raise ValueError(f"step = {step!r} must be a finite number > 0")
+    if ito_tension not in ("full", "quadratic"):
+        raise ValueError(f"ito_tension = {ito_tension!r}; allowed: full, quadratic (the scheme before the fix)")
+    ito_full = ito_tension == "full"
     if record_every < 1:
         raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
     flow = flow or FlowProtocol.constant(0.0, 0.0)
@@ -570,7 +582,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         sub_s = np.full((n_real, r1 - r0), np.nan)
         running = STATUS[:, 0] == OK
         _exp_euler_ensemble(U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
-                            problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction,
+                            problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction, ito_full,
                             constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
                             max_deformation, sub_u, sub_s, STATUS)
         REC_U[:, r0:r1] = sub_u
@@ -819,12 +831,6 @@ def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticit
     rho = explicit_spectral_radius(problem, strain_rate, vorticity, np.asarray(u, dtype=float))
     h_drift = safety / rho if rho > 0 else math.inf
     return min(h_noise, h_drift)
-
-
-def equilibrium_variance_quadratic(problem: SpectralProblem, sigma_bar: float) -> np.ndarray:
-    """<u_i^2> = (kT/kappa) / ((l-1)(l+2)[l(l+1) + sigma_bar]) of the unconstrained quadratic model."""
-    l = problem.degrees.astype(float)
-    return problem.thermal / ((l - 1) * (l + 2) * (l * (l + 1) + sigma_bar))
 
 
 # ------------------------------------------------------------------ the registry

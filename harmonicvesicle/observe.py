@@ -544,7 +544,8 @@ class StretchSummary(NamedTuple):
 
 
 def summarize_stretch(theta, amplitudes, dt: float, order: int | None = None) -> StretchSummary:
-    """Regime, mean/rms of theta, period (Burg on A_2, halved frequency in TU) and spectra of a stretch.
+    """Regime, mean/rms of theta, period (Burg on A_2, halved frequency in TU; NaN in TT) and spectra of a
+    stretch: the one per-stretch summary of the run's analysis, the report and the studies.
 
     ``theta`` (n_time,), ``amplitudes`` (n_time, q_obs+1) with q_obs >= 2, sampled at interval dt.
     """
@@ -554,7 +555,8 @@ def summarize_stretch(theta, amplitudes, dt: float, order: int | None = None) ->
         raise ParameterError("amplitudes", A.shape, f"shape ({th.size}, q_obs+1) with q_obs >= 2")
     regime = regime_from_inclination(th)
     mean, fluct = stretch_spectra(A, axis=0)
+    # in TT A_2 is steady up to noise: a Burg peak there would measure the noise, not a motion
+    period = oscillation_period(A[:, 2], dt, regime, order) if regime in (TR, TU) else math.nan
     return StretchSummary(regime=regime, theta_mean=float(th.mean()) if th.size else math.nan,
-                          theta_rms=float(th.std()) if th.size else math.nan,
-                          period=oscillation_period(A[:, 2], dt, regime, order),
+                          theta_rms=float(th.std()) if th.size else math.nan, period=period,
                           mean_spectrum=mean, fluctuation_spectrum=fluct)

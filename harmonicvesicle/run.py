@@ -291,7 +291,7 @@ def _tau_s(sc: Scene) -> float:
 
 def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     """Per-segment statistics of the recorded observables: (dims, values, attrs) per variable."""
-    from .observe import equilibrium_section_spectrum, oscillation_period, regime_from_inclination, thermal_spectrum
+    from .observe import equilibrium_section_spectrum, summarize_stretch, thermal_spectrum
 
     sc = plan.scene
     segs = plan.segments
@@ -324,12 +324,9 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
             th = theta[e, sel]
             if not np.all(np.isfinite(th)):
                 continue
-            regime[e, j] = int(regime_from_inclination(th))
-            th_mean[e, j] = float(np.mean(th))
-            th_rms[e, j] = float(np.std(th))
-            # in TT A_2 is steady up to noise: a Burg peak there measures the noise, not a motion
-            if regime[e, j] in (1, 2):
-                period[e, j] = oscillation_period(A[e, sel, 2], dt, regime[e, j])
+            summ = summarize_stretch(th, A[e, sel], dt)
+            regime[e, j], th_mean[e, j], th_rms[e, j], period[e, j] = (summ.regime, summ.theta_mean, summ.theta_rms,
+                                                                        summ.period)
         Aseg = A[:, sel, :]
         good = np.all(np.isfinite(Aseg), axis=(1, 2))
         if not np.any(good):
