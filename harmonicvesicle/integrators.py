@@ -61,7 +61,7 @@ import numpy as np
 from numba import njit, prange
 
 from .rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
-from .spectral import (SpectralProblem, area_hessian_times, drift, flow_rates, gradients, hessian_diagonal,
+from .spectral import (SpectralProblem, real_harmonics, area_hessian_times, drift, flow_rates, gradients, hessian_diagonal,
                        project_to_area, tension)
 
 
@@ -445,22 +445,6 @@ def direction_grid(n_points: int = 642) -> np.ndarray:
     theta = np.arccos(1 - 2 * k / n_points)
     phi = math.pi * (1 + 5 ** 0.5) * k
     return theta, np.mod(phi, 2 * math.pi)
-
-
-def real_harmonics(modes: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Real orthonormal harmonics (Condon-Shortley phase): Y_{l,m} = sqrt2 Re Y_l^m, Y_{l,-m} = sqrt2 Im Y_l^m."""
-    from scipy.special import sph_harm_y
-
-    out = np.empty((theta.size, modes.shape[0]))
-    for i, (l, m) in enumerate(modes):
-        y = sph_harm_y(int(l), abs(int(m)), theta, phi)
-        if m == 0:
-            out[:, i] = y.real
-        elif m > 0:
-            out[:, i] = math.sqrt(2.0) * y.real
-        else:
-            out[:, i] = math.sqrt(2.0) * y.imag
-    return out
 
 
 @functools.lru_cache(maxsize=16)

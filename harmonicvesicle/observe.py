@@ -143,14 +143,10 @@ def equatorial_harmonics(modes_lm, phi) -> np.ndarray:
 
 def _real_harmonics_grid(modes, theta, phi) -> np.ndarray:
     """Real Y_lm on the tensor grid (theta_i, phi_j), flattened: shape (n_theta * n_phi, n_modes)."""
-    from scipy.special import sph_harm_y
+    from .spectral import real_harmonics
+
     T, P = np.meshgrid(theta, phi, indexing="ij")
-    T, P = T.ravel(), P.ravel()
-    out = np.empty((T.size, modes.shape[0]))
-    for i, (l, m) in enumerate(modes):
-        y = sph_harm_y(int(l), abs(int(m)), T, P)
-        out[:, i] = math.sqrt(2.0) * y.real if m > 0 else (math.sqrt(2.0) * y.imag if m < 0 else y.real)
-    return out
+    return real_harmonics(modes, T.ravel(), P.ravel())
 
 
 def _cubic_quadrature(l_max: int):

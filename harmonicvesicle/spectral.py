@@ -94,9 +94,6 @@ class SpectralProblem:
     def with_thermal(self, thermal: float) -> "SpectralProblem":
         return _replace(self, thermal=float(thermal))
 
-    def with_area(self, area0: float) -> "SpectralProblem":
-        return _replace(self, area0=float(area0))
-
 
 def _replace(p, **kw):
     from dataclasses import replace
@@ -335,23 +332,6 @@ def project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, to
     return res
 
 
-@njit(cache=True)
-def deformation_bound(u, ymax):
-    """Upper bound of max |r/r0 - 1 - u_00| over the sphere: sum |u_i| max|Y_i|."""
-    s = 0.0
-    for i in range(u.shape[0]):
-        s += abs(u[i]) * ymax[i]
-    return s
-
-
-def harmonic_maxima(modes: np.ndarray) -> np.ndarray:
-    """max over the sphere of |Y_lm| for the real orthonormal harmonics (bound: sqrt(2(2l+1)/(4 pi)))."""
-    l = modes[:, 0].astype(float)
-    m = modes[:, 1]
-    base = np.sqrt((2 * l + 1) / (4 * math.pi))
-    return np.where(m == 0, base, math.sqrt(2.0) * base)
-
-
 def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = None, amplitude: float = 1.0):
     """A state on the area constraint: a random shape (or the l = 2 prolate along x) scaled onto A = A0."""
     n = problem.n_modes
@@ -370,3 +350,19 @@ def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = Non
     u *= math.sqrt((problem.area0 - problem.area_constant) / a2)
     project_to_area(u, u.copy(), *problem.tables(), problem.area_constant, problem.area0, 1e-15)
     return u
+
+
+def real_harmonics(modes: np.ndarray, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Real orthonormal harmonics (Condon-Shortley phase): Y_{l,m} = sqrt2 Re Y_l^m, Y_{l,-m} = sqrt2 Im Y_l^m."""
+    from scipy.special import sph_harm_y
+
+    out = np.empty((theta.size, modes.shape[0]))
+    for i, (l, m) in enumerate(modes):
+        y = sph_harm_y(int(l), abs(int(m)), theta, phi)
+        if m == 0:
+            out[:, i] = y.real
+        elif m > 0:
+            out[:, i] = math.sqrt(2.0) * y.real
+        else:
+            out[:, i] = math.sqrt(2.0) * y.imag
+    return out
