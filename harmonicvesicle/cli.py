@@ -12,6 +12,7 @@ import sys
 import time
 
 from .errors import ParameterError
+from .regimes import regime_name
 
 
 def _cmd_sweep(args) -> int:
@@ -20,9 +21,9 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers", args.workers, "integer >= 1")
     spec = sw.load_sweep(args.sweep_file)
-    out = sw.check_writable(args.output, "-o")
+    out = sw.check_writable(args.output, "-o", overwrite=args.overwrite)
     if args.plot:
-        sw.check_writable(args.plot, "--plot")
+        sw.check_writable(args.plot, "--plot", overwrite=args.overwrite)
         try:
             import matplotlib  # noqa: F401
         except ImportError:
@@ -38,9 +39,8 @@ def _cmd_sweep(args) -> int:
     sw.write_atomic(ds, out)
     elapsed = time.perf_counter() - t0
     counts = {}
-    names = {-1: "undetermined", 0: "TT", 1: "TR", 2: "TU", 3: "TT_negative_psi"}
     for code in ds["regime"].values.ravel():
-        counts[names[int(code)]] = counts.get(names[int(code)], 0) + 1
+        counts[regime_name(code)] = counts.get(regime_name(code), 0) + 1
     print(f"wrote {out} in {elapsed:.1f} s; regimes: "
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     if args.plot:
@@ -125,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     s.add_argument("--scheduler", default=None,
                    help="dask.distributed scheduler address (e.g. tcp://host:8786); default: local pool")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output file (and plot)")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("run", help="run a scene (default: TT -> TR -> TU with noise) and write netCDF")

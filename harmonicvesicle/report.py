@@ -2,13 +2,31 @@
 
 Stage: report (reads the netCDF file the run wrote; knows nothing of the integrator).
 
+The input is checked first (:func:`check_run_file`): a sweep file, a scene or sweep TOML, a partial
+(interrupted) run, a corrupt file or a netCDF file without the run variables is refused with a
+one-line :class:`~harmonicvesicle.errors.ParameterError` before any folder is made.
+
 Figures (PNG, in the output directory):
 
 * ``timeline.png``: theta(t) and A_2, A_3, A_4 (t) of realisation 0, flow segments shaded and labelled
   with their regime by the experiments' rule;
-* ``spectra.png``: per segment, the fluctuation spectrum <(A_q - <A_q>)^2> beside the thermal
-  prediction eps(q) with the segment's mean tension and the exact projection of the 3D spectrum;
-* ``contours.png``: equatorial contours of realisation 0 at a few times of each segment.
+* ``spectra.png``: per segment (one column each), two rows that each compare one quantity:
+
+  - top, the second moment ``<|r_q|^2>`` of the complex contour harmonic about the centroid: the
+    simulated ``<A_q^2>`` (A_q = |r_q|, computed here from the records ``A`` over the segment's
+    analysis window, :func:`mean_square_amplitude`) beside the thermal prediction eps(q) with the
+    segment's mean tension (``eps_thermal``) and the exact projection of the truncation's thermal 3D
+    spectrum (``eps_projected``; both are <|r_q|^2> of fluctuations about a sphere, whose mean is 0),
+    the steady part ``<A_q>^2`` and, when the file holds the modes, the projection of the simulated
+    3D second moments (:func:`projected_mean_square`, the same quantity as <A_q^2> computed from the
+    modes instead of the contours);
+  - bottom, fluctuations about the mean: the experiments' fluctuation spectrum
+    ``<(A_q - <A_q>)^2>`` (var |r_q|, ``A_fluctuation``) and the projection of the simulated 3D mode
+    variances (``eps_projected_simulated``, var r_q = <|r_q - <r_q>|^2> with the modes taken
+    independent). var |r_q| <= var r_q; the difference is the fluctuation of the phase of r_q (for
+    q = 2 the orientation of the vesicle), large where the mean amplitude is large (A_2 in TT);
+* ``contours.png``: equatorial contours of realisation 0 at the snapshot times of each segment
+  (``contour_time``, in the legend), x and y in um (flow along x).
 
 Text: ``summary.txt`` with, per segment and realisation, the regime, mean and rms theta and the period.
 """
@@ -22,16 +40,219 @@ from pathlib import Path
 
 import numpy as np
 
-REGIME_NAMES = {-1: "undetermined", 0: "TT", 1: "TR", 2: "TU"}
+from .errors import ParameterError
+from .fileio import atomic_write, atomic_write_bytes
+from .regimes import REGIME_NAMES
+
 SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22"]
+DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where the file does not say
+
+# what a finished run file holds: records and per-segment summary variables (harmonicvesicle.run.analyse)
+RUN_VARIABLES = ("time", "theta", "A", "tension", "segment_start_s", "segment_end_s", "segment_S",
+                 "segment_Lambda", "regime", "theta_mean", "theta_rms", "period", "tension_mean", "A_mean",
+                 "A_fluctuation")
+RECORD_DIMS = {"theta": ("realization", "time"), "A": ("realization", "time", "q")}
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+_MAX_TEXT_SNIFF = 4 << 20
 
 
+# ------------------------------------------------------------------ input check
+def _refuse(path: Path, cause: str) -> ParameterError:
+    return ParameterError("run_file", str(path), None, f"{path}: {cause}")
+
+
+def _not_netcdf_cause(path: Path, head: bytes) -> str:
+    """Why a file that netCDF cannot open is not a run file (TOML scene/sweep, corrupt netCDF, other)."""
+    if head.startswith(b"CDF") or head.startswith(_HDF5_SIGNATURE):
+        return None
+    try:
+        with open(path, "rb") as f:
+            raw = f.read(_MAX_TEXT_SNIFF + 1)
+        text = raw.decode("utf-8") if len(raw) <= _MAX_TEXT_SNIFF else None
+    except (OSError, UnicodeDecodeError):
+        text = None
+    if text is not None:
+        from ._toml import tomllib
+
+        try:
+            d = tomllib.loads(text)
+        except tomllib.TOMLDecodeError:
+            d = None
+        if isinstance(d, dict) and d:
+            if "axes" in d:
+                return ("is a sweep file (TOML), not a run file: compute it with `harmonicvesicle sweep "
+                        f"{path.name} -o SWEEP.nc --plot SWEEP.png`")
+            if {"vesicle", "flow", "medium", "run", "output"} & set(d):
+                return (f"is a scene file (TOML), not a run file: run it first (`harmonicvesicle run {path.name} "
+                        "-o RUN.nc`) and report RUN.nc")
+            return "is a TOML file, not a netCDF run file"
+    return "is not a netCDF file (a run file is the netCDF file written by `harmonicvesicle run`)"
+
+
+def check_run_file(path: str | os.PathLike) -> Path:
+    """Check that ``path`` is a finished harmonicvesicle run file; else a one-line ParameterError.
+
+    Refused with a specific cause: a missing file or a directory, a scene or sweep file (TOML), any
+    other non-netCDF file, a corrupt or truncated netCDF file, a sweep result, a netCDF file of
+    another origin, a partial run (``complete`` = 0) and a file without the run variables.
+    """
+    import netCDF4
+
+    path = Path(path)
+    if not path.exists():
+        raise _refuse(path, "no such file")
+    if path.is_dir():
+        raise _refuse(path, "is a directory, not a run file")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as e:
+        raise _refuse(path, f"cannot be read ({e.strerror})") from None
+    if not head:
+        raise _refuse(path, "is empty, not a run file")
+    try:
+        nc = netCDF4.Dataset(path, "r")
+    except Exception as e:      # netCDF4 raises OSError/RuntimeError/... for unreadable files
+        cause = _not_netcdf_cause(path, head)
+        if cause is None:
+            cause = f"is a corrupt or truncated netCDF file ({' '.join(str(e).split())})"
+        raise _refuse(path, cause) from None
+    try:
+        attrs = set(nc.ncattrs())
+        title = str(nc.getncattr("title")) if "title" in attrs else ""
+        if "harmonicvesicle sweep" in title or {"axes", "model", "sweep_file"} <= attrs:
+            raise _refuse(path, "is a sweep result (written by `harmonicvesicle sweep`), not a run file; its "
+                                "phase diagram comes from `harmonicvesicle sweep SWEEP.toml -o OUT.nc --plot OUT.png`")
+        if "complete" not in attrs:
+            raise _refuse(path, "is a netCDF file but not a harmonicvesicle run file (no 'complete' attribute)")
+        try:
+            complete = int(np.asarray(nc.getncattr("complete")).ravel()[0])
+        except (TypeError, ValueError, IndexError):
+            complete = -1
+        if complete != 1:
+            shown = complete if complete >= 0 else repr(nc.getncattr("complete"))
+            raise _refuse(path, f"is a partial run file (complete = {shown}): the run was "
+                                "interrupted or is still going; finish it with `harmonicvesicle run SCENE -o "
+                                "RUN.nc --resume` and report RUN.nc")
+        missing = [v for v in RUN_VARIABLES if v not in nc.variables]
+        if missing:
+            raise _refuse(path, f"is marked complete but lacks the run variable(s) {', '.join(missing)} "
+                                "(not a finished run of this harmonicvesicle)")
+        for name, dims in RECORD_DIMS.items():
+            if tuple(nc.variables[name].dimensions) != dims:
+                raise _refuse(path, f"variable {name} has dimensions {tuple(nc.variables[name].dimensions)}, "
+                                    f"a run file has {dims}")
+        if "time" not in nc.dimensions or len(nc.dimensions["time"]) < 1:
+            raise _refuse(path, "holds no records")
+    finally:
+        nc.close()
+    return path
+
+
+def load_run(path: str | os.PathLike):
+    """The checked run file ``path`` as an in-memory xarray.Dataset (ParameterError if unreadable)."""
+    import xarray as xr
+
+    path = check_run_file(path)
+    try:
+        with xr.open_dataset(path, decode_times=False, decode_timedelta=False) as ds:
+            ds = ds.load()
+    except Exception as e:      # bad encodings, unreadable chunks, ...
+        raise _refuse(path, f"is a corrupt run file: reading its data failed ({' '.join(str(e).split())})") \
+            from None
+    # a classic-format file cut short reads without error, the missing records as fill values (0)
+    t = np.asarray(ds["time"].values, dtype=float)
+    if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0) and t[0] >= 0):
+        raise _refuse(path, "is a corrupt or truncated run file (its record times are not finite, >= 0 and "
+                            "increasing)")
+    a, b = (np.asarray(ds[v].values, dtype=float) for v in ("segment_start_s", "segment_end_s"))
+    if a.size < 1 or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.all(b > a)):
+        raise _refuse(path, "is a corrupt run file (its flow segments have no finite start < end)")
+    return ds
+
+
+# ------------------------------------------------------------------ spectra from the records
 def _segments(ds):
     starts = ds["segment_start_s"].values
     ends = ds["segment_end_s"].values
     return list(zip(starts, ends))
 
 
+def _skip_fraction(ds) -> float:
+    try:
+        f = float(json.loads(ds.attrs.get("scene", "{}"))["run"]["analysis_skip_fraction"])
+    except (KeyError, TypeError, ValueError):
+        return DEFAULT_SKIP_FRACTION
+    return f if math.isfinite(f) and 0.0 <= f < 1.0 else DEFAULT_SKIP_FRACTION
+
+
+def analysis_window(t: np.ndarray, start_s: float, end_s: float, skip_fraction: float) -> np.ndarray:
+    """The records of one segment that its statistics use: after ``skip_fraction`` of it, to its end.
+
+    The same selection as the run's analysis (:func:`harmonicvesicle.run.analyse`).
+    """
+    skip = start_s + skip_fraction * (end_s - start_s)
+    return (t > skip + 1e-9) & (t <= end_s + 1e-9)
+
+
+def mean_square_amplitude(ds) -> np.ndarray:
+    """Simulated ``<A_q^2>`` = ``<|r_q|^2>`` per segment, shape (segment, q), from the records ``A``.
+
+    Averaged over the segment's analysis window (the segment attributes ``segment_start_s``,
+    ``segment_end_s`` and the scene's ``run.analysis_skip_fraction``) and over the realisations whose
+    A is finite throughout the window, as the run's ``A_fluctuation``; NaN where the window has fewer
+    than 4 records or no such realisation. The mean square of the modulus, not its variance:
+    ``<A_q^2> = <A_q>^2 + <(A_q - <A_q>)^2>``.
+    """
+    t = np.asarray(ds["time"].values, dtype=float)
+    A = np.asarray(ds["A"].transpose("realization", "time", "q").values, dtype=float)
+    frac = _skip_fraction(ds)
+    out = np.full((len(ds["segment_start_s"]), A.shape[2]), np.nan)
+    for j, (a, b) in enumerate(_segments(ds)):
+        sel = analysis_window(t, float(a), float(b), frac)
+        if sel.sum() < 4:
+            continue
+        seg = A[:, sel, :]
+        good = np.all(np.isfinite(seg), axis=(1, 2))
+        if np.any(good):
+            out[j] = (seg[good] ** 2).mean(axis=(0, 1))
+    return out
+
+
+def projected_mean_square(ds) -> np.ndarray | None:
+    """``<|r_q|^2>`` per segment (segment, q) from the simulated modes, projected exactly onto the section.
+
+    The full second moments <u_i u_j> of the modes over each analysis window (realisations finite
+    throughout it) mapped with :func:`harmonicvesicle.observe.projected_section_spectrum` (about the
+    centroid: 0 at q = 1). The counterpart of :func:`mean_square_amplitude` computed from the 3D
+    state instead of the contours. None when the file has no modes (``output.modes = false``).
+    """
+    if not all(v in ds for v in ("modes", "mode_l", "mode_m")):
+        return None
+    from .observe import projected_section_spectrum
+
+    t = np.asarray(ds["time"].values, dtype=float)
+    u = np.asarray(ds["modes"].transpose("realization", "time", "mode").values, dtype=float)
+    lm = np.stack([ds["mode_l"].values, ds["mode_m"].values], axis=1).astype(np.int64)
+    r0 = float(ds.attrs.get("r0_um", np.nan))
+    if not math.isfinite(r0):
+        r0 = float(json.loads(ds.attrs.get("scene", "{}")).get("vesicle", {}).get("radius_um", np.nan))
+    nq = ds.sizes["q"]
+    frac = _skip_fraction(ds)
+    out = np.full((len(ds["segment_start_s"]), nq), np.nan)
+    for j, (a, b) in enumerate(_segments(ds)):
+        sel = analysis_window(t, float(a), float(b), frac)
+        if sel.sum() < 4:
+            continue
+        seg = u[:, sel, :]
+        good = np.all(np.isfinite(seg), axis=(1, 2))
+        if np.any(good):
+            x = seg[good].reshape(-1, u.shape[2])
+            out[j] = projected_section_spectrum(lm, x.T @ x / x.shape[0], r0, nq - 1)
+    return out
+
+
+# ------------------------------------------------------------------ text
 def summary_text(ds) -> str:
     scene = json.loads(ds.attrs.get("scene", "{}"))
     lines = [f"harmonicvesicle run report: {scene.get('name') or ds.attrs.get('title', '')}",
@@ -59,100 +280,185 @@ def summary_text(ds) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(path: str | os.PathLike, out_dir: str | os.PathLike | None = None) -> list[Path]:
-    """Write the figures and summary.txt for the run file ``path``; returns the files written."""
-    import matplotlib
+# ------------------------------------------------------------------ figures
+def _figure(**kw):
+    """A matplotlib Figure that belongs to no pyplot state (nothing to close, no backend switch)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import xarray as xr
+    return Figure(layout="constrained", **kw)
 
-    path = Path(path)
-    out = Path(out_dir) if out_dir else path.with_suffix("").parent / (path.stem + "_report")
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    with xr.open_dataset(path) as ds:
-        ds = ds.load()
-    segs = _segments(ds)
+
+def _regime(ds, j: int) -> str:
+    reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
+    return REGIME_NAMES.get(reg, "?")
+
+
+def _segment_title(ds, j: int) -> str:
+    return (f"segment {j}: {_regime(ds, j)} (S = {float(ds['segment_S'].values[j]):.3g}, "
+            f"Lambda = {float(ds['segment_Lambda'].values[j]):.3g})")
+
+
+def timeline_figure(ds):
+    """theta(t) and A_2, A_3, A_4 (t) of realisation 0 with the segments shaded and labelled."""
+    fig = _figure(figsize=(11, 6.5))
+    axs = fig.subplots(2, 1, sharex=True)
     t = ds["time"].values
-    # timeline
-    fig, axs = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    th = ds["theta"].values[0]
-    A = ds["A"].values[0]
-    axs[0].plot(t, th, "k-", lw=0.6)
-    axs[0].set_ylabel("theta [rad]")
-    axs[0].set_ylim(-math.pi / 2, math.pi / 2)
+    th = ds["theta"].transpose("realization", "time").values[0]
+    A = ds["A"].transpose("realization", "time", "q").values[0]
+    axs[0].plot(t, th, "k-", lw=0.7)
+    axs[0].set_ylabel("inclination theta [rad]", fontsize=11)
+    axs[0].set_ylim(-math.pi / 2, math.pi / 2 + 0.55)
+    axs[0].set_yticks([-math.pi / 2, -math.pi / 4, 0, math.pi / 4, math.pi / 2],
+                      ["-pi/2", "-pi/4", "0", "pi/4", "pi/2"])
+    units = ds["A"].attrs.get("units", "um")
     for q, c in ((2, "C0"), (3, "C1"), (4, "C2")):
         if q < A.shape[1]:
-            axs[1].plot(t, A[:, q], color=c, lw=0.6, label=f"A_{q}")
-    axs[1].set_ylabel("A_q [um]")
-    axs[1].set_xlabel("t [s]")
-    axs[1].legend(fontsize=8, loc="upper right")
-    for j, (a, b) in enumerate(segs):
+            axs[1].plot(t, A[:, q], color=c, lw=0.8, label=f"A_{q}")
+    axs[1].set_ylabel(f"contour harmonic A_q [{units}]", fontsize=11)
+    axs[1].set_xlabel("time t [s]", fontsize=11)
+    axs[1].legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.005, 1.0), frameon=False)
+    for j, (a, b) in enumerate(_segments(ds)):
         for ax in axs:
             ax.axvspan(a, b, color=SEGMENT_COLORS[j % len(SEGMENT_COLORS)], lw=0)
-        reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
-        axs[0].text(0.5 * (a + b), 1.35, f"{REGIME_NAMES.get(reg, '?')}  (Lambda {float(ds['segment_Lambda'].values[j]):.2f})",
-                    ha="center", fontsize=9)
-    fig.suptitle("theta(t) and A_q(t) of realisation 0 (segments shaded, regime by the experiments' rule)",
-                 fontsize=10)
-    fig.tight_layout()
-    written.append(_save(fig, out / "timeline.png"))
-    plt.close(fig)
-    # spectra
+        axs[0].text(0.5 * (a + b), math.pi / 2 + 0.28,
+                    f"{_regime(ds, j)}  (Lambda = {float(ds['segment_Lambda'].values[j]):.2f})",
+                    ha="center", va="center", fontsize=10)
+    for ax in axs:
+        ax.tick_params(labelsize=10)
+        if t.size > 1:
+            ax.set_xlim(t[0] - (t[1] - t[0]), t[-1])
+    fig.suptitle("theta(t) and A_q(t) of realisation 0 (segments shaded; regime by the experiments' rule)",
+                 fontsize=11)
+    return fig
+
+
+def _positive(y):
+    y = np.asarray(y, dtype=float)
+    return np.where(y > 0, y, np.nan)    # log axes; the projections are 0 beyond q_max and at q = 1
+
+
+def spectra_figure(ds):
+    """Per segment: <|r_q|^2> simulated vs thermal (top), fluctuations about the mean (bottom)."""
+    segs = _segments(ds)
     n_seg = len(segs)
-    fig, axs = plt.subplots(1, n_seg, figsize=(4 * n_seg, 3.6), squeeze=False)
+    fig = _figure(figsize=(4.4 * n_seg + 3.6, 8.4))
+    axs = fig.subplots(2, n_seg, squeeze=False, sharex=True)
     q = ds["q"].values
+    sel = q >= 2
+    msq = mean_square_amplitude(ds)
+    proj_msq = projected_mean_square(ds)
+    units = ds["A"].attrs.get("units", "um")
+    u2 = "um^2" if units == "um" else f"({units})^2"
+    for j in range(n_seg):
+        top, bot = axs[0, j], axs[1, j]
+        top.plot(q[sel], _positive(msq[j, sel]), "ko", ms=5, label="simulated <A_q^2> (records)")
+        if "A_mean" in ds:
+            top.plot(q[sel], _positive(ds["A_mean"].values[j, sel] ** 2), "x", color="0.55", ms=5,
+                     label="simulated <A_q>^2 (steady part)")
+        if "eps_thermal" in ds:
+            top.plot(q[sel], _positive(ds["eps_thermal"].values[j, sel]), "C0-", lw=1.5,
+                     label="thermal eps(q), mean tension")
+        if "eps_projected" in ds:
+            top.plot(q[sel], _positive(ds["eps_projected"].values[j, sel]), "C1--", lw=1.5,
+                     label="thermal 3D spectrum projected")
+        if proj_msq is not None:
+            top.plot(q[sel], _positive(proj_msq[j, sel]), "C2:", lw=2,
+                     label="simulated 3D modes projected")
+        top.set_title(f"{_segment_title(ds, j)}\nsigma r0^2/kappa = {float(ds['tension_mean'].values[j]):.3g}",
+                      fontsize=10)
+        bot.plot(q[sel], _positive(ds["A_fluctuation"].values[j, sel]), "s", color="0.2", ms=5,
+                 label="simulated <(A_q - <A_q>)^2> = var|r_q|\n(records; the experiments' a_q^2)")
+        if "eps_projected_simulated" in ds:
+            bot.plot(q[sel], _positive(ds["eps_projected_simulated"].values[j, sel]), "C4-.", lw=1.5,
+                     label="simulated <|r_q - <r_q>|^2> = var r_q\n(3D mode variances projected)")
+        for ax in (top, bot):
+            ax.set_yscale("log")
+            ax.tick_params(labelsize=9)
+            ax.grid(True, which="major", color="0.9", lw=0.6)
+        bot.set_xlabel("azimuthal wavenumber q", fontsize=10)
+        bot.set_xticks(q[sel][:: max(1, int(np.ceil(sel.sum() / 8)))])
+        if j == 0:
+            top.set_ylabel(f"<|r_q|^2> = <A_q^2>  [{u2}]", fontsize=10)
+            bot.set_ylabel(f"fluctuation about the mean  [{u2}]", fontsize=10)
+        if j == n_seg - 1:     # beside the last column, clear of the data
+            for ax in (top, bot):
+                ax.legend(fontsize=8.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+    fig.suptitle("equatorial contour spectra. Top: one quantity, the second moment <|r_q|^2> (A_q = |r_q|, about "
+                 "the centroid).\nBottom: fluctuations about the mean; var|r_q| <= var r_q, the difference is the "
+                 "phase (orientation) fluctuation of r_q", fontsize=10)
+    return fig
+
+
+def contours_figure(ds):
+    """Equatorial contours of realisation 0 at the snapshot times of each segment, x and y in um."""
+    rad = ds["contour_radius"].values        # (segment, snapshot, phi), realisation 0
+    phi = ds["contour_phi"].values
+    times = ds["contour_time"].values if "contour_time" in ds else np.full(rad.shape[:2], np.nan)
+    n_seg = rad.shape[0]
+    fig = _figure(figsize=(4.0 * n_seg + 0.4, 4.6))
+    axs = fig.subplots(1, n_seg, squeeze=False)
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    lim = np.nanmax(rad) * 1.08 if np.any(np.isfinite(rad)) else 1.0
     for j in range(n_seg):
         ax = axs[0, j]
-        sel = q >= 2
-        ax.loglog(q[sel], ds["A_fluctuation"].values[j, sel], "ko", ms=3, label="simulated a_q^2")
-        if "eps_thermal" in ds and np.any(np.isfinite(ds["eps_thermal"].values[j, sel])):
-            ax.loglog(q[sel], ds["eps_thermal"].values[j, sel], "C0-", label="eps(q), mean tension")
-        for var, style, label in (("eps_projected", "C1--", "thermal 3D spectrum projected"),
-                                  ("eps_projected_simulated", "C2:", "simulated 3D spectrum projected")):
-            if var in ds:
-                y = np.where(ds[var].values[j, sel] > 0, ds[var].values[j, sel], np.nan)   # 0 beyond q_max
-                if np.any(np.isfinite(y)):
-                    ax.loglog(q[sel], y, style, label=label)
-        reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
-        ax.set_title(f"segment {j}: {REGIME_NAMES.get(reg, '?')}, sigma = {float(ds['tension_mean'].values[j]):.3g}",
-                     fontsize=9)
-        ax.set_xlabel("q")
-        if j == 0:
-            ax.set_ylabel("um^2")
-            ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(_save(fig, out / "spectra.png"))
-    plt.close(fig)
-    # contours
-    if "contour_radius" in ds:
-        rad = ds["contour_radius"].values        # (segment, snapshot, phi), realisation 0
-        phi = ds["contour_phi"].values
-        fig, axs = plt.subplots(1, n_seg, figsize=(3.2 * n_seg, 3.4), squeeze=False,
-                                subplot_kw={"aspect": "equal"})
-        for j in range(n_seg):
-            ax = axs[0, j]
-            for k in range(rad.shape[1]):
-                r = rad[j, k]
-                if np.all(np.isfinite(r)):
-                    ax.plot(np.append(r * np.cos(phi), r[0]), np.append(r * np.sin(phi), 0.0), lw=0.8)
-            ax.axhline(0, color="0.8", lw=0.5)
-            ax.axvline(0, color="0.8", lw=0.5)
-            reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
-            ax.set_title(f"segment {j}: {REGIME_NAMES.get(reg, '?')}", fontsize=9)
-        fig.suptitle("equatorial contours of realisation 0 (flow along x; um)", fontsize=10)
-        fig.tight_layout()
-        written.append(_save(fig, out / "contours.png"))
-        plt.close(fig)
-    txt = out / "summary.txt"
-    txt.write_text(summary_text(ds))
-    written.append(txt)
+        n_snap = rad.shape[1]
+        for k in range(n_snap):
+            r = rad[j, k]
+            if np.all(np.isfinite(r)):
+                tk = times[j, k]
+                label = f"t = {tk:.4g} s" if math.isfinite(tk) else f"snapshot {k}"
+                ax.plot(np.append(r * np.cos(phi), r[0]), np.append(r * np.sin(phi), 0.0), lw=1.2,
+                        color=cmap(k / max(1, n_snap - 1) * 0.85), label=label)
+        ax.axhline(0, color="0.8", lw=0.5)
+        ax.axvline(0, color="0.8", lw=0.5)
+        ax.set_aspect("equal")
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_xlabel("x [um] (flow direction)", fontsize=10)
+        ax.set_ylabel("y [um]", fontsize=10)
+        ax.tick_params(labelsize=9)
+        ax.set_title(_segment_title(ds, j), fontsize=10)
+        if ax.get_lines():
+            ax.legend(fontsize=8, loc="center", title="time", title_fontsize=8, frameon=False)
+    fig.suptitle("equatorial contours of realisation 0 (radius from the 3D origin)", fontsize=11)
+    return fig
+
+
+# ------------------------------------------------------------------ the report
+def write_report(path: str | os.PathLike, out_dir: str | os.PathLike | None = None) -> list[Path]:
+    """Write the figures and summary.txt for the run file ``path``; returns the files written.
+
+    The input is checked before anything is made (:func:`check_run_file`, :func:`load_run`): anything
+    but a finished run file raises a one-line ParameterError and no output folder is created.
+    """
+    path = Path(path)
+    out = Path(out_dir) if out_dir else path.with_suffix("").parent / (path.stem + "_report")
+    ds = load_run(path)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("--out", str(out), None, f"{out} exists and is not a directory")
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ParameterError("--out", str(out), None, f"cannot create the report folder {out}: {e.strerror}") \
+            from None
+    written = []
+    try:
+        written.append(_save(timeline_figure(ds), out / "timeline.png"))
+        written.append(_save(spectra_figure(ds), out / "spectra.png"))
+        if "contour_radius" in ds and "contour_phi" in ds:
+            written.append(_save(contours_figure(ds), out / "contours.png"))
+        txt = out / "summary.txt"
+        atomic_write_bytes(txt, summary_text(ds).encode(), fsync=False)
+        written.append(txt)
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
     return written
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name("." + path.name + ".part.png")
-    fig.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), fsync=False)

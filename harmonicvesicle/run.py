@@ -387,9 +387,10 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
                     snaps[j, k] = equatorial_radius(plan.problem.modes, rec["u"][0, i], phi, r0)
                     snap_t[j, k] = t[i]
         out["eps_projected_simulated"] = (("segment", "q"), proj_sim,
-                                          {"long_name": "the simulated 3D mode variances of the segment projected "
-                                                        "exactly onto the section, <|r_q|^2> about the centroid",
-                                           "units": "um2"})
+                                          {"long_name": "the simulated 3D mode variances <u^2> - <u>^2 of the segment "
+                                                        "projected exactly onto the section: the fluctuation "
+                                                        "<|r_q - <r_q>|^2> about the centroid (mode covariances "
+                                                        "left out)", "units": "um2"})
         out["contour_radius"] = (("segment", "snapshot", "phi"), snaps,
                                  {"long_name": "equatorial radius r(pi/2, phi) from the 3D origin of realisation 0 "
                                                "at 1/4, 1/2, 3/4 and the end of each segment", "units": "um"})

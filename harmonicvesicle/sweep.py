@@ -21,8 +21,8 @@ Sweep file::
     [initial]                # optional initial state of every trajectory
     Theta = 0.1
     psi = 0.7853981633974483
-    [numerics]               # optional, see ClassifyOptions
-    rtol = 1e-8
+    [numerics]               # optional, see ClassifyOptions; types and ranges in NUMERICS
+    rtol = 1e-8              # [1e-15, 0.5]; max_steps and n_samples are integers
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, fields, replace
@@ -41,6 +40,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ParameterError
+from .fileio import atomic_write
 from .parameters import FIELDS, INPUT_NAMES, resolve
 from .reduced import regimes as _cl
 from .reduced.bifurcation import bifurcation_lines, boundary_by_bisection
@@ -131,6 +131,41 @@ def _axis_from_spec(name: str, spec: Any) -> Axis:
                          f"{where} must be a list of values or a table {{start, stop, num[, spacing]}}")
 
 
+# [numerics]: kind ("int" or "float"), lower bound, lower bound open?, upper bound, upper bound open?, and
+# the allowed range as the error message states it. Every field of ClassifyOptions but the initial state.
+# The bounds keep the compiled attractor search finite: outside them it divides by zero (n_meas_periods
+# ~ 1e-300, atol ~ 1e300, counts truncated to 0) or never ends (rtol ~ 1e-300).
+NUMERICS = {
+    "rtol": ("float", 1e-15, False, 0.5, False, "a number in [1e-15, 0.5]"),
+    "atol": ("float", 0.0, True, 1.0, False, "a number in (0, 1] (the state is a unit vector)"),
+    "t_max_factor": ("float", 0.0, True, None, False, "a finite number > 0"),
+    "max_steps": ("int", 1, False, 10 ** 12, False, "an integer >= 1"),
+    "fp_tol": ("float", 0.0, True, 2.0, False, "a number in (0, 2] (a distance on the unit sphere)"),
+    "cycle_tol": ("float", 0.0, True, None, False, "a finite number > 0"),
+    "min_cycle_length": ("float", 0.0, True, None, False, "a finite number > 0"),
+    "n_meas_periods": ("float", 1e-3, False, 1e4, False, "a number in [0.001, 10000]"),
+    "n_samples": ("int", 2, False, 10 ** 7, False, "an integer >= 2"),
+}
+
+
+def _check_numeric(name: str, v: Any):
+    """The value of numerics.<name> with its type and range checked (int for counts, float otherwise)."""
+    where = f"numerics.{name}"
+    if name not in NUMERICS:
+        raise ParameterError(where, v, None, f"unknown key {where}; allowed: {', '.join(sorted(NUMERICS))}")
+    kind, lo, lo_open, hi, hi_open, allowed = NUMERICS[name]
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise ParameterError(where, v, allowed)
+        if hi is not None and v > hi:
+            raise ParameterError(where, v, f"an integer in [{lo}, {hi}]")
+        return int(v)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+            or (v <= lo if lo_open else v < lo) or (hi is not None and (v >= hi if hi_open else v > hi)):
+        raise ParameterError(where, v, allowed)
+    return float(v)
+
+
 def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
     """Validate a sweep description (the parsed TOML) and resolve every grid point."""
     unknown = set(d) - TOP_KEYS
@@ -175,6 +210,8 @@ def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
         raise ParameterError("axes", n_points, f"<= {MAX_POINTS} grid points")
     opts = _cl.ClassifyOptions()
     init = d.get("initial", {})
+    if not isinstance(init, dict):
+        raise ParameterError("initial", init, "a table with Theta and/or psi")
     if init:
         unknown = set(init) - {"Theta", "psi"}
         if unknown:
@@ -187,16 +224,10 @@ def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
                 raise ParameterError(nm, v, f"finite number in [-{lim:g}, {lim:g}]")
         opts = replace(opts, Theta0=float(th), psi0=float(ps))
     num = d.get("numerics", {})
+    if not isinstance(num, dict):
+        raise ParameterError("numerics", num, "a table of setting = value (see the sweep file format)")
     if num:
-        names = {f.name for f in fields(_cl.ClassifyOptions)} - {"Theta0", "psi0"}
-        for k, v in num.items():
-            if k not in names:
-                raise ParameterError(f"numerics.{k}", v, None,
-                                     f"unknown key numerics.{k}; allowed: {', '.join(sorted(names))}")
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ParameterError(f"numerics.{k}", v, "finite number > 0")
-        opts = replace(opts, **{k: (int(v) if k in ("max_steps", "n_samples") else float(v))
-                                for k, v in num.items()})
+        opts = replace(opts, **{k: _check_numeric(k, v) for k, v in num.items()})
     sw = Sweep(model=model, fixed=fixed, axes=axes, options=opts, flow=flow, source=source)
     model_parameter_grid(sw)  # resolves every point: fails here, before any computing
     return sw
@@ -250,9 +281,50 @@ def _chunks(P_flat: np.ndarray, n: int):
     return np.array_split(P_flat, n)
 
 
+SCHEDULER_TIMEOUT_S = 10.0
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text or type(e).__name__
+
+
+def _connect(scheduler: str, timeout: float):
+    """A dask.distributed Client of the scheduler at ``scheduler``, or a one-line ParameterError."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ParameterError("--scheduler", scheduler, None,
+                             "a scheduler address needs dask.distributed: pip install 'harmonicvesicle[distributed]'") \
+            from None
+    try:        # a malformed address is told apart before a Client is made (a failed Client lingers)
+        from distributed.comm import get_address_host_port, parse_address
+        from distributed.comm.registry import get_backend
+
+        scheme, _ = parse_address(scheduler)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            get_address_host_port(scheduler)
+    except Exception as e:
+        raise ParameterError("--scheduler", scheduler, None,
+                             f"--scheduler {scheduler}: not a dask.distributed scheduler address ({_one_line(e)}); "
+                             f"allowed: e.g. tcp://host:8786") from None
+    try:
+        return Client(scheduler, timeout=timeout, set_as_default=False)
+    except Exception as e:      # refused, timed out, unresolvable host
+        raise ParameterError("--scheduler", scheduler, None,
+                             f"--scheduler {scheduler}: cannot connect to a dask.distributed scheduler there "
+                             f"within {timeout:g} s ({_one_line(e)})") from None
+
+
 def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int | None = None,
-                  scheduler: str | None = None, progress: bool = False) -> np.ndarray:
-    """Classify every row of P_flat, in a local process pool or on a dask.distributed cluster."""
+                  scheduler: str | None = None, progress: bool = False,
+                  scheduler_timeout: float = SCHEDULER_TIMEOUT_S) -> np.ndarray:
+    """Classify every row of P_flat, in a local process pool or on a dask.distributed cluster.
+
+    With ``scheduler`` the connection is given ``scheduler_timeout`` seconds; an address where no
+    scheduler answers raises :class:`ParameterError` (field ``--scheduler``) before any work is sent.
+    """
     workers = workers or os.cpu_count() or 1
     # interleave the rows so that each chunk gets a similar mix of cheap and expensive points
     order = np.arange(P_flat.shape[0])
@@ -260,6 +332,7 @@ def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int
     chunks_idx = [order[i::n_chunks] for i in range(min(n_chunks, len(order)))]
     tasks = [(P_flat[idx], opts) for idx in chunks_idx]
     results: list[np.ndarray]
+    client = _connect(scheduler, scheduler_timeout) if scheduler else None    # fails before any work
     bar = None
     if progress:
         try:
@@ -268,13 +341,8 @@ def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int
             bar = tqdm(total=len(tasks), unit="chunk", desc="sweep")
         except ImportError:
             bar = None
-    if scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise ParameterError("--scheduler", scheduler, None,
-                                 "a scheduler address needs dask.distributed: pip install 'harmonicvesicle[distributed]'")
-        with Client(scheduler) as client:
+    if client is not None:
+        with client:
             futures = client.map(_work, tasks, pure=False)
             results = []
             for f in futures:
@@ -360,15 +428,20 @@ def _constant_coefficients(sw: Sweep, P: np.ndarray) -> bool:
 
 # ------------------------------------------------------------------ run & write
 def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = False):
-    """Compute the sweep; returns an xarray.Dataset."""
+              progress: bool = False, scheduler_timeout: float = SCHEDULER_TIMEOUT_S):
+    """Compute the sweep; returns an xarray.Dataset.
+
+    ``scheduler``: address of a dask.distributed scheduler (else a local process pool of ``workers``);
+    when none answers there within ``scheduler_timeout`` seconds, :class:`ParameterError` (one line,
+    field ``--scheduler``) is raised before anything is computed.
+    """
     import xarray as xr
 
     t0 = time.perf_counter()
     P, derived = model_parameter_grid(sw)
     shape = sw.shape
     table = classify_grid(P.reshape(-1, 4), sw.options, workers=workers, scheduler=scheduler,
-                          progress=progress).reshape(shape + (_cl.N_COLUMNS,))
+                          progress=progress, scheduler_timeout=scheduler_timeout).reshape(shape + (_cl.N_COLUMNS,))
     t_classify = time.perf_counter() - t0
     bounds = tt_boundaries(sw)
     dims = tuple(a.name for a in sw.axes)
@@ -458,8 +531,13 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def check_writable(path: str | os.PathLike, field_name: str = "-o") -> Path:
-    """Fail early (before computing) when the output cannot be written."""
+def check_writable(path: str | os.PathLike, field_name: str = "-o", *, overwrite: bool = True) -> Path:
+    """Fail early (before computing) when the output cannot be written.
+
+    ``overwrite=False`` also refuses an existing file ("PATH exists; pass --overwrite to replace it"),
+    as ``harmonicvesicle run`` does; the default (True) accepts it, for the callers that replace
+    their output atomically anyway.
+    """
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
@@ -468,31 +546,15 @@ def check_writable(path: str | os.PathLike, field_name: str = "-o") -> Path:
         raise ParameterError(field_name, str(path), None, f"output directory {parent} is not writable")
     if path.exists() and path.is_dir():
         raise ParameterError(field_name, str(path), None, f"output path {path} is a directory")
+    if not overwrite and (path.exists() or path.is_symlink()):
+        raise ParameterError(field_name, str(path), None, f"{path} exists; pass --overwrite to replace it")
     return path
-
-
-def _temp_beside(path: Path, suffix: str) -> str:
-    """A new temporary file next to ``path`` with the permissions an ordinary new file gets."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent or ".")
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    return tmp
 
 
 def write_atomic(ds, path: str | os.PathLike) -> Path:
     """Write a dataset to netCDF through a temporary file in the same directory, then rename."""
     path = check_writable(path)
-    tmp = _temp_beside(path, ".part")
-    try:
-        ds.to_netcdf(tmp, engine="netcdf4")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
 
 
 # ------------------------------------------------------------------ plot
@@ -570,12 +632,8 @@ def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
                  + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()), fontsize=9)
     fig.tight_layout()
     path = Path(path)
-    tmp = _temp_beside(path, path.suffix)
     try:
-        fig.savefig(tmp, dpi=130)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130, format=path.suffix[1:] or "png"))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

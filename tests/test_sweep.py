@@ -219,3 +219,138 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
     with pytest.raises(RuntimeError):
         write_atomic(Boom(), tmp_path / "x.nc")
     assert os.listdir(tmp_path) == []
+
+
+# ------------------------------------------------------------------ [numerics]
+BAD_NUMERICS = [
+    ("max_steps = 0.5", "numerics.max_steps = 0.5 is not allowed; allowed: an integer >= 1"),
+    ("max_steps = 0", "numerics.max_steps = 0 is not allowed; allowed: an integer >= 1"),
+    ("max_steps = true", "numerics.max_steps = True is not allowed; allowed: an integer >= 1"),
+    ("max_steps = 10_000_000_000_000", "numerics.max_steps = 10000000000000 is not allowed; allowed: an integer in "
+                                       "[1, 1000000000000]"),
+    ("n_samples = 1", "numerics.n_samples = 1 is not allowed; allowed: an integer >= 2"),
+    ("n_samples = 64.0", "numerics.n_samples = 64.0 is not allowed; allowed: an integer >= 2"),
+    ("rtol = 0.0", "numerics.rtol = 0.0 is not allowed; allowed: a number in [1e-15, 0.5]"),
+    ("rtol = 1e-300", "numerics.rtol = 1e-300 is not allowed; allowed: a number in [1e-15, 0.5]"),
+    ("rtol = 2", "numerics.rtol = 2 is not allowed; allowed: a number in [1e-15, 0.5]"),
+    ("atol = 'small'", "numerics.atol = 'small' is not allowed; allowed: a number in (0, 1]"),
+    ("atol = 1e300", "numerics.atol = 1e+300 is not allowed; allowed: a number in (0, 1]"),
+    ("t_max_factor = inf", "numerics.t_max_factor = inf is not allowed; allowed: a finite number > 0"),
+    ("fp_tol = 3.0", "numerics.fp_tol = 3.0 is not allowed; allowed: a number in (0, 2]"),
+    ("cycle_tol = -1e-6", "numerics.cycle_tol = -1e-06 is not allowed; allowed: a finite number > 0"),
+    ("min_cycle_length = nan", "numerics.min_cycle_length = nan is not allowed; allowed: a finite number > 0"),
+    ("n_meas_periods = 1e-300", "numerics.n_meas_periods = 1e-300 is not allowed; allowed: a number in "
+                                "[0.001, 10000]"),
+    ("n_meas_periods = [2.0]", "numerics.n_meas_periods = [2.0] is not allowed"),
+    ("Theta0 = 0.2", "unknown key numerics.Theta0"),
+    ("steps = 10", "unknown key numerics.steps"),
+]
+
+
+@pytest.mark.parametrize("line,message", BAD_NUMERICS, ids=[b[0] for b in BAD_NUMERICS])
+def test_bad_numerics_fail_before_computing_naming_the_field(tmp_path, capsys, line, message):
+    """Every [numerics] field is checked for type and range in load_sweep (max_steps = 0.5 used to end in a
+    ZeroDivisionError); the message names the field, the value and what is allowed, on one line."""
+    sw = _write(tmp_path, ISSUE_EXAMPLE + "[numerics]\n" + line + "\n")
+    with pytest.raises(ParameterError) as info:
+        load_sweep(sw)
+    assert message in str(info.value) and "\n" not in str(info.value)
+    assert info.value.field == "numerics." + line.split(" =")[0]
+    assert main(["sweep", str(sw), "-o", str(tmp_path / "out.nc"), "--workers", "1", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert os.listdir(tmp_path) == ["sweep.toml"]
+
+
+def test_numerics_table_must_be_a_table():
+    with pytest.raises(ParameterError, match="numerics"):
+        sweep_from_dict({"model": "ltv", "fixed": {"S": 1.0}, "axes": {"Lambda": [1.0]}, "numerics": 3})
+    with pytest.raises(ParameterError, match="initial"):
+        sweep_from_dict({"model": "ltv", "fixed": {"S": 1.0}, "axes": {"Lambda": [1.0]}, "initial": [0.1]})
+
+
+def test_good_numerics_are_typed_and_every_option_is_checked():
+    """Counts stay ints, the other settings become floats (t_max_factor = 400 is 400.0); every field of
+    ClassifyOptions but the initial state has a rule, and its default passes it."""
+    from dataclasses import fields
+
+    from harmonicvesicle.reduced.regimes import ClassifyOptions
+    from harmonicvesicle.sweep import NUMERICS, _check_numeric
+
+    spec = sweep_from_dict({"model": "ltv", "fixed": {"S": 3.0}, "axes": {"Lambda": [0.6, 2.2]},
+                            "numerics": {"max_steps": 100_000, "n_samples": 64, "rtol": 1e-7, "t_max_factor": 400,
+                                         "n_meas_periods": 3}})
+    o = spec.options
+    assert type(o.max_steps) is int and o.max_steps == 100_000 and type(o.n_samples) is int
+    assert type(o.t_max_factor) is float and o.t_max_factor == 400.0 and type(o.n_meas_periods) is float
+    assert set(NUMERICS) == {f.name for f in fields(ClassifyOptions)} - {"Theta0", "psi0"}
+    default = ClassifyOptions()
+    for name in NUMERICS:
+        assert _check_numeric(name, getattr(default, name)) == getattr(default, name)
+    ds = run_sweep(spec, workers=1)
+    assert ds["regime"].values.tolist()[0] == TT
+
+
+# ------------------------------------------------------------------ --scheduler
+def _free_loopback_port():
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_unreachable_scheduler_is_a_one_line_parameter_error():
+    """An address on the loopback where nothing listens: ParameterError('--scheduler', address) after the
+    (here short) connection timeout, not a traceback; a malformed address fails at once."""
+    import time
+
+    pytest.importorskip("distributed")
+    spec = sweep_from_dict({"model": "ltv", "axes": {"Lambda": [0.6]}, "fixed": {"S": 3.0}})
+    address = f"tcp://127.0.0.1:{_free_loopback_port()}"
+    t0 = time.perf_counter()
+    with pytest.raises(ParameterError) as info:
+        run_sweep(spec, scheduler=address, scheduler_timeout=0.5)
+    assert time.perf_counter() - t0 < 8
+    e = info.value
+    assert e.field == "--scheduler" and e.value == address
+    assert str(e).startswith(f"--scheduler {address}: cannot connect to a dask.distributed scheduler")
+    assert "within 0.5 s" in str(e) and "\n" not in str(e)
+    for bad in ("foo://127.0.0.1:1", "127.0.0.1"):
+        t0 = time.perf_counter()
+        with pytest.raises(ParameterError, match="not a dask.distributed scheduler address") as info:
+            run_sweep(spec, scheduler=bad, scheduler_timeout=0.5)
+        assert time.perf_counter() - t0 < 2 and info.value.field == "--scheduler" and "\n" not in str(info.value)
+
+
+# ------------------------------------------------------------------ -o and --overwrite
+def test_check_writable_refuses_an_existing_output_unless_overwrite(tmp_path):
+    from harmonicvesicle.sweep import check_writable
+
+    out = tmp_path / "out.nc"
+    assert check_writable(out, "-o", overwrite=False) == out        # a new file is fine either way
+    out.write_bytes(b"old")
+    with pytest.raises(ParameterError) as info:
+        check_writable(out, "-o", overwrite=False)
+    assert str(info.value) == f"{out} exists; pass --overwrite to replace it"
+    assert info.value.field == "-o" and info.value.value == str(out)
+    assert check_writable(out, "-o", overwrite=True) == out
+    assert check_writable(out, "-o") == out                          # default: as before (the run's caller)
+    assert out.read_bytes() == b"old"
+    with pytest.raises(TypeError):
+        check_writable(out, "-o", False)                             # keyword-only
+    with pytest.raises(ParameterError, match="is a directory"):
+        check_writable(tmp_path, "-o", overwrite=True)
+
+
+def test_sweep_refuses_to_overwrite_without_the_flag(tmp_path, capsys):
+    """`sweep -o` refuses an existing output (as `run` does) and leaves it as it was; --overwrite replaces it."""
+    sw = _write(tmp_path, ISSUE_EXAMPLE)
+    out = tmp_path / "out.nc"
+    out.write_bytes(b"earlier result")
+    assert main(["sweep", str(sw), "-o", str(out), "--workers", "1", "-q"]) == 2
+    assert "exists; pass --overwrite" in capsys.readouterr().err
+    assert out.read_bytes() == b"earlier result"
+    assert main(["sweep", str(sw), "-o", str(out), "--workers", "1", "-q", "--overwrite"]) == 0
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["Lambda"] == 4
