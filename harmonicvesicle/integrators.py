@@ -57,6 +57,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -309,6 +310,373 @@ def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_
                        ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
+# ------------------------------------------------------------------ batched ensembles (structure of arrays)
+# The realisations of an ensemble are independent, so one pass over the coupling tables can serve a
+# block of them: the state is laid out U[mode, realisation] with the realisations contiguous, and every
+# table loop has an inner loop over the block that the compiler vectorises. Each realisation sees the
+# same operations in the same order as in _exp_euler_step (no reassociation: same bits).
+
+BATCH_MAX_BLOCK = 64       # realisations per block at most (wider blocks gain little and use one thread)
+BATCH_MIN_ENSEMBLE = 8     # smaller ensembles take the single-realisation path
+
+
+def batch_block(n_real: int, n_threads: int) -> int:
+    """Realisations per block: the ensemble split evenly over the threads, a multiple of 8, 8 .. 64."""
+    per_thread = -(-n_real // max(1, n_threads))
+    return int(min(BATCH_MAX_BLOCK, max(8, -(-per_thread // 8) * 8)))
+
+
+def output_ordered_tables(problem: SpectralProblem):
+    """The cubic and quartic tables re-ordered by output mode, for the batched gradients and Hessian.
+
+    A term c u_i u_j u_k adds c u_j u_k to component i, c u_i u_k to j and c u_i u_j to k. Listed per
+    output mode (ptr[i] .. ptr[i+1] the entries of mode i, each with its partner indices and its energy
+    and area coefficients), the inner loop over a block of realisations only reads the state and
+    accumulates in registers. Entries keep the order (term, slot) of the flat tables, so every output
+    receives its contributions in the same order as in :func:`spectral.gradients`: the same bits.
+    Returns (gradient tables, area-Hessian tables); the Hessian's leave out terms without area part.
+    """
+    n = problem.n_modes
+
+    def order(index, coef, keep):
+        index, coef = index[keep], coef[keep]
+        order_ = index.shape[1]
+        out = index.reshape(-1)
+        partners = np.stack([np.delete(index, s_, axis=1) for s_ in range(order_)], axis=1).reshape(-1, order_ - 1)
+        c = np.repeat(coef, order_, axis=0)
+        perm = np.argsort(out, kind="stable")
+        ptr = np.concatenate([[0], np.cumsum(np.bincount(out, minlength=n))]).astype(np.int64)
+        return ptr, np.ascontiguousarray(partners[perm]), np.ascontiguousarray(c[perm])
+
+    ci, cc, qi, qc = problem.cubic_index, problem.cubic_coef, problem.quartic_index, problem.quartic_coef
+    every3, every4 = np.ones(len(ci), bool), np.ones(len(qi), bool)
+    grad = order(ci, cc, every3) + order(qi, qc, every4)
+    hess = order(ci, cc[:, 1], cc[:, 1] != 0.0) + order(qi, qc[:, 1], qc[:, 1] != 0.0)
+    return grad, hess
+
+
+@njit(cache=True)
+def _gradients_b(u, quad, p3, i3, c3, p4, i4, c4, ge, ga, nb, acc_e, acc_a):
+    for i in range(u.shape[0]):
+        a = 2.0 * quad[i, 0]
+        b = 2.0 * quad[i, 1]
+        for e in range(nb):
+            acc_e[e] = a * u[i, e]
+            acc_a[e] = b * u[i, e]
+        for q in range(p3[i], p3[i + 1]):
+            x = i3[q, 0]
+            y = i3[q, 1]
+            c0 = c3[q, 0]
+            c1 = c3[q, 1]
+            for e in range(nb):
+                prod = u[x, e] * u[y, e]
+                acc_e[e] += c0 * prod
+                acc_a[e] += c1 * prod
+        for q in range(p4[i], p4[i + 1]):
+            x = i4[q, 0]
+            y = i4[q, 1]
+            z = i4[q, 2]
+            c0 = c4[q, 0]
+            c1 = c4[q, 1]
+            for e in range(nb):
+                prod = u[x, e] * u[y, e] * u[z, e]
+                acc_e[e] += c0 * prod
+                acc_a[e] += c1 * prod
+        for e in range(nb):
+            ge[i, e] = acc_e[e]
+            ga[i, e] = acc_a[e]
+
+
+@njit(cache=True)
+def _area_hessian_times_b(u, v, quad, p3, i3, c3, p4, i4, c4, out, nb, acc):
+    for i in range(u.shape[0]):
+        b = 2.0 * quad[i, 1]
+        for e in range(nb):
+            acc[e] = b * v[i, e]
+        for q in range(p3[i], p3[i + 1]):
+            x = i3[q, 0]
+            y = i3[q, 1]
+            c = c3[q]
+            for e in range(nb):
+                acc[e] += c * (v[x, e] * u[y, e] + u[x, e] * v[y, e])
+        for q in range(p4[i], p4[i + 1]):
+            x = i4[q, 0]
+            y = i4[q, 1]
+            z = i4[q, 2]
+            c = c4[q]
+            for e in range(nb):
+                acc[e] += c * (v[x, e] * u[y, e] * u[z, e] + u[x, e] * v[y, e] * u[z, e] + u[x, e] * u[y, e] * v[z, e])
+        for e in range(nb):
+            out[i, e] = acc[e]
+
+
+@njit(cache=True)
+def _area_along_b(u, v, quad, ci, cc, qi, qc, area_constant, coef, nb):
+    """coef[p, e]: A(u_e + mu v_e) = sum_p coef[p, e] mu^p, as area_along, for a block."""
+    for p in range(5):
+        for e in range(nb):
+            coef[p, e] = 0.0
+    for e in range(nb):
+        coef[0, e] = area_constant
+    for i in range(u.shape[0]):
+        q = quad[i, 1]
+        for e in range(nb):
+            coef[0, e] += q * u[i, e] * u[i, e]
+            coef[1, e] += 2.0 * q * u[i, e] * v[i, e]
+            coef[2, e] += q * v[i, e] * v[i, e]
+    for t in range(ci.shape[0]):
+        c = cc[t, 1]
+        if c == 0.0:
+            continue
+        i = ci[t, 0]
+        j = ci[t, 1]
+        k = ci[t, 2]
+        for e in range(nb):
+            ui, uj, uk, vi, vj, vk = u[i, e], u[j, e], u[k, e], v[i, e], v[j, e], v[k, e]
+            coef[0, e] += c * ui * uj * uk
+            coef[1, e] += c * (vi * uj * uk + ui * vj * uk + ui * uj * vk)
+            coef[2, e] += c * (ui * vj * vk + vi * uj * vk + vi * vj * uk)
+            coef[3, e] += c * vi * vj * vk
+    for t in range(qi.shape[0]):
+        c = qc[t, 1]
+        if c == 0.0:
+            continue
+        for e in range(nb):
+            a0, a1, a2, a3 = u[qi[t, 0], e], u[qi[t, 1], e], u[qi[t, 2], e], u[qi[t, 3], e]
+            b0, b1, b2, b3 = v[qi[t, 0], e], v[qi[t, 1], e], v[qi[t, 2], e], v[qi[t, 3], e]
+            p01_0, p01_1, p01_2 = a0 * a1, a0 * b1 + b0 * a1, b0 * b1
+            p23_0, p23_1, p23_2 = a2 * a3, a2 * b3 + b2 * a3, b2 * b3
+            coef[0, e] += c * p01_0 * p23_0
+            coef[1, e] += c * (p01_0 * p23_1 + p01_1 * p23_0)
+            coef[2, e] += c * (p01_0 * p23_2 + p01_1 * p23_1 + p01_2 * p23_0)
+            coef[3, e] += c * (p01_1 * p23_2 + p01_2 * p23_1)
+            coef[4, e] += c * p01_2 * p23_2
+
+
+@njit(cache=True)
+def _shape_deviation_b(u, ygrid, nb, acc, best):
+    """best[e] = max over the directions of |sum_i u[i, e] Y_i(x)| (the same sums as _shape_deviation)."""
+    for e in range(nb):
+        best[e] = 0.0
+    for p in range(ygrid.shape[0]):
+        for e in range(nb):
+            acc[e] = 0.0
+        for i in range(u.shape[0]):
+            y = ygrid[p, i]
+            for e in range(nb):
+                acc[e] += u[i, e] * y
+        for e in range(nb):
+            if abs(acc[e]) > best[e]:
+                best[e] = abs(acc[e])
+
+
+@njit(cache=True)
+def _newton_on_polynomial(coef, e, area0, tol):
+    """The root nearest 0 of A(mu) = area0 (as project_to_area); returns (mu, residual)."""
+    mu = 0.0
+    res = coef[0, e] - area0
+    for _ in range(50):
+        res = (((coef[4, e] * mu + coef[3, e]) * mu + coef[2, e]) * mu + coef[1, e]) * mu + coef[0, e] - area0
+        if abs(res) <= tol * area0:
+            break
+        d = ((4.0 * coef[4, e] * mu + 3.0 * coef[3, e]) * mu + 2.0 * coef[2, e]) * mu + coef[1, e]
+        if d == 0.0 or not math.isfinite(d):
+            break
+        mu -= res / d
+    return mu, res
+
+
+@njit(cache=True)
+def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
+                     correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
+                     XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4, hi4,
+                     hc4):
+    """_exp_euler_run for the realisations e0 .. e0 + nb - 1 together (structure of arrays)."""
+    n = U.shape[1]
+    u = np.empty((n, nb))
+    ge = np.empty((n, nb))
+    ga = np.empty((n, nb))
+    f = np.empty((n, nb))
+    v = np.empty((n, nb))
+    hv = np.empty((n, nb))
+    pre = np.empty((n, nb))
+    coef = np.empty((5, nb))
+    acc1 = np.empty(nb)
+    acc2 = np.empty(nb)
+    sig = np.empty(nb)
+    sig_ref = np.empty(nb)
+    g = np.empty(nb)
+    active = np.zeros(nb, dtype=np.bool_)
+    col = np.empty(n)
+    vcol = np.empty(n)
+    w1 = np.empty(n)
+    w2 = np.empty(n)
+    w3 = np.empty(n)
+    for e in range(nb):
+        active[e] = STATUS[e0 + e, 0] == OK
+        for i in range(n):
+            u[i, e] = U[e0 + e, i]
+    tr = 0.0
+    for i in range(n):
+        tr += gamma[i] * 2.0 * quad[i, 1]
+    r = 0
+    for k in range(n_steps):
+        t = t0 + k * h
+        s, w = _flow_at(t, starts, ss, ws)
+        _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
+        c = s * strain_c
+        for i in range(n):
+            for e in range(nb):
+                f[i, e] = 0.0
+        for q in range(ri.shape[0]):
+            a = ri[q, 0]
+            b = ri[q, 1]
+            wr = w * rc[q]
+            for e in range(nb):
+                f[a, e] += wr * u[b, e]
+        for q in range(si.shape[0]):
+            for e in range(nb):
+                f[si[q], e] += c * sv[q]
+        for e in range(nb):
+            sig[e] = 0.0
+            g[e] = 0.0
+        if constrained:
+            for e in range(nb):
+                num = 0.0
+                den = 0.0
+                for i in range(n):
+                    num += ga[i, e] * (f[i, e] - gamma[i] * ge[i, e])
+                    den += gamma[i] * ga[i, e] * ga[i, e]
+                sig[e] = 0.0 if den == 0.0 else num / den
+        for i in range(n):
+            for e in range(nb):
+                f[i, e] -= gamma[i] * (ge[i, e] + sig[e] * ga[i, e])
+                v[i, e] = gamma[i] * ga[i, e]
+        for e in range(nb):
+            acc = 0.0
+            for i in range(n):
+                acc += ga[i, e] * v[i, e]
+            g[e] = acc
+            sig_ref[e] = sig[e]
+        if constrained and thermal > 0.0:
+            _area_hessian_times_b(u, v, quad, hp3, hi3, hc3, hp4, hi4, hc4, hv, nb, acc1)
+            for e in range(nb):
+                if g[e] > 0.0:
+                    vhv = 0.0
+                    for i in range(n):
+                        vhv += v[i, e] * hv[i, e]
+                    sig_ref[e] = sig[e] + thermal * (tr - vhv / g[e]) / g[e]
+            for i in range(n):
+                for e in range(nb):
+                    if g[e] > 0.0:
+                        if ito_full:
+                            f[i, e] -= (sig_ref[e] - sig[e]) * gamma[i] * (ga[i, e] - 2.0 * quad[i, 1] * u[i, e])
+                        if correction:
+                            f[i, e] -= thermal * gamma[i] * hv[i, e] / g[e]
+        for i in range(n):
+            for e in range(nb):
+                L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref[e] * quad[i, 1])
+                L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig[e] * quad[i, 1])
+                x = L * h
+                if abs(x) < 1e-12:
+                    E = 1.0 + x
+                    phi1 = 1.0 + 0.5 * x
+                    var = h * (1.0 + x)
+                else:
+                    em1 = math.expm1(x)
+                    E = em1 + 1.0
+                    phi1 = em1 / x
+                    var = math.expm1(2.0 * x) / (2.0 * L)
+                N = f[i, e] - L_det * u[i, e]
+                u[i, e] = E * u[i, e] + phi1 * h * N + amp[i] * math.sqrt(var) * XI[e0 + e, k, i]
+        okc = True
+        if constrained:
+            for i in range(n):
+                for e in range(nb):
+                    pre[i, e] = u[i, e]
+            _area_along_b(u, v, quad, ci, cc, qi, qc, area_constant, coef, nb)
+            for e in range(nb):
+                if not active[e]:
+                    continue
+                mu, res = _newton_on_polynomial(coef, e, area0, AREA_TOL)
+                if abs(res) <= 1e-12 * area0:
+                    for i in range(n):
+                        u[i, e] = u[i, e] + mu * v[i, e]
+                else:              # the line misses the surface: the single-realisation fallbacks
+                    for i in range(n):
+                        col[i] = pre[i, e]
+                        vcol[i] = v[i, e]
+                    okc = _project_robust(col, vcol, quad, ci, cc, qi, qc, area_constant, area0, w1, w2, w3)
+                    for i in range(n):
+                        u[i, e] = col[i]
+                    if not okc:
+                        sig_ref[e] = math.nan
+        record = (k + 1) % record_every == 0
+        if record:
+            _shape_deviation_b(u, ygrid, nb, acc1, acc2)
+        for e in range(nb):
+            if not active[e]:
+                continue
+            finite = True
+            for i in range(n):
+                if not math.isfinite(u[i, e]):
+                    finite = False
+            st = STATUS[e0 + e]
+            code = OK
+            value = math.nan
+            if not math.isfinite(sig_ref[e]) and finite:
+                code = CONSTRAINT_FAILED
+            elif not finite:
+                code = NON_FINITE
+            elif record:
+                dev = acc2[e]
+                if dev > max_def:
+                    code = LEFT_SMALL_DEFORMATION
+                    value = dev
+            if code != OK:
+                st[0] = code
+                st[1] = k
+                st[2] = value
+                active[e] = False
+                for i in range(n):
+                    U[e0 + e, i] = u[i, e]
+                continue
+            if record:
+                for i in range(n):
+                    REC_U[e0 + e, r, i] = u[i, e]
+                REC_SIG[e0 + e, r] = sig_ref[e]
+        if record:
+            r += 1
+        any_active = False
+        for e in range(nb):
+            any_active = any_active or active[e]
+        if not any_active:
+            return
+    for e in range(nb):
+        if active[e]:
+            STATUS[e0 + e, 0] = OK
+            STATUS[e0 + e, 1] = n_steps
+            STATUS[e0 + e, 2] = 0.0
+            for i in range(n):
+                U[e0 + e, i] = u[i, e]
+
+
+@njit(parallel=True, cache=True)
+def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
+                                correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant,
+                                area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, block, gp3, gi3, gc3, gp4, gi4, gc4,
+                                hp3, hi3, hc3, hp4, hi4, hc4):
+    n_real = U.shape[0]
+    n_blocks = (n_real + block - 1) // block
+    for b in prange(n_blocks):
+        e0 = b * block
+        nb = min(block, n_real - e0)
+        _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
+                         correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
+                         XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4,
+                         hi4, hc4)
+
+
 @njit(cache=True)
 def _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, out):
     """N(u) = f(u) - L u for the frozen diagonal L."""
@@ -510,7 +878,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       streams: list | None = None, correction: bool = True, ito_tension: str = "full",
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
                       noise: np.ndarray | None = None, constrained: bool = True,
-                      t0: float = 0.0, initial_status: np.ndarray | None = None) -> EnsembleResult:
+                      t0: float = 0.0, initial_status: np.ndarray | None = None,
+                      batched: bool | None = None, block_size: int | None = None) -> SolverResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
@@ -520,6 +889,9 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     generated standard normals, for convergence studies on common Brownian paths. ``ito_tension``:
     "full" applies the Ito part of the tension along Gamma grad A (the correct law); "quadratic" along
     the quadratic area's gradient only, as the scheme did before (kept to measure that bias).
+    ``batched``: advance blocks of realisations together (structure of arrays, one pass over the
+    tables per block; ``block_size`` realisations, default :func:`batch_block`); None chooses it for
+    ensembles of at least BATCH_MIN_ENSEMBLE. Both paths give the same bits for the same streams.
     """
     if not (step > 0 and math.isfinite(step)):
         raise ValueError(f"step = {step!r} must be a finite number > 0")
@@ -552,6 +924,9 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     if streams is None:
         streams = realization_streams(seed, n_real)
     chunk = max(record_every, (chunk_steps // record_every) * record_every)
+    use_batch = n_real >= BATCH_MIN_ENSEMBLE if batched is None else bool(batched)
+    ordered = output_ordered_tables(problem) if use_batch else None
+    block = batch_block(n_real, numba.get_num_threads()) if block_size is None else int(block_size)
     done = 0
     while done < n_steps:
         k = min(chunk, n_steps - done)
@@ -565,10 +940,14 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         sub_u = np.full((n_real, r1 - r0, n), np.nan)
         sub_s = np.full((n_real, r1 - r0), np.nan)
         running = STATUS[:, 0] == OK
-        _exp_euler_ensemble(U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
-                            problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction, ito_full,
-                            constrained, *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid,
-                            max_deformation, sub_u, sub_s, STATUS)
+        args = (U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
+                problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction, ito_full, constrained,
+                *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u,
+                sub_s, STATUS)
+        if use_batch:
+            _exp_euler_ensemble_batched(*args, block, *ordered[0], *ordered[1])
+        else:
+            _exp_euler_ensemble(*args)
         REC_U[:, r0:r1] = sub_u
         REC_S[:, r0:r1] = sub_s
         stopped_now = running & (STATUS[:, 0] != OK)
