@@ -166,7 +166,7 @@ def _shape_deviation(u, ygrid):
 
 
 @njit(cache=True)
-def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, constrained, quad, ci, cc, qi, qc, ri,
+def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri,
                     rc, si, sv, area_constant, area0, xi, work):
     """One exponential-Euler step in place; returns the tension acting in the step (the deterministic
     Lagrange multiplier plus the Ito part of the constraint force, sigma r0^2/kappa).
@@ -183,10 +183,12 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
     sig = tension(f, gamma, ge, ga) if constrained else 0.0
     g = 0.0
+    fdet = work[5]
     for i in range(n):
         f[i] -= gamma[i] * (ge[i] + sig * ga[i])
         v[i] = gamma[i] * ga[i]
         g += ga[i] * v[i]
+        fdet[i] = f[i]
     # tension of the exact diagonal: the deterministic tension plus the Ito part of the constraint
     # force, sigma_Ito = (kT/kappa) [sum_i Gamma_i H_ii - v.H v / g] / g (v = Gamma grad A,
     # g = grad A . v, H the area Hessian, its diagonal taken from the quadratic area): the normal
@@ -213,10 +215,14 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
         if correction:
             for i in range(n):
                 f[i] -= thermal * gamma[i] * hv[i] / g
+    u0 = work[6]
+    Lk = work[7]
+    phi2 = work[10]
     for i in range(n):
         L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref * quad[i, 1])
         L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1])
         x = L * h
+        em1 = x
         if abs(x) < 1e-12:
             E = 1.0 + x
             phi1 = 1.0 + 0.5 * x
@@ -227,7 +233,23 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
             phi1 = em1 / x
             var = math.expm1(2.0 * x) / (2.0 * L)
         N = f[i] - L_det * u[i]
+        if heun:
+            u0[i] = u[i]
+            Lk[i] = L
+            phi2[i] = 0.5 + x / 6.0 if abs(x) < 1e-5 else (em1 - x) / (x * x)
         u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * xi[i]
+    if heun:
+        # exponential Heun (Cox-Matthews ETD2) on the deterministic drift: the predictor above (with its
+        # noise) and u += h phi2(hL) [D(a) - D(u_n) - L (a - u_n)], D = rates - Gamma (grad F + sigma grad A)
+        # with sigma of the point itself; the Ito and correction terms stay at u_n (weak order 1)
+        g2e = work[8]
+        g2a = work[9]
+        gradients(u, quad, ci, cc, qi, qc, g2e, g2a)
+        flow_rates(u, s, w, strain_c, ri, rc, si, sv, hv)
+        sig2 = tension(hv, gamma, g2e, g2a) if constrained else 0.0
+        for i in range(n):
+            d2 = hv[i] - gamma[i] * (g2e[i] + sig2 * g2a[i])
+            u[i] += h * phi2[i] * (d2 - fdet[i] - Lk[i] * (u[i] - u0[i]))
     if constrained and not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
         return math.nan
     return sig_ref
@@ -257,16 +279,18 @@ def _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, di
 
 @njit(cache=True)
 def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
+                   heun,
                    constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
                    rec_u, rec_sigma, status):
     """n_steps steps from time t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
-    work = np.empty((5, n))
+    work = np.empty((11, n))
     r = 0
     for k in range(n_steps):
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
-        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, constrained, quad, ci, cc,
+        sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad,
+                              ci, cc,
                               qi, qc, ri, rc, si, sv, area_constant, area0, xi[k], work)
         finite = True
         for i in range(n):
@@ -300,13 +324,14 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
 
 @njit(parallel=True, cache=True)
 def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
+                        heun,
                         constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
                         REC_U, REC_SIG, STATUS):
     for e in prange(U.shape[0]):
         if STATUS[e, 0] != OK:
             continue
         _exp_euler_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                       correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
+                       correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
                        ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
@@ -488,7 +513,7 @@ def _newton_on_polynomial(coef, e, area0, tol):
 
 @njit(cache=True)
 def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                     correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
+                     correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
                      XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4, hi4,
                      hc4):
     """_exp_euler_run for the realisations e0 .. e0 + nb - 1 together (structure of arrays)."""
@@ -501,6 +526,10 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
     hv = np.empty((n, nb))
     pre = np.empty((n, nb))
     coef = np.empty((5, nb))
+    fdet = np.empty((n, nb))
+    u0 = np.empty((n, nb)) if heun else fdet
+    Lk = np.empty((n, nb)) if heun else fdet
+    phi2 = np.empty((n, nb)) if heun else fdet
     acc1 = np.empty(nb)
     acc2 = np.empty(nb)
     sig = np.empty(nb)
@@ -552,6 +581,7 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
             for e in range(nb):
                 f[i, e] -= gamma[i] * (ge[i, e] + sig[e] * ga[i, e])
                 v[i, e] = gamma[i] * ga[i, e]
+                fdet[i, e] = f[i, e]
         for e in range(nb):
             acc = 0.0
             for i in range(n):
@@ -578,6 +608,7 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
                 L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref[e] * quad[i, 1])
                 L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig[e] * quad[i, 1])
                 x = L * h
+                em1 = x
                 if abs(x) < 1e-12:
                     E = 1.0 + x
                     phi1 = 1.0 + 0.5 * x
@@ -588,7 +619,39 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
                     phi1 = em1 / x
                     var = math.expm1(2.0 * x) / (2.0 * L)
                 N = f[i, e] - L_det * u[i, e]
+                if heun:
+                    u0[i, e] = u[i, e]
+                    Lk[i, e] = L
+                    phi2[i, e] = 0.5 + x / 6.0 if abs(x) < 1e-5 else (em1 - x) / (x * x)
                 u[i, e] = E * u[i, e] + phi1 * h * N + amp[i] * math.sqrt(var) * XI[e0 + e, k, i]
+        if heun:            # as in _exp_euler_step: the exponential Heun corrector of the deterministic drift
+            _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
+            for i in range(n):
+                for e in range(nb):
+                    hv[i, e] = 0.0
+            for q in range(ri.shape[0]):
+                a = ri[q, 0]
+                b = ri[q, 1]
+                wr = w * rc[q]
+                for e in range(nb):
+                    hv[a, e] += wr * u[b, e]
+            for q in range(si.shape[0]):
+                for e in range(nb):
+                    hv[si[q], e] += c * sv[q]
+            for e in range(nb):
+                sig2 = 0.0
+                if constrained:
+                    num = 0.0
+                    den = 0.0
+                    for i in range(n):
+                        num += ga[i, e] * (hv[i, e] - gamma[i] * ge[i, e])
+                        den += gamma[i] * ga[i, e] * ga[i, e]
+                    sig2 = 0.0 if den == 0.0 else num / den
+                acc1[e] = sig2
+            for i in range(n):
+                for e in range(nb):
+                    d2 = hv[i, e] - gamma[i] * (ge[i, e] + acc1[e] * ga[i, e])
+                    u[i, e] += h * phi2[i, e] * (d2 - fdet[i, e] - Lk[i, e] * (u[i, e] - u0[i, e]))
         okc = True
         if constrained:
             for i in range(n):
@@ -663,7 +726,7 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
 
 @njit(parallel=True, cache=True)
 def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                                correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant,
+                                correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant,
                                 area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, block, gp3, gi3, gc3, gp4, gi4, gc4,
                                 hp3, hi3, hc3, hp4, hi4, hc4):
     n_real = U.shape[0]
@@ -672,7 +735,7 @@ def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws,
         e0 = b * block
         nb = min(block, n_real - e0)
         _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                         correction, ito_full, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
+                         correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
                          XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4,
                          hi4, hc4)
 
@@ -879,7 +942,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       max_deformation: float = DEFAULT_MAX_DEFORMATION, chunk_steps: int = 4096,
                       noise: np.ndarray | None = None, constrained: bool = True,
                       t0: float = 0.0, initial_status: np.ndarray | None = None,
-                      batched: bool | None = None, block_size: int | None = None) -> SolverResult:
+                      batched: bool | None = None, block_size: int | None = None,
+                      scheme: str = "exp_euler") -> SolverResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
@@ -898,6 +962,9 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     if ito_tension not in ("full", "quadratic"):
         raise ValueError(f"ito_tension = {ito_tension!r}; allowed: full, quadratic (the scheme before the fix)")
     ito_full = ito_tension == "full"
+    if scheme not in ("exp_euler", "exp_heun"):
+        raise ValueError(f"scheme = {scheme!r}; allowed: exp_euler, exp_heun")
+    heun = scheme == "exp_heun"
     if record_every < 1:
         raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
     flow = flow or FlowProtocol.constant(0.0, 0.0)
@@ -944,6 +1011,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                 problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction, ito_full, constrained,
                 *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u,
                 sub_s, STATUS)
+        args = args[:14] + (heun,) + args[14:]
         if use_batch:
             _exp_euler_ensemble_batched(*args, block, *ordered[0], *ordered[1])
         else:
@@ -959,8 +1027,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     t = t0 + step * record_every * (np.arange(n_rec) + 1)
     msgs = [status_message(STATUS[e], step, max_deformation, e, t0) for e in range(n_real)]
     taken = STATUS[:, 1].copy()
-    return SolverResult(t, REC_U, REC_S, STATUS, "exp_euler", step, [m for m in msgs if m], n_steps=taken,
-                        n_evals=taken.copy())
+    return SolverResult(t, REC_U, REC_S, STATUS, scheme, step, [m for m in msgs if m], n_steps=taken,
+                        n_evals=taken * (2 if heun else 1))
 
 
 def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
@@ -1197,14 +1265,17 @@ def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticit
 
 
 # ------------------------------------------------------------------ the registry
-def _advance_exp_euler(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
-                       rtol=None, atol=None) -> SolverResult:
-    every = int(round(record_dt / step))
-    r = simulate_ensemble(problem, U, t_end=n_records * every * step, step=step, record_every=every, flow=flow,
-                          streams=streams, max_deformation=max_deformation, t0=t0, initial_status=status)
-    last = r.u[:, -1]
-    U[:] = np.where(np.isfinite(last), last, U)
-    return r
+def _advance_stochastic(scheme):
+    def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
+                rtol=None, atol=None) -> SolverResult:
+        every = int(round(record_dt / step))
+        r = simulate_ensemble(problem, U, t_end=n_records * every * step, step=step, record_every=every, flow=flow,
+                              streams=streams, max_deformation=max_deformation, t0=t0, initial_status=status,
+                              scheme=scheme)
+        last = r.u[:, -1]
+        U[:] = np.where(np.isfinite(last), last, U)
+        return r
+    return advance
 
 
 def _advance_deterministic(method):
@@ -1235,7 +1306,12 @@ def _advance_deterministic(method):
 register(Stepper("exp_euler", True, False, 0.5, 1.0, 1,
                  "exponential Euler, exact OU increments of the stiff diagonal, projection on the area, "
                  "correction drift for the fixed-area law; strong order 1 on unconstrained problems with "
-                 "additive noise", advance=_advance_exp_euler, strong_order_additive=1.0))
+                 "additive noise", advance=_advance_stochastic("exp_euler"), strong_order_additive=1.0))
+register(Stepper("exp_heun", True, False, 0.5, 1.0, 2,
+                 "exponential Heun (ETD2): exp_euler's predictor with its exact OU increment, then the "
+                 "second-order corrector h phi2(hL) [D(a) - D(u) - L (a - u)] of the deterministic drift; "
+                 "projection on the area, correction drift; deterministic order 2",
+                 advance=_advance_stochastic("exp_heun"), strong_order_additive=1.0))
 register(Stepper("lawson_dp5", False, True, None, None, 5,
                  "integrating-factor Dormand-Prince 5(4) with the stiff diagonal exact, projection on the area",
                  advance=_advance_deterministic("lawson_dp5")))

@@ -29,8 +29,9 @@ def _same(a, b):
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
 
 
-@pytest.mark.parametrize("q,energy_order", [(4, 3), (6, 3), (4, 4)])
-def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order):
+@pytest.mark.parametrize("q,energy_order,scheme", [(4, 3, "exp_euler"), (6, 3, "exp_euler"), (4, 4, "exp_euler"),
+                                                   (4, 3, "exp_heun"), (4, 4, "exp_heun")])
+def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order, scheme):
     """11 realisations (blocks of 8 with a remainder of 3, and of 16) in a flow: identical records."""
     P = problem(q, energy_order)
     n_real = 11
@@ -38,11 +39,12 @@ def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order):
     u0 = np.stack([sphere_state(P, rng) for _ in range(n_real)])
     h = 0.5 * max_stable_step(P, 2.0, 2.0)
     flow = FlowProtocol.segments([40 * h, 40 * h], [2.0, 2.0], [2.0, 6.0])
-    ref = simulate_ensemble(P, u0, t_end=100 * h, step=h, record_every=5, flow=flow, seed=9, batched=False)
+    ref = simulate_ensemble(P, u0, t_end=100 * h, step=h, record_every=5, flow=flow, seed=9, batched=False,
+                            scheme=scheme)
     assert ref.ok
     for block in (8, 16):
         _same(ref, simulate_ensemble(P, u0, t_end=100 * h, step=h, record_every=5, flow=flow, seed=9, batched=True,
-                                     block_size=block))
+                                     block_size=block, scheme=scheme))
 
 
 def test_batched_stops_and_initially_stopped_realisations(problem):
@@ -59,6 +61,8 @@ def test_batched_stops_and_initially_stopped_realisations(problem):
     a = simulate_ensemble(P, u0, batched=False, **kw)
     b = simulate_ensemble(P, u0, batched=True, block_size=8, **kw)
     _same(a, b)
+    _same(simulate_ensemble(P, u0, batched=False, scheme="exp_heun", **kw),
+          simulate_ensemble(P, u0, batched=True, block_size=8, scheme="exp_heun", **kw))
     codes = a.status[:, 0]
     assert codes[3] == LEFT_SMALL_DEFORMATION and a.status[3, 1] == 7 and np.all(np.isnan(a.u[3]))
     assert np.any(codes == LEFT_SMALL_DEFORMATION) and np.any(codes == OK), codes
