@@ -1,6 +1,6 @@
 """Command line of the code generator: ``python -m codegen --q-max N [...]`` (stage: codegen).
 
-Derives the model of a truncation key, emits its kernel module (data only) into the cache
+Derives the model of a truncation key, emits its kernel (a JSON data file) into the cache
 directory ($HARMONICVESICLE_CACHE, default ~/.cache/harmonicvesicle) or --out
 DIR, and prints the path and the cost. ``harmonicvesicle codegen ...`` should
 forward to :func:`main`.

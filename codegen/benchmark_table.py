@@ -1,4 +1,4 @@
-"""Benchmark of the code generator: markdown table of derivation, size, compile, import and run times.
+"""Benchmark of the code generator: markdown table of derivation, size, load, compile and run times.
 
 Stage: codegen tooling. Each measurement runs in a fresh Python process, so
 that in-process caches (lru_cache, imported modules) do not hide costs; the
@@ -6,6 +6,8 @@ on-disk Gaunt cache is disabled for the derivation timing by pointing
 HARMONICVESICLE_CACHE at an empty directory, and numba's cache by pointing
 NUMBA_CACHE_DIR at one ("compile" is then the first call of the
 harmonicvesicle.spectral functions the kernel uses, the same for every kernel).
+"load" is ``load_kernel`` alone: reading, hashing and checking the JSON file and
+building the arrays (the kernel is data: nothing is imported or compiled per kernel).
 
     python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--energy-order 3|4]
 """
@@ -40,7 +42,9 @@ t0 = time.perf_counter()
 import numpy as np
 from codegen.runtime_loader import load_kernel
 from harmonicvesicle import spectral
+tl = time.perf_counter()
 k = load_kernel({path!r})
+tl = time.perf_counter() - tl
 u = 0.01 * np.cos(np.arange(len(k.modes)))
 k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0); k.tension(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 k.area(u); k.area_gradient(u); k.energy(u); k.noise_amplitudes(1.0, 1.0, 1.0, 1.0)
@@ -56,7 +60,7 @@ t3 = time.perf_counter()
 for _ in range(n):
     k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 t4 = time.perf_counter()
-print(json.dumps(dict(first=t1 - t0, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n)))
+print(json.dumps(dict(first=t1 - t0, load=tl, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n)))
 """
 
 
@@ -74,22 +78,23 @@ def measure(q: int, energy_order: int = 3) -> dict:
                    NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
         d = _py(_DERIVE.format(q=q, out=os.path.join(tmp, "k"), order=energy_order), env)
         compile_run = _py(_RUN.format(path=d["path"]), env)     # compiles and writes the numba cache
-        cached = _py(_RUN.format(path=d["path"]), env)          # imports from the caches
+        cached = _py(_RUN.format(path=d["path"]), env)          # numba code from its cache
         return dict(q_max=q, energy_order=energy_order, modes=d["n"], cubic=d["nc"], quartic=d["nq"],
                     derive=d["derive"] + d["emit"], size=d["size"],
-                    first_call_cold=compile_run["first"], import_cached=cached["first"], drift=cached["drift"],
+                    first_call_cold=compile_run["first"], first_call_cached=cached["first"], load=cached["load"],
+                    drift=cached["drift"],
                     kernel_drift=cached["kernel_drift"])
 
 
 def table(rows) -> str:
-    out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | file (kB) | "
-           "first call, empty numba cache (s) | import + first call, cached (s) | spectral.drift (us) | "
-           "Kernel.drift (us) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|"]
+    out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | JSON file (kB) | "
+           "load_kernel (s) | first call, empty numba cache (s) | imports + load + first call, cached (s) | "
+           "spectral.drift (us) | Kernel.drift (us) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['q_max']} | {r['energy_order']} | {r['modes']} | {r['cubic']} | {r['quartic']} | "
-                   f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['first_call_cold']:.1f} | "
-                   f"{r['import_cached']:.2f} | {r['drift'] * 1e6:.1f} | {r['kernel_drift'] * 1e6:.1f} |")
+                   f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['load']:.3f} | {r['first_call_cold']:.1f} | "
+                   f"{r['first_call_cached']:.2f} | {r['drift'] * 1e6:.1f} | {r['kernel_drift'] * 1e6:.1f} |")
     return "\n".join(out)
 
 

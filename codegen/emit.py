@@ -1,38 +1,57 @@
-"""Emission of a kernel module for a truncation key (stage: codegen -> kernel).
+"""Emission of a kernel for a truncation key (stage: codegen -> kernel).
 
-The emitted file is a build artefact holding the model's *data* only (mode
-table, sparse coefficient tables, mobility(lambda), strain coefficient(lambda),
-the constants of the area and energy series); it imports numpy alone. The
+The emitted file is a build artefact holding the model's *data* only, as JSON
+(format :data:`KERNEL_FORMAT`): the mode table, the sparse coefficient tables,
+the mobility per degree and the strain coefficient as exact rational functions
+of the viscosity contrast lambda, and the constants of the area and energy
+series. Loading it (``runtime_loader``) parses JSON, which cannot run code; the
 dynamics that use the data (gradients, functionals, tension, drift) exist once,
-in :mod:`harmonicvesicle.spectral`, shared by ``runtime_loader.Kernel`` and
-the integrators.
+in :mod:`harmonicvesicle.spectral`.
+
+Layout (one JSON object; top-level keys in this order, body keys sorted)::
+
+    format          "harmonicvesicle.kernel/1"
+    generated_by    how to regenerate it (python -m codegen ...)
+    inputs          the truncation key, codegen_version and source_sha256 (keys.TruncationKey.as_dict)
+    input_sha256    sha256 of the canonical JSON of inputs (sorted keys, no spaces)
+    codegen_version, source_sha256   (repeated from inputs)
+    body_sha256     sha256 of the canonical JSON of body (sorted keys, separators "," ":")
+    body            q_max, energy_order, n_modes, n_cubic, n_quartic, area_constant, energy_constant,
+                    modes [[l, m]], quad [[F, A]], cubic_index [[i, j, k]], cubic_coef [[F, A]],
+                    rot_index [[i, j]], rot_coef [c], strain_index [i], strain_value [v],
+                    (energy order 4) quartic_index [[i, j, k, l]], quartic_coef [[F, A]],
+                    mobility [{"l", "numerator", "denominator"}] per degree,
+                    strain_coefficient {"numerator", "denominator"}
+
+Floats are the correctly rounded doubles of the exact surds, written with ``repr`` (json's
+float format), so they round-trip exactly. A rational function of lambda is
+``numerator(lambda)/denominator(lambda)``, each polynomial given by its exact coefficients of
+lambda^0, lambda^1, ... as strings ``"p/q"`` (lowest terms, q > 0).
 
 The file is never edited and is named by the sha256 of its inputs (the
 truncation key, the codegen version and the digest of the derivation sources,
-:func:`codegen.keys.source_digest`), with a header recording the inputs, their
-hash, the codegen version, the source digest and the sha256 of the body
-(checked by ``runtime_loader``). Output is byte-identical for identical inputs
-(no timestamps, sorted tables, floats printed with ``repr`` of the correctly
-rounded value of the exact surd).
+:func:`codegen.keys.source_digest`), extension ``.json``. Output is
+byte-identical for identical inputs (no timestamps, sorted tables, fixed
+layout: one table row per line) and written atomically (temp file + fsync +
+os.replace); an existing file at the path that differs from the rendering (a
+corrupted or tampered one) is replaced.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
+from fractions import Fraction
 
 import sympy as sp
 
 from . import CODEGEN_VERSION
 from .hydro import viscosity_contrast
-from .keys import TruncationError, TruncationKey
+from .keys import KERNEL_FORMAT, TruncationError, TruncationKey, canonical_sha256
 from .model import SpectralModel, build_model
 
-__all__ = ["BODY_MARKER", "render", "emit", "default_cache_dir"]
-
-BODY_MARKER = "# ---- body (hashed) ----\n"
+__all__ = ["KERNEL_FORMAT", "render", "document", "emit", "default_cache_dir"]
 
 
 def default_cache_dir() -> str:
@@ -40,116 +59,104 @@ def default_cache_dir() -> str:
                                                                    "harmonicvesicle")
 
 
-def _rational_code(expr) -> str:
-    lam_code = sp.Symbol("viscosity_contrast")
-    e = sp.factor(expr).subs(viscosity_contrast, lam_code)
-    num, den = sp.fraction(sp.together(e))
-    return f"({sp.pycode(sp.expand(num))}) / ({sp.pycode(sp.expand(den))})"
+def _fraction_text(c) -> str:
+    if not c.is_Rational:
+        raise ValueError(f"coefficient {c} of a rational function of lambda is not rational")
+    f = Fraction(int(c.p), int(c.q))
+    return f"{f.numerator}/{f.denominator}"
 
 
-def _tuple_lines(values, per_line=8):
-    vals = [repr(v) for v in values]
-    lines = []
-    for i in range(0, len(vals), per_line):
-        lines.append("    " + ", ".join(vals[i:i + per_line]) + ",")
-    return "\n".join(lines) if lines else ""
+def _rational_function(expr) -> dict:
+    """{"numerator": [...], "denominator": [...]}: exact coefficients of lambda^0, lambda^1, ... ("p/q")."""
+    num, den = sp.fraction(sp.cancel(sp.together(sp.sympify(expr))))
+    out = {}
+    for name, poly in (("numerator", num), ("denominator", den)):
+        p = sp.Poly(sp.expand(poly), viscosity_contrast)
+        if p.free_symbols - {viscosity_contrast}:
+            raise ValueError(f"{expr} depends on symbols other than lambda")
+        out[name] = [_fraction_text(c) for c in reversed(p.all_coeffs())]
+    if all(c.startswith("0/") for c in out["denominator"]):
+        raise ValueError(f"{expr} has a zero denominator")
+    return out
+
+
+def document(model: SpectralModel) -> dict:
+    """The kernel's content as a JSON-able dict (header fields and body)."""
+    key = model.key
+    q4 = key.energy_order == 4
+    body = {
+        "q_max": key.q_max,
+        "energy_order": key.energy_order,
+        "n_modes": len(model.modes),
+        "n_cubic": len(model.cubic),
+        "n_quartic": len(model.quartic),
+        "area_constant": float(model.area_constant),        # A/r0^2 of the sphere
+        "energy_constant": float(model.energy_constant),    # F/kappa of the sphere
+        "modes": [[m.l, m.m] for m in model.modes],
+        "quad": [[float(e), float(a)] for e, a in zip(model.energy_quadratic, model.area_quadratic)],
+        "cubic_index": [[i, j, k] for (i, j, k, _, _) in model.cubic],
+        "cubic_coef": [[ce.to_float(), ca.to_float()] for (_, _, _, ce, ca) in model.cubic],
+        "rot_index": [[i, j] for (i, j, _) in model.rotation],
+        "rot_coef": [float(c) for (_, _, c) in model.rotation],
+        "strain_index": sorted(model.strain),
+        "strain_value": [model.strain[i].to_float() for i in sorted(model.strain)],
+        "mobility": [dict(l=l, **_rational_function(model.mobility_by_degree[l])) for l in model.degrees],
+        "strain_coefficient": _rational_function(model.strain_coef),
+    }
+    if q4:
+        body["quartic_index"] = [[i, j, k, l] for (i, j, k, l, _, _) in model.quartic]
+        body["quartic_coef"] = [[ce.to_float(), ca.to_float()] for (_, _, _, _, ce, ca) in model.quartic]
+    inputs = key.as_dict()
+    return {
+        "format": KERNEL_FORMAT,
+        "generated_by": key.generated_by(),
+        "inputs": inputs,
+        "input_sha256": canonical_sha256(inputs),
+        "codegen_version": CODEGEN_VERSION,
+        "source_sha256": inputs["source_sha256"],
+        "body_sha256": canonical_sha256(body),
+        "body": body,
+    }
+
+
+def _dumps(value) -> str:
+    return json.dumps(value, ensure_ascii=True, allow_nan=False, sort_keys=True, separators=(", ", ": "))
+
+
+def _value_text(value, indent: str) -> str:
+    """A body value: a table is written one row (or eight scalars) per line."""
+    if isinstance(value, list) and value:
+        if isinstance(value[0], (list, dict)):
+            rows = [indent + " " + _dumps(r) for r in value]
+        else:
+            rows = [indent + " " + ", ".join(_dumps(v) for v in value[i:i + 8]) for i in range(0, len(value), 8)]
+        return "[\n" + ",\n".join(rows) + "\n" + indent + "]"
+    return _dumps(value)
 
 
 def render(model: SpectralModel) -> str:
-    """Source text of the module (header + body): the model's data, no dynamics.
-
-    The body defines ``mode_table()``, ``tables()``, ``mobility(viscosity_contrast)``,
-    ``strain_coefficient(viscosity_contrast)`` and the constants of the area and energy series; the
-    drift, tension, gradients and functionals that use them are :mod:`harmonicvesicle.spectral`'s
-    (one runtime implementation for the loader and the integrators).
-    """
-    key = model.key
-    q4 = key.energy_order == 4
-    n = len(model.modes)
-    ls = [m.l for m in model.modes]
-    ms = [m.m for m in model.modes]
-    eq = [float(c) for c in model.energy_quadratic]
-    aq = [float(c) for c in model.area_quadratic]
-    cidx = [x for (i, j, k, _, _) in model.cubic for x in (i, j, k)]
-    ce = [c.to_float() for (_, _, _, c, _) in model.cubic]
-    ca = [c.to_float() for (_, _, _, _, c) in model.cubic]
-    ridx = [x for (i, j, _) in model.rotation for x in (i, j)]
-    rc = [float(c) for (_, _, c) in model.rotation]
-    sidx = sorted(model.strain)
-    sval = [model.strain[i].to_float() for i in sidx]
-    degrees = model.degrees
-    first = {l: ls.index(l) for l in degrees}
-    count = {l: ls.count(l) for l in degrees}
-    mob_code = {l: _rational_code(model.mobility_by_degree[l]) for l in degrees}
-    strain_code = _rational_code(model.strain_coef)
-    needs_math = any("math." in c for c in [strain_code, *mob_code.values()])
-    B = []
-    w = B.append
-    w(("import math\n" if needs_math else "") + "import numpy as np\n\n")
-    w(f"N_MODES = {n}\nN_CUBIC = {len(model.cubic)}\nN_QUARTIC = {len(model.quartic)}\n"
-      f"ENERGY_ORDER = {key.energy_order}\nQ_MAX = {key.q_max}\n"
-      f"AREA_CONSTANT = {float(model.area_constant)!r}  # A/r0^2 of the sphere\n"
-      f"ENERGY_CONSTANT = {float(model.energy_constant)!r}  # F/kappa of the sphere\n\n\n")
-    w("def mode_table():\n    \"\"\"(l, m) of every real mode, in state-vector order.\"\"\"\n")
-    w("    return np.array((\n" + _tuple_lines([v for p in zip(ls, ms) for v in p], 16) +
-      "\n    ), dtype=np.int64).reshape(-1, 2)\n\n\n")
-    w("def tables():\n    \"\"\"Coefficient tables of the model (the arguments of harmonicvesicle.spectral's functions):\n\n"
-      "    (quad (n,2): coefficient of u_i^2 in F/kappa and A/r0^2; cubic_index (nc,3) i<=j<=k;\n"
-      "     cubic_coef (nc,2): coefficient of u_i u_j u_k in F/kappa and A/r0^2;\n"
-      "     rot_index (nr,2), rot_coef (nr,): (R u)_i += c u_j; strain_index, strain_value: int Y_i x.E.x / s"
-      + (";\n     quartic_index (nq,4) i<=j<=k<=l; quartic_coef (nq,2): coefficient of u_i u_j u_k u_l in F/kappa and A/r0^2"
-         if q4 else "") + ")\n    \"\"\"\n")
-    w("    quad = np.array((\n" + _tuple_lines([v for p in zip(eq, aq) for v in p]) +
-      "\n    ), dtype=np.float64).reshape(-1, 2)\n")
-    w("    cubic_index = np.array((\n" + _tuple_lines(cidx, 24) + "\n    ), dtype=np.int64).reshape(-1, 3)\n")
-    w("    cubic_coef = np.array((\n" + _tuple_lines([v for p in zip(ce, ca) for v in p]) +
-      "\n    ), dtype=np.float64).reshape(-1, 2)\n")
-    w("    rot_index = np.array((\n" + _tuple_lines(ridx, 24) + "\n    ), dtype=np.int64).reshape(-1, 2)\n")
-    w("    rot_coef = np.array((\n" + _tuple_lines(rc, 12) + "\n    ), dtype=np.float64)\n")
-    w("    strain_index = np.array((\n" + _tuple_lines(sidx, 24) + "\n    ), dtype=np.int64)\n")
-    w("    strain_value = np.array((\n" + _tuple_lines(sval) + "\n    ), dtype=np.float64)\n")
-    if q4:
-        qidx = [x for (i, j, k, l, _, _) in model.quartic for x in (i, j, k, l)]
-        qe = [c.to_float() for (_, _, _, _, c, _) in model.quartic]
-        qar = [c.to_float() for (_, _, _, _, _, c) in model.quartic]
-        w("    quartic_index = np.array((\n" + _tuple_lines(qidx, 24) + "\n    ), dtype=np.int64).reshape(-1, 4)\n")
-        w("    quartic_coef = np.array((\n" + _tuple_lines([v for p in zip(qe, qar) for v in p]) +
-          "\n    ), dtype=np.float64).reshape(-1, 2)\n")
-    qa = ", quartic_index, quartic_coef" if q4 else ""
-    w(f"    return quad, cubic_index, cubic_coef, rot_index, rot_coef, strain_index, strain_value{qa}\n\n\n")
-    w("def mobility(viscosity_contrast):\n"
-      "    \"\"\"Gamma_l(lambda) per mode, in state-vector order (derived from Lamb's solution).\"\"\"\n"
-      f"    out = np.empty({n})\n")
-    for l in degrees:
-        w(f"    out[{first[l]}:{first[l] + count[l]}] = {mob_code[l]}  # l = {l}\n")
-    w("    return out\n\n\n")
-    w("def strain_coefficient(viscosity_contrast):\n"
-      "    \"\"\"c(lambda) in du_2m/dt = c s e_2m.\"\"\"\n"
-      f"    return {strain_code}\n")
-    body = "".join(B)
-    inputs = key.canonical_json()
-    digest = json.loads(inputs)["source_sha256"]
-    header = (
-        "# Generated by harmonicvesicle codegen. Do not edit: regenerate with\n"
-        f"#   python -m codegen --q-max {key.q_max}{'' if key.odd else ' --no-odd'}"
-        f"{' --symmetric-only' if key.symmetric_only else ''} --hydrodynamics {key.hydrodynamics}"
-        f" --energy-order {key.energy_order}\n"
-        f"# inputs: {inputs}\n"
-        f"# input_sha256: {hashlib.sha256(inputs.encode()).hexdigest()}\n"
-        f"# codegen_version: {CODEGEN_VERSION}\n"
-        f"# source_sha256: {digest}\n"
-        f"# body_sha256: {hashlib.sha256(body.encode()).hexdigest()}\n"
-        f"\"\"\"Spectral vesicle kernel data: q_max = {key.q_max}, {n} real modes, {len(model.cubic)} cubic couplings"
-        + (f", {len(model.quartic)} quartic couplings (energy order 4)" if q4 else "") +
-        ".\n\nThe drift and functionals are harmonicvesicle.spectral's; codegen.runtime_loader binds them.\n\"\"\"\n"
-        f"INPUTS_JSON = {inputs!r}\nINPUT_SHA256 = {hashlib.sha256(inputs.encode()).hexdigest()!r}\n"
-        f"CODEGEN_VERSION = {CODEGEN_VERSION!r}\nSOURCE_SHA256 = {digest!r}\n"
-    )
-    return header + BODY_MARKER + body
+    """Text of the kernel file (JSON, fixed layout, newline-terminated)."""
+    doc = document(model)
+    lines = []
+    for name, value in doc.items():
+        if name == "body":
+            items = [f'  {_dumps(k)}: {_value_text(v, "  ")}' for k, v in sorted(value.items())]
+            lines.append(f'{_dumps(name)}: {{\n' + ",\n".join(items) + "\n }")
+        else:
+            lines.append(f"{_dumps(name)}: {_dumps(value)}")
+    text = "{\n " + ",\n ".join(lines) + "\n}\n"
+    if canonical_sha256(json.loads(text)["body"]) != doc["body_sha256"]:     # the layout is only whitespace
+        raise AssertionError("rendered kernel does not parse back to its body")
+    return text
 
 
 def emit(key: TruncationKey, out_dir: str | None = None) -> str:
-    """Derive, render and write the module atomically; returns its path (reuses an identical file)."""
+    """Derive, render and write the kernel atomically; returns its path.
+
+    An existing file byte-identical to the rendering is reused; any other file at the path (corrupted,
+    tampered, not a kernel at all) is replaced, so ``harmonicvesicle.run.kernel_for`` can regenerate a
+    cached kernel that failed verification by calling this.
+    """
     key.validate()
     out_dir = out_dir or default_cache_dir()
     try:
@@ -158,16 +165,18 @@ def emit(key: TruncationKey, out_dir: str | None = None) -> str:
         raise TruncationError("--out", out_dir, "a writable directory", str(exc)) from None
     if not os.access(out_dir, os.W_OK):
         raise TruncationError("--out", out_dir, "a writable directory")
-    text = render(build_model(key))
+    data = render(build_model(key)).encode("ascii")
     path = os.path.join(out_dir, key.file_name())
-    if os.path.exists(path):
-        with open(path, encoding="utf-8") as fh:
-            if fh.read() == text:
-                return path
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".py", dir=out_dir)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+        with open(path, "rb") as fh:
+            if fh.read(len(data) + 1) == data:
+                return path
+    except OSError:
+        pass
+    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".json", dir=out_dir)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)

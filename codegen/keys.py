@@ -20,7 +20,21 @@ from dataclasses import asdict, dataclass
 from . import CODEGEN_VERSION
 
 __all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS", "DERIVATION_SOURCES",
-           "source_digest"]
+           "KERNEL_FORMAT", "KERNEL_SUFFIX", "canonical_json", "canonical_sha256", "source_digest"]
+
+# format tag and file extension of an emitted kernel (JSON data; see codegen/emit.py for the layout)
+KERNEL_FORMAT = "harmonicvesicle.kernel/1"
+KERNEL_SUFFIX = ".json"
+
+
+def canonical_json(obj) -> str:
+    """The canonical JSON text of a JSON value: sorted keys, no spaces, ASCII, no NaN/infinity
+    (floats as ``repr``, so a parsed file re-serialises to the same text whatever its layout)."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+
+
+def canonical_sha256(obj) -> str:
+    return hashlib.sha256(canonical_json(obj).encode("ascii")).hexdigest()
 
 # Every codegen module whose content influences the emitted text: ``emit`` and everything it imports
 # from codegen, transitively (tests/test_kernel_cache.py checks the closure with ``ast``). Fixed order.
@@ -93,12 +107,22 @@ class TruncationKey:
         return d
 
     def canonical_json(self) -> str:
-        return json.dumps(self.as_dict(), sort_keys=True, separators=(",", ":"))
+        return canonical_json(self.as_dict())
 
     def sha256(self) -> str:
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()
 
+    def cli_flags(self) -> str:
+        """The ``python -m codegen`` options that emit this key's kernel."""
+        return (f"--q-max {self.q_max}{'' if self.odd else ' --no-odd'}"
+                f"{' --symmetric-only' if self.symmetric_only else ''} --hydrodynamics {self.hydrodynamics}"
+                f" --energy-order {self.energy_order}")
+
+    def generated_by(self) -> str:
+        """The ``generated_by`` line of the kernel file."""
+        return f"harmonicvesicle codegen (data only; do not edit: regenerate with python -m codegen {self.cli_flags()})"
+
     def file_name(self) -> str:
         return (f"hvkernel_q{self.q_max}_{'odd' if self.odd else 'even'}_"
                 f"{'sym' if self.symmetric_only else 'all'}_{self.hydrodynamics}_e{self.energy_order}_"
-                f"{self.sha256()[:16]}.py")
+                f"{self.sha256()[:16]}{KERNEL_SUFFIX}")

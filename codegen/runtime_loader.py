@@ -2,45 +2,68 @@
 
 Imports only the standard library and numpy; the kernel's methods call the
 compiled functions of :mod:`harmonicvesicle.spectral` (numba), the one runtime
-implementation of the drift. A kernel file is accepted only if
+implementation of the drift.
 
-* its header parses and the recorded inputs hash to the recorded input_sha256,
-* the body hashes to the recorded body_sha256 (corruption, hand edits),
+A kernel file is JSON data (layout: :mod:`codegen.emit`). It is *parsed*, never
+imported or executed: nothing in it can run code (no Python source, no pickle,
+no ``eval`` of its strings; rational functions are evaluated from their
+coefficients). A file is accepted only if
+
+* it is UTF-8 JSON (no NaN/infinity, no repeated keys) with exactly the expected fields and
+  ``format`` :data:`codegen.keys.KERNEL_FORMAT`,
+* the recorded inputs hash to the recorded input_sha256 and the body (canonical JSON) to the
+  recorded body_sha256 (corruption, hand edits),
 * its codegen_version equals this package's and its source_sha256 equals the
   digest of this checkout's derivation sources (:func:`codegen.keys.source_digest`):
   stale files from an older or edited derivation are refused,
 * its name carries its input hash,
-* and, when a key is requested, its inputs equal the key's.
+* when a key is requested, its inputs equal the key's,
+* and every table is well formed: shapes and counts consistent, indices integers in range and
+  sorted (i <= j <= k ...; the compiled loops do not check bounds, so this is what keeps a
+  file from making them read or write outside the state), floats finite, rational
+  coefficients ``"p/q"`` in lowest terms, one mobility per degree of the mode table.
 
-Otherwise :class:`KernelError` is raised, naming the file and the reason; the
-fix is to regenerate with ``python -m codegen ...``.
+Otherwise :class:`KernelError` is raised, naming the file and the reason;
+``harmonicvesicle.run.kernel_for`` then regenerates the file (``codegen.emit.emit``
+overwrites it), or by hand ``python -m codegen ...``.
 
 The hashes are carried by the file itself: they detect corruption and stale
-files, not a deliberate rewrite (importing the file runs it, so the cache
-directory must be trusted, like any directory on ``sys.path``).
+files, not a deliberate rewrite with fresh hashes (such a file can give wrong
+numbers, but it cannot run code or index outside the tables); the cache
+directory should still be writable only by trusted users.
 """
 
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import json
+import math
 import os
-import sys
+import re
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
 from . import CODEGEN_VERSION
-from .keys import TruncationKey, source_digest
+from .keys import KERNEL_FORMAT, TruncationKey, canonical_json, canonical_sha256, source_digest
 
-__all__ = ["KernelError", "Kernel", "verify_kernel_file", "load_kernel", "find_kernel", "kernel_path"]
+__all__ = ["KernelError", "Kernel", "KernelData", "RationalFunction", "verify_kernel_file", "read_kernel_file",
+           "load_kernel", "find_kernel", "kernel_path"]
 
-BODY_MARKER = "# ---- body (hashed) ----\n"
+HEADER_FIELDS = ("format", "generated_by", "inputs", "input_sha256", "codegen_version", "source_sha256",
+                 "body_sha256", "body")
+BODY_FIELDS = ("q_max", "energy_order", "n_modes", "n_cubic", "n_quartic", "area_constant", "energy_constant",
+               "modes", "quad", "cubic_index", "cubic_coef", "rot_index", "rot_coef", "strain_index",
+               "strain_value", "mobility", "strain_coefficient")
+QUARTIC_FIELDS = ("quartic_index", "quartic_coef")
+
+_LITERALS = re.compile(r"true|false|null")
+_FRACTION = re.compile(r"-?(0|[1-9][0-9]{0,99})/[1-9][0-9]{0,99}\Z")
 
 
 class KernelError(RuntimeError):
-    """An emitted kernel is missing, stale or corrupted."""
+    """An emitted kernel is missing, stale, corrupted or malformed."""
 
 
 def _default_cache_dir() -> str:
@@ -48,55 +71,346 @@ def _default_cache_dir() -> str:
                                                                    "harmonicvesicle")
 
 
-def verify_kernel_file(path: str) -> dict:
-    """Check a kernel file's header against its content; returns the recorded inputs."""
+# ------------------------------------------------------------------ rational functions of lambda
+class RationalFunction:
+    """numerator(lambda)/denominator(lambda) with exact rational coefficients (of lambda^0, lambda^1, ...).
+
+    Evaluated exactly (Horner's rule in Fractions at the exact value of the float argument) and rounded
+    once, so the result is the correctly rounded value of the rational function at that float.
+    """
+
+    __slots__ = ("numerator", "denominator")
+
+    def __init__(self, numerator, denominator):
+        self.numerator = tuple(Fraction(c) for c in numerator)
+        self.denominator = tuple(Fraction(c) for c in denominator)
+
+    @staticmethod
+    def _horner(coefs, x):
+        acc = 0 * x
+        for c in reversed(coefs):
+            acc = acc * x + c
+        return acc
+
+    def _scalar(self, lam) -> float:
+        lam = float(lam)
+        if not math.isfinite(lam):          # no exact value: evaluate in floats (gives inf/nan as it may)
+            num = self._horner([float(c) for c in self.numerator], lam)
+            den = self._horner([float(c) for c in self.denominator], lam)
+            return num / den if den else math.copysign(math.inf, num) if num else math.nan
+        x = Fraction(lam)
+        num, den = self._horner(self.numerator, x), self._horner(self.denominator, x)
+        if den == 0:
+            raise ZeroDivisionError(f"denominator of {self} vanishes at lambda = {lam!r}")
+        return float(num / den)
+
+    def __call__(self, lam):
+        if np.ndim(lam) == 0:
+            return self._scalar(lam)
+        a = np.asarray(lam, dtype=np.float64)
+        return np.array([self._scalar(v) for v in a.ravel()]).reshape(a.shape)
+
+    def __repr__(self):
+        def poly(cs):
+            return " + ".join(f"({c})*lambda^{p}" if p else f"({c})" for p, c in enumerate(cs) if c) or "0"
+        return f"RationalFunction([{poly(self.numerator)}] / [{poly(self.denominator)}])"
+
+
+# ------------------------------------------------------------------ parsing and verification
+def _reject_constant(name):
+    raise ValueError(f"{name} is not allowed")
+
+
+def _finite_float(text):
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is not a finite double")
+    return value
+
+
+def _pairs_without_repeats(pairs):
+    d = {}
+    for k, v in pairs:
+        if k in d:
+            raise ValueError(f"repeated key {k!r}")
+        d[k] = v
+    return d
+
+
+def _parse(path: str) -> dict:
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
+        with open(path, "rb") as fh:
+            data = fh.read()
     except OSError as exc:
         raise KernelError(f"{path}: cannot read kernel ({exc})") from None
-    head, sep, body = text.partition(BODY_MARKER)
-    if not sep:
-        raise KernelError(f"{path}: not a harmonicvesicle kernel (no body marker)")
-    fields = {}
-    for line in head.splitlines():
-        if line.startswith("# ") and ": " in line:
-            k, v = line[2:].split(": ", 1)
-            fields[k.strip()] = v.strip()
-    for need in ("inputs", "input_sha256", "codegen_version", "source_sha256", "body_sha256"):
-        if need not in fields:
-            raise KernelError(f"{path}: header lacks {need!r} (corrupted)")
-    if hashlib.sha256(body.encode()).hexdigest() != fields["body_sha256"]:
-        raise KernelError(f"{path}: body does not match body_sha256 (corrupted or edited); regenerate it")
-    if hashlib.sha256(fields["inputs"].encode()).hexdigest() != fields["input_sha256"]:
+    try:
+        doc = json.loads(data.decode("utf-8"), parse_constant=_reject_constant, parse_float=_finite_float,
+                         object_pairs_hook=_pairs_without_repeats)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise KernelError(f"{path}: not a harmonicvesicle kernel (not valid JSON: {exc}); regenerate it") from None
+    if not isinstance(doc, dict) or doc.get("format") != KERNEL_FORMAT:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise KernelError(f"{path}: not a harmonicvesicle kernel (format {got!r}, expected {KERNEL_FORMAT!r}); "
+                          "regenerate it")
+    if set(doc) != set(HEADER_FIELDS):
+        missing, extra = sorted(set(HEADER_FIELDS) - set(doc)), sorted(set(doc) - set(HEADER_FIELDS))
+        raise KernelError(f"{path}: kernel header fields wrong (missing {missing}, unexpected {extra}; corrupted)")
+    return doc
+
+
+def _verify_header(path: str, doc: dict) -> dict:
+    inputs = doc["inputs"]
+    if not isinstance(inputs, dict) or canonical_sha256(inputs) != doc["input_sha256"]:
         raise KernelError(f"{path}: inputs do not match input_sha256 (corrupted header)")
-    if fields["codegen_version"] != CODEGEN_VERSION:
-        raise KernelError(f"{path}: made by codegen {fields['codegen_version']}, runtime expects "
+    body_text = canonical_json(doc["body"]) if isinstance(doc["body"], dict) else ""
+    if not body_text or hashlib.sha256(body_text.encode("ascii")).hexdigest() != doc["body_sha256"]:
+        raise KernelError(f"{path}: body does not match body_sha256 (corrupted or edited); regenerate it")
+    if _LITERALS.search(body_text):     # the body's only strings are field names and "p/q" coefficients
+        raise KernelError(f"{path}: malformed kernel body (holds true, false or null); regenerate it")
+    if doc["codegen_version"] != CODEGEN_VERSION:
+        raise KernelError(f"{path}: made by codegen {doc['codegen_version']!r}, runtime expects "
                           f"{CODEGEN_VERSION} (stale); regenerate it")
     current = source_digest()
-    if fields["source_sha256"] != current:
-        raise KernelError(f"{path}: made from derivation sources {fields['source_sha256'][:16]}, this checkout's "
+    if doc["source_sha256"] != current:
+        raise KernelError(f"{path}: made from derivation sources {str(doc['source_sha256'])[:16]}, this checkout's "
                           f"are {current[:16]} (stale: codegen changed); regenerate it")
-    inputs = json.loads(fields["inputs"])
-    if inputs.get("codegen_version") != fields["codegen_version"]:
+    if inputs.get("codegen_version") != doc["codegen_version"]:
         raise KernelError(f"{path}: inconsistent codegen versions in header (corrupted)")
-    if inputs.get("source_sha256") != fields["source_sha256"]:
+    if inputs.get("source_sha256") != doc["source_sha256"]:
         raise KernelError(f"{path}: inconsistent source digests in header (corrupted)")
-    if fields["input_sha256"][:16] not in os.path.basename(path):
+    if not isinstance(doc["input_sha256"], str) or len(doc["input_sha256"]) != 64 \
+            or doc["input_sha256"][:16] not in os.path.basename(path):
         raise KernelError(f"{path}: file name does not carry its input hash (renamed or stale)")
+    try:
+        key = TruncationKey(**{k: v for k, v in inputs.items() if k not in ("codegen_version", "source_sha256")})
+        key.validate()
+        if json.loads(key.canonical_json()) != inputs:
+            raise ValueError("inputs are not a truncation key's")
+    except (TypeError, ValueError) as exc:
+        raise KernelError(f"{path}: inputs are not a valid truncation key ({exc}; corrupted)") from None
+    if doc["generated_by"] != key.generated_by():
+        raise KernelError(f"{path}: generated_by does not match the inputs (corrupted or edited)")
     return inputs
+
+
+def _int(value, what):
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{what} = {value!r} is not an integer")
+    return value
+
+
+def _float(value, what):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{what} = {value!r} is not a finite number")
+    return float(value)
+
+
+def _array(value, what, kind, width, rows):
+    """A table as a C-contiguous array of ``rows`` rows (of ``width`` columns; 0: a flat list)."""
+    if not isinstance(value, list) or len(value) != rows:
+        raise ValueError(f"{what} has {len(value) if isinstance(value, list) else 'no'} rows, expected {rows}")
+    shape = (rows, width) if width else (rows,)
+    if rows == 0:
+        return np.zeros(shape, dtype=np.int64 if kind == "i" else np.float64)
+    try:
+        a = np.array(value)
+    except (ValueError, OverflowError) as exc:
+        raise ValueError(f"{what} is not a {shape} table ({exc})") from None
+    if a.shape != shape:
+        raise ValueError(f"{what} has shape {a.shape}, expected {shape}")
+    if kind == "i":
+        if a.dtype.kind != "i":
+            raise ValueError(f"{what} holds non-integers ({a.dtype})")
+        return np.ascontiguousarray(a, dtype=np.int64)
+    if a.dtype.kind not in "if":
+        raise ValueError(f"{what} holds non-numbers ({a.dtype})")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} holds a non-finite value")
+    return a
+
+
+def _index_table(value, what, width, rows, n):
+    a = _array(value, what, "i", width, rows)
+    if a.size and (a.min() < 0 or a.max() >= n):
+        raise ValueError(f"{what} has an index outside 0..{n - 1}")
+    return a
+
+
+def _strictly_increasing_rows(a, what, sorted_within=True):
+    """Rows sorted within (i <= j <= ...) and strictly increasing lexicographically (no repeats)."""
+    if a.shape[0] == 0:
+        return
+    m = a.reshape(a.shape[0], -1)
+    if sorted_within and m.shape[1] > 1 and np.any(m[:, 1:] < m[:, :-1]):
+        raise ValueError(f"{what} has a row that is not sorted (i <= j <= ...)")
+    d = m[1:] - m[:-1]
+    first = np.argmax(d != 0, axis=1)
+    lead = d[np.arange(d.shape[0]), first]
+    if np.any(lead <= 0):
+        raise ValueError(f"{what} rows are not strictly increasing (unsorted or repeated)")
+
+
+def _rational(value, what) -> RationalFunction:
+    if not isinstance(value, dict) or set(value) - {"l"} != {"numerator", "denominator"}:
+        raise ValueError(f"{what} is not {{numerator, denominator}}")
+    parts = []
+    for name in ("numerator", "denominator"):
+        coefs = value[name]
+        if not isinstance(coefs, list) or not 1 <= len(coefs) <= 64:
+            raise ValueError(f"{what}.{name} is not a list of 1 to 64 coefficients")
+        out = []
+        for c in coefs:
+            if not isinstance(c, str) or not _FRACTION.match(c):
+                raise ValueError(f"{what}.{name} coefficient {c!r} is not 'p/q'")
+            p, q = (int(x) for x in c.split("/"))
+            if math.gcd(p, q) != 1:
+                raise ValueError(f"{what}.{name} coefficient {c!r} is not in lowest terms")
+            out.append(Fraction(p, q))
+        parts.append(out)
+    if not any(parts[1]):
+        raise ValueError(f"{what} has a zero denominator")
+    return RationalFunction(*parts)
+
+
+def _check_body(body: dict, inputs: dict) -> dict:
+    """The body's tables as arrays (and its rational functions), or ValueError naming what is wrong."""
+    order = inputs["energy_order"]
+    fields = BODY_FIELDS + (QUARTIC_FIELDS if order == 4 else ())
+    if set(body) != set(fields):
+        raise ValueError(f"fields wrong (missing {sorted(set(fields) - set(body))}, "
+                         f"unexpected {sorted(set(body) - set(fields))})")
+    if _int(body["q_max"], "q_max") != inputs["q_max"] or _int(body["energy_order"], "energy_order") != order:
+        raise ValueError("q_max or energy_order differ from the inputs")
+    n = _int(body["n_modes"], "n_modes")
+    nc = _int(body["n_cubic"], "n_cubic")
+    nq = _int(body["n_quartic"], "n_quartic")
+    if n < 1 or nc < 0 or nq < 0 or (order == 3 and nq != 0):
+        raise ValueError("counts out of range")
+    out = {"area_constant": _float(body["area_constant"], "area_constant"),
+           "energy_constant": _float(body["energy_constant"], "energy_constant")}
+    modes = _array(body["modes"], "modes", "i", 2, n)
+    l, m = modes[:, 0], modes[:, 1]
+    if np.any(l < 2) or np.any(l > inputs["q_max"]) or np.any(np.abs(m) > l):
+        raise ValueError(f"modes has an (l, m) outside 2 <= l <= {inputs['q_max']}, |m| <= l")
+    if len({(int(a), int(b)) for a, b in modes}) != n:
+        raise ValueError("modes has a repeated (l, m)")
+    out["modes"] = modes
+    out["quad"] = _array(body["quad"], "quad", "f", 2, n)
+    out["cubic_index"] = ci = _index_table(body["cubic_index"], "cubic_index", 3, nc, n)
+    _strictly_increasing_rows(ci, "cubic_index")
+    out["cubic_coef"] = _array(body["cubic_coef"], "cubic_coef", "f", 2, nc)
+    rot = body["rot_index"]
+    nr = len(rot) if isinstance(rot, list) else -1
+    out["rot_index"] = ri = _index_table(rot, "rot_index", 2, nr, n)
+    _strictly_increasing_rows(ri, "rot_index", sorted_within=False)
+    out["rot_coef"] = _array(body["rot_coef"], "rot_coef", "f", 0, nr)
+    st = body["strain_index"]
+    ns = len(st) if isinstance(st, list) else -1
+    out["strain_index"] = si = _index_table(st, "strain_index", 0, ns, n)
+    _strictly_increasing_rows(si, "strain_index")
+    out["strain_value"] = _array(body["strain_value"], "strain_value", "f", 0, ns)
+    if order == 4:
+        out["quartic_index"] = qi = _index_table(body["quartic_index"], "quartic_index", 4, nq, n)
+        _strictly_increasing_rows(qi, "quartic_index")
+        out["quartic_coef"] = _array(body["quartic_coef"], "quartic_coef", "f", 2, nq)
+    mob = body["mobility"]
+    if not isinstance(mob, list):
+        raise ValueError("mobility is not a list")
+    degrees = sorted({int(x) for x in l})
+    got = [e.get("l") if isinstance(e, dict) else None for e in mob]
+    if got != degrees or any(type(x) is not int for x in got):
+        raise ValueError(f"mobility is given for degrees {got}, the modes have {degrees}")
+    out["mobility"] = {d: _rational(e, f"mobility[l={d}]") for d, e in zip(degrees, mob)}
+    sc = body["strain_coefficient"]
+    if not isinstance(sc, dict) or "l" in sc:
+        raise ValueError("strain_coefficient is not {numerator, denominator}")
+    out["strain_coefficient"] = _rational(sc, "strain_coefficient")
+    return out
+
+
+def read_kernel_file(path: str) -> tuple[dict, dict]:
+    """Parse and verify a kernel file; returns (inputs, checked body: arrays and rational functions)."""
+    doc = _parse(path)
+    inputs = _verify_header(path, doc)
+    try:
+        body = _check_body(doc["body"], inputs)
+    except ValueError as exc:
+        raise KernelError(f"{path}: malformed kernel body ({exc}); regenerate it") from None
+    return inputs, body
+
+
+def verify_kernel_file(path: str) -> dict:
+    """Check a kernel file (header, hashes, tables); returns the recorded inputs."""
+    return read_kernel_file(path)[0]
+
+
+# ------------------------------------------------------------------ the loaded kernel
+class KernelData:
+    """A verified kernel file's data, with the interface the emitted module used to have.
+
+    ``mode_table()``, ``tables()`` (fresh arrays each call), ``mobility(viscosity_contrast)`` (Gamma_l per
+    mode, in state-vector order), ``strain_coefficient(viscosity_contrast)`` (c in du_2m/dt = c s e_2m), the
+    constants ``AREA_CONSTANT``, ``ENERGY_CONSTANT``, ``N_MODES``, ``N_CUBIC``, ``N_QUARTIC``, ``ENERGY_ORDER``,
+    ``Q_MAX`` and the header values ``INPUTS_JSON``, ``INPUT_SHA256``, ``CODEGEN_VERSION``, ``SOURCE_SHA256``.
+    It is plain data: nothing of it was imported or executed.
+    """
+
+    def __init__(self, inputs: dict, body: dict):
+        self._body = body
+        self._modes = body["modes"]
+        self._degrees = self._modes[:, 0].copy()
+        self._mobility = body["mobility"]
+        self._strain = body["strain_coefficient"]
+        names = ("quad", "cubic_index", "cubic_coef", "rot_index", "rot_coef", "strain_index", "strain_value")
+        self._tables = tuple(body[k] for k in names + (QUARTIC_FIELDS if "quartic_index" in body else ()))
+        self.N_MODES = int(self._modes.shape[0])
+        self.N_CUBIC = int(body["cubic_index"].shape[0])
+        self.N_QUARTIC = int(body["quartic_index"].shape[0]) if "quartic_index" in body else 0
+        self.ENERGY_ORDER = int(inputs["energy_order"])
+        self.Q_MAX = int(inputs["q_max"])
+        self.AREA_CONSTANT = body["area_constant"]
+        self.ENERGY_CONSTANT = body["energy_constant"]
+        self.INPUTS_JSON = canonical_json(inputs)
+        self.INPUT_SHA256 = canonical_sha256(inputs)
+        self.CODEGEN_VERSION = inputs["codegen_version"]
+        self.SOURCE_SHA256 = inputs["source_sha256"]
+
+    def mode_table(self) -> np.ndarray:
+        """(l, m) of every real mode, in state-vector order."""
+        return self._modes.copy()
+
+    def tables(self) -> tuple:
+        """(quad (n,2), cubic_index (nc,3), cubic_coef (nc,2), rot_index (nr,2), rot_coef (nr,), strain_index,
+        strain_value[, quartic_index (nq,4), quartic_coef (nq,2) at energy order 4]), as fresh arrays."""
+        return tuple(t.copy() for t in self._tables)
+
+    def mobility(self, viscosity_contrast) -> np.ndarray:
+        """Gamma_l(lambda) per mode, in state-vector order (derived from Lamb's solution)."""
+        by_degree = {l: f(viscosity_contrast) for l, f in self._mobility.items()}
+        return np.array([by_degree[int(l)] for l in self._degrees], dtype=np.float64)
+
+    def strain_coefficient(self, viscosity_contrast):
+        """c(lambda) in du_2m/dt = c s e_2m."""
+        return self._strain(viscosity_contrast)
+
+    def rational_functions(self) -> dict:
+        """{"mobility": {l: RationalFunction}, "strain_coefficient": RationalFunction} (exact coefficients)."""
+        return {"mobility": dict(self._mobility), "strain_coefficient": self._strain}
 
 
 @dataclass
 class Kernel:
-    """A verified, imported kernel module with its tables bound.
+    """A verified kernel file's data with its tables bound.
 
+    ``module`` is the :class:`KernelData` (named so for the callers of the former emitted module:
+    ``kernel.module.mobility(lam)``, ``kernel.module.strain_coefficient(lam)``, ``kernel.module.tables()``).
     The convenience methods take SI inputs and call :mod:`harmonicvesicle.spectral` (time unit
     t_kappa = eta r0^3/kappa there): ``drift`` returns du/dt in 1/s, ``tension`` sigma r0^2/kappa,
     ``area`` A/r0^2, ``energy`` F/kappa, ``noise_amplitudes`` sqrt(2 kT Gamma_l/(eta r0^3)) in s^-1/2.
     """
 
-    module: object
+    module: KernelData
     path: str
     inputs: dict
 
@@ -117,6 +431,17 @@ class Kernel:
         self.energy_constant = float(self.module.ENERGY_CONSTANT)
         self._by_contrast = {}
 
+    @property
+    def data(self) -> KernelData:
+        return self.module
+
+    def mobility(self, viscosity_contrast) -> np.ndarray:
+        """Gamma_l(lambda) per mode (a fresh array)."""
+        return self._coefficients(viscosity_contrast)[0].copy()
+
+    def strain_coefficient(self, viscosity_contrast) -> float:
+        return self._coefficients(viscosity_contrast)[1]
+
     def _coefficients(self, viscosity_contrast):
         """(Gamma per mode, strain coefficient c) at a viscosity contrast (memoised; do not modify)."""
         lam = float(viscosity_contrast)
@@ -131,7 +456,7 @@ class Kernel:
     def _drift(self, u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius):
         from harmonicvesicle import spectral
 
-        u = np.ascontiguousarray(u, dtype=np.float64)
+        u = self._state(u)
         gamma, c = self._coefficients(viscosity_contrast)
         rate = bending_rigidity / (viscosity * radius ** 3)       # 1/t_kappa in 1/s
         out = np.empty(u.shape[0])
@@ -148,22 +473,26 @@ class Kernel:
         """sigma r0^2/kappa of the deterministic drift."""
         return self._drift(u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius)[1]
 
+    def _state(self, u):
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        if u.shape != (self.modes.shape[0],):
+            raise ValueError(f"u has shape {u.shape}, the kernel has {self.modes.shape[0]} modes")
+        return u
+
     def area(self, u):
         from harmonicvesicle import spectral
 
-        return spectral.functional(np.ascontiguousarray(u, dtype=np.float64), *self.spectral_tables, 1,
-                                   self.area_constant)
+        return spectral.functional(self._state(u), *self.spectral_tables, 1, self.area_constant)
 
     def energy(self, u):
         from harmonicvesicle import spectral
 
-        return spectral.functional(np.ascontiguousarray(u, dtype=np.float64), *self.spectral_tables, 0,
-                                   self.energy_constant)
+        return spectral.functional(self._state(u), *self.spectral_tables, 0, self.energy_constant)
 
     def area_gradient(self, u):
         from harmonicvesicle import spectral
 
-        u = np.ascontiguousarray(u, dtype=np.float64)
+        u = self._state(u)
         ge = np.empty(u.shape[0])
         ga = np.empty(u.shape[0])
         spectral.gradients(u, *self.spectral_tables, ge, ga)
@@ -176,20 +505,12 @@ class Kernel:
 
 
 def load_kernel(path: str, key: TruncationKey | None = None) -> Kernel:
-    """Verify and import a kernel file (numba caches its compiled code next to it)."""
+    """Parse and verify a kernel file (JSON data; nothing is imported or executed)."""
     path = os.path.abspath(path)
-    inputs = verify_kernel_file(path)
+    inputs, body = read_kernel_file(path)
     if key is not None and json.loads(key.canonical_json()) != inputs:
         raise KernelError(f"{path}: made for {inputs}, requested {key.canonical_json()}")
-    name = os.path.splitext(os.path.basename(path))[0]
-    if name in sys.modules and getattr(sys.modules[name], "__file__", None) == path:
-        module = sys.modules[name]
-    else:
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return Kernel(module, path, inputs)
+    return Kernel(KernelData(inputs, body), path, inputs)
 
 
 def kernel_path(key: TruncationKey, cache_dir: str | None = None) -> str:
@@ -200,8 +521,6 @@ def find_kernel(key: TruncationKey, cache_dir: str | None = None) -> Kernel:
     """Load the cached kernel of a key, or explain how to generate it."""
     path = kernel_path(key, cache_dir)
     if not os.path.exists(path):
-        flags = f"--q-max {key.q_max}{'' if key.odd else ' --no-odd'}{' --symmetric-only' if key.symmetric_only else ''}" \
-                f" --hydrodynamics {key.hydrodynamics} --energy-order {key.energy_order}"
-        raise KernelError(f"no kernel at {path}; generate it with: python -m codegen {flags}"
+        raise KernelError(f"no kernel at {path}; generate it with: python -m codegen {key.cli_flags()}"
                           + (f" --out {cache_dir}" if cache_dir else ""))
     return load_kernel(path, key)

@@ -1,7 +1,8 @@
-"""Tests of the caches of codegen: kernel keys carry the digest of the derivation sources, and the
-on-disk Gaunt (cubic coupling) cache is verified JSON that is never unpickled.
+"""Tests of the caches of codegen: kernel keys carry the digest of the derivation sources; kernels
+and the on-disk Gaunt (cubic coupling) cache are verified JSON data that is never imported, executed or
+unpickled, and a cached file that fails verification is regenerated.
 
-All fast (no kernel compilation beyond the q_max = 2 data module; the couplings at q_max <= 4).
+All fast (kernels at q_max <= 3; the couplings at q_max <= 4).
 """
 
 import ast
@@ -14,6 +15,7 @@ import subprocess
 import sys
 from fractions import Fraction
 
+import numpy as np
 import pytest
 
 import codegen
@@ -108,7 +110,8 @@ def test_changed_derivation_source_gives_new_key_and_name(tmp_path, monkeypatch,
     monkeypatch.setattr(keys, "SOURCE_DIR", str(_edited_copy(tmp_path, edited)))
     assert source_digest() != digest0
     assert key.file_name() != name0
-    assert key.file_name()[:-len("0123456789abcdef.py")] == name0[:-len("0123456789abcdef.py")]
+    assert key.file_name()[:-len("0123456789abcdef.json")] == name0[:-len("0123456789abcdef.json")]
+    assert key.file_name().endswith(".json")
     d0 = json.loads(key.canonical_json())
     assert d0["source_sha256"] == source_digest() and d0["codegen_version"] == codegen.CODEGEN_VERSION
 
@@ -130,8 +133,8 @@ def test_loader_rejects_kernel_of_other_sources(tmp_path, monkeypatch):
     source digest (even renamed to the new key's name), and find_kernel of the new key does not see it."""
     key = TruncationKey(2)
     path = emit(key, str(tmp_path / "k"))
-    text = open(path, encoding="utf-8").read()
-    assert f"# source_sha256: {source_digest()}\n" in text and f"SOURCE_SHA256 = {source_digest()!r}" in text
+    doc = json.loads(open(path, encoding="utf-8").read())
+    assert doc["source_sha256"] == doc["inputs"]["source_sha256"] == source_digest()
     assert load_kernel(path, key).inputs["source_sha256"] == source_digest()
     monkeypatch.setattr(keys, "SOURCE_DIR", str(_edited_copy(tmp_path)))
     with pytest.raises(KernelError, match="stale"):
@@ -147,24 +150,184 @@ def test_loader_rejects_kernel_of_other_sources(tmp_path, monkeypatch):
 
 
 def test_header_source_digest_must_match_inputs(tmp_path):
-    """A header whose source_sha256 line disagrees with the current sources (a hand edit) is refused."""
+    """A header whose source_sha256 disagrees with the current sources (a hand edit) is refused; so is one
+    that disagrees with the digest inside its inputs."""
     path = emit(TruncationKey(2), str(tmp_path))
     text = open(path, encoding="utf-8").read()
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(text.replace(f"# source_sha256: {source_digest()}", "# source_sha256: " + "0" * 64))
+        fh.write(text.replace(f'"source_sha256": "{source_digest()}",\n', '"source_sha256": "' + "0" * 64 + '",\n'))
     with pytest.raises(KernelError, match="stale"):
         load_kernel(path)
 
 
-def test_emitted_module_is_data_only(tmp_path):
-    """The emitted kernel holds data (no drift, gradients or numba): the dynamics are harmonicvesicle.spectral's."""
+def test_emitted_kernel_is_json_data(tmp_path):
+    """The emitted kernel is a JSON document of data (no code: no drift, gradients, numba, imports); its
+    floats round-trip exactly and its body hashes (canonical JSON) to body_sha256. The loaded data keep
+    the interface of the former module (mode_table, tables, mobility, strain_coefficient, constants)."""
+    import types
+
     k = load_kernel(emit(TruncationKey(2), str(tmp_path)))
+    assert k.path.endswith(".json")
     text = open(k.path, encoding="utf-8").read()
-    assert "numba" not in text and "njit" not in text
+    doc = json.loads(text)
+    assert doc["format"] == "harmonicvesicle.kernel/1"
+    assert keys.canonical_sha256(doc["body"]) == doc["body_sha256"]
+    assert keys.canonical_sha256(doc["inputs"]) == doc["input_sha256"] == TruncationKey(2).sha256()
+    for word in ("numba", "njit", "import", "def ", "lambda:", "__"):
+        assert word not in text
+    assert not isinstance(k.module, types.ModuleType)
     for name in ("drift", "tension", "gradients", "drift_and_tension", "tension_of_rates", "area", "energy"):
         assert not hasattr(k.module, name)
     for name in ("mode_table", "tables", "mobility", "strain_coefficient", "AREA_CONSTANT", "ENERGY_CONSTANT"):
         assert hasattr(k.module, name)
+    floats = [x for row in doc["body"]["cubic_coef"] for x in row] + doc["body"]["strain_value"]
+    assert all(float(repr(x)) == x for x in floats)
+    np.testing.assert_array_equal(k.tables[2], np.array(doc["body"]["cubic_coef"]))
+    assert k.module.tables()[2] is not k.tables[2]                     # fresh arrays each call
+
+
+# ------------------------------------------------------------------ kernel files are data, never code
+def _tamper_kernel(path, case, marker):
+    """Damage a cached kernel file in one of several ways (the marker file must never be created)."""
+    doc = json.loads(open(path, encoding="utf-8").read())
+    if case == "coefficient":                    # a plausible value, hash not updated
+        doc["body"]["cubic_coef"][3][0] *= 1.5
+    elif case == "mobility":
+        doc["body"]["mobility"][0]["numerator"] = ["7/1"]
+    elif case == "index_rehashed":               # a fresh hash does not make an out-of-range index acceptable
+        doc["body"]["cubic_index"][-1][2] = 10 ** 6
+        doc["body_sha256"] = keys.canonical_sha256(doc["body"])
+    elif case == "stale_version_rehashed":
+        doc["codegen_version"] = doc["inputs"]["codegen_version"] = "0.1.0"
+        doc["input_sha256"] = keys.canonical_sha256(doc["inputs"])
+    if case == "python_source":
+        open(path, "w").write(f"open({str(marker)!r}, 'w').write('ran')\nN_MODES = 5\n")
+    elif case == "pickle":
+        class Payload:
+            def __reduce__(self):
+                return (open, (str(marker), "w"))
+        open(path, "wb").write(pickle.dumps({"format": "harmonicvesicle.kernel/1", "body": Payload()}))
+    elif case == "truncated":
+        data = open(path, "rb").read()
+        open(path, "wb").write(data[: len(data) // 3])
+    else:
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(doc, fh)
+
+
+@pytest.mark.parametrize("case, reason", [
+    ("coefficient", "body_sha256"), ("mobility", "body_sha256"), ("index_rehashed", "index outside"),
+    ("stale_version_rehashed", "stale"), ("python_source", "not valid JSON"), ("pickle", "not valid JSON"),
+    ("truncated", "not valid JSON"),
+])
+def test_tampered_kernel_is_rejected_and_regenerated_by_kernel_for(tmp_path, monkeypatch, case, reason):
+    """A cached kernel that fails verification (a changed coefficient, a malformed table with a fresh hash,
+    a stale version, Python code or a pickle at its path, a truncated file) is refused by find_kernel with
+    a KernelError naming the file and the reason; harmonicvesicle.run.kernel_for then regenerates it:
+    emit replaces the bad file by the genuine one (not reused as 'identical'), and nothing in the bad
+    file ran (no code executed, nothing unpickled)."""
+    from harmonicvesicle.run import kernel_for
+
+    key = TruncationKey(2)
+    d = str(tmp_path / "cache")
+    path = emit(key, d)
+    genuine = open(path, "rb").read()
+    ref = load_kernel(path, key)
+    marker = tmp_path / "payload_ran"
+    _tamper_kernel(path, case, marker)
+    assert open(path, "rb").read() != genuine
+
+    def refuse(*a, **k):
+        raise AssertionError("pickle used by the kernel loader")
+
+    for name in ("load", "loads", "Unpickler"):
+        monkeypatch.setattr(pickle, name, refuse)
+    with pytest.raises(KernelError, match=reason) as err:
+        find_kernel(key, d)
+    assert path in str(err.value)
+    k = kernel_for(key, d)
+    assert not marker.exists()
+    assert k.path == path and open(path, "rb").read() == genuine
+    for a, b in zip(k.tables, ref.tables):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(k.module.mobility(2.0), ref.module.mobility(2.0))
+    assert [f for f in os.listdir(d) if f.startswith(".tmp")] == []
+    assert find_kernel(key, d).inputs == ref.inputs
+
+
+def test_python_kernel_left_in_cache_is_never_run(tmp_path):
+    """A .py file in the cache (an old-format kernel under the key's former name, or any module) is never
+    imported or run: kernels are only ever read from the key's .json path."""
+    from harmonicvesicle.run import kernel_for
+
+    key = TruncationKey(2)
+    d = tmp_path / "cache"
+    d.mkdir()
+    marker = tmp_path / "module_ran"
+    code = f"open({str(marker)!r}, 'w').write('ran')\n"
+    stem = key.file_name()[: -len(".json")]
+    for name in (stem + ".py", "hvkernel.py", "codegen.py", "numpy.py", "sitecustomize.py"):
+        (d / name).write_text(code)
+    (d / "__pycache__").mkdir()
+    with pytest.raises(KernelError, match="no kernel"):
+        find_kernel(key, str(d))
+    k = kernel_for(key, str(d))
+    assert k.path == str(d / key.file_name())
+    assert not marker.exists()
+    assert not [m for m in list(sys.modules.values())
+                if str(getattr(m, "__file__", None) or "").startswith(str(d))]
+
+
+def test_loading_a_kernel_imports_and_executes_nothing_from_the_cache(tmp_path, monkeypatch):
+    """load_kernel adds no module to sys.modules (so none from the cache directory), leaves sys.path alone,
+    and never calls exec/eval/compile, the import machinery on a file location, or pickle."""
+    import builtins
+    import importlib.util
+
+    import harmonicvesicle.spectral  # noqa: F401  (the library's own imports happen before the check)
+
+    d = str(tmp_path / "cache")
+    path = emit(TruncationKey(3), d)
+    load_kernel(path)                              # warm: any lazily imported library module
+
+    def refuse(name):
+        def f(*a, **k):
+            raise AssertionError(f"{name} called while loading a kernel")
+        return f
+
+    before, path_before = dict(sys.modules), list(sys.path)
+    with monkeypatch.context() as m:
+        m.setattr(importlib.util, "spec_from_file_location", refuse("spec_from_file_location"))
+        m.setattr(importlib.util, "module_from_spec", refuse("module_from_spec"))
+        for name in ("load", "loads", "Unpickler"):
+            m.setattr(pickle, name, refuse(f"pickle.{name}"))
+        for name in ("exec", "eval", "compile"):
+            m.setattr(builtins, name, refuse(name))
+        k = load_kernel(path)
+    assert set(sys.modules) == set(before) and sys.path == path_before
+    assert not [n for n, mod in sys.modules.items()
+                if n.startswith("hvkernel") or str(getattr(mod, "__file__", None) or "").startswith(d)]
+    assert k.module.N_MODES == len(k.modes) == 12
+
+
+def test_runtime_loader_has_no_code_loading_calls():
+    """The loader's source uses no importlib, exec/eval/compile, pickle/marshal or np.load: a kernel is
+    parsed with json only."""
+    tree = ast.parse(open(os.path.join(CODEGEN_DIR, "runtime_loader.py"), encoding="utf-8").read())
+    banned_modules = {"importlib", "pickle", "marshal", "shelve", "dill", "runpy", "imp", "zipimport"}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            assert not {a.name.split(".")[0] for a in node.names} & banned_modules
+        if isinstance(node, ast.ImportFrom):
+            assert (node.module or "").split(".")[0] not in banned_modules
+        if isinstance(node, ast.Call):
+            f = node.func
+            if isinstance(f, ast.Name):
+                assert f.id not in {"exec", "eval", "compile", "__import__", "open_code"}, f.id
+            elif isinstance(f, ast.Attribute):
+                owner = f.value.id if isinstance(f.value, ast.Name) else ""
+                assert f.attr not in {"exec", "eval", "exec_module", "import_module", "load", "loadtxt",
+                                      "fromfile", "__import__"} and (f.attr != "compile" or owner == "re"), f.attr
 
 
 # ------------------------------------------------------------------ couplings cache
