@@ -50,7 +50,7 @@ def main():
             rows.append((label, plan.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
                          f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}",
                          "exp_euler" if sc.model.noise else ("radau" if sc.model.q_max >= 8 else "lawson_dp5"),
-                         plan.step * plan.t_kappa_s, wall))
+                         plan.steps[0] * plan.t_kappa_s, wall))
             print(rows[-1], flush=True)
     lines = ["| scene variant | modes | truncation | integrator | step [s] | wall [s] |", "|---|---|---|---|---|---|"]
     lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.2f} |" for r in rows]

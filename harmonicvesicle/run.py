@@ -66,7 +66,8 @@ class RunPlan:
     problem: object             # spectral.SpectralProblem bound to the vesicle
     flow: FlowProtocol          # in units of 1/t_kappa, times in t_kappa
     stepper: str                # a name in integrators.STEPPERS
-    step: float                 # t_kappa (NaN for the adaptive steppers: they choose their own)
+    steps: tuple                # per flow segment, t_kappa (NaN for the adaptive steppers: they choose their own)
+    step_choice: tuple          # per flow segment: how its step was chosen (pilot measurements)
     sample_dt: float            # t_kappa between records
     n_samples: int
     n_realizations: int
@@ -95,13 +96,17 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
     dt = scene.run.sample_interval_s / tk
     stepper = choose_stepper(scene.model.noise, scene.model.q_max)
     if not STEPPERS[stepper].stochastic:
-        step = math.nan
+        steps = tuple(math.nan for _ in scene.flow)
+        choice = tuple({"rule": "adaptive"} for _ in scene.flow)
     elif scene.run.step_s is not None:
-        step = scene.run.step_s / tk
+        steps = tuple(scene.run.step_s / tk for _ in scene.flow)
+        choice = tuple({"rule": "run.step_s"} for _ in scene.flow)
     else:
-        u = sphere_state(problem)
-        h = min(max_stable_step(problem, float(s), float(w), u) for s, w in zip(flow.strain_rate, flow.vorticity))
-        step = dt / math.ceil(dt / h * (1 - 1e-12))
+        picked = [accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
+                                tol_theta=scene.run.step_tolerance_rad, tol_relative=scene.run.step_tolerance_relative)
+                  for s, w in zip(flow.strain_rate, flow.vorticity)]
+        steps = tuple(p[0] for p in picked)
+        choice = tuple(p[1] for p in picked)
     n_real = scene.run.ensemble if scene.model.noise else 1
     n_samples = int(round(scene.duration_s / scene.run.sample_interval_s))
     segs = tuple(scene.segment_groups())
@@ -113,7 +118,8 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         "kernel_inputs": json.dumps(kernel.inputs, sort_keys=True),
         "integrator": stepper,
         "integrator_description": STEPPERS[stepper].description,
-        "step_s": step * tk if math.isfinite(step) else "adaptive",
+        "step_s": json.dumps([h * tk if math.isfinite(h) else "adaptive" for h in steps]),
+        "step_choice": json.dumps(choice),
         "t_kappa_s": tk,
         "tau_s": _tau_s(scene),
         "segment_labels": json.dumps([g["label"] for g in segs]),
@@ -121,9 +127,65 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         "source": "harmonicvesicle run",
     }
     n_modes, q_obs = problem.n_modes, scene.output.q_obs
-    return RunPlan(scene, key, kernel, problem, flow, stepper, step, dt, n_samples, n_real, tk, segs, attrs,
+    return RunPlan(scene, key, kernel, problem, flow, stepper, steps, choice, dt, n_samples, n_real, tk, segs, attrs,
                    scene.output.modes, n_samples * record_bytes(n_real, q_obs, n_modes, True),
                    n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes))
+
+
+def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
+                  tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10):
+    """The step of a segment chosen by accuracy, not by stability alone (times in t_kappa).
+
+    Start from the largest stable step (``max_stable_step`` at the segment's flow, fitted into the
+    sample interval) and halve it until halving once more moves the noise-free observables of a pilot
+    run by less than the tolerances: the mean and the rms of theta by less than ``tol_theta`` [rad],
+    the mean of every contour harmonic A_q, 2 <= q <= q_obs, by less than ``tol_relative`` times the
+    mean A_2, and the experiments' regime not at all, over the second half of the pilot (the first
+    half is the transient from the initial shape). The pilot is
+    the deterministic part of the scheme the run uses, from the run's initial state, over 20 strain
+    times 1/s (at least 40 samples). Without flow the stability limit is kept (nothing to resolve but
+    the relaxation, which the exact Ornstein-Uhlenbeck factors treat exactly). Returns (step, what
+    was measured).
+    """
+    from .observe import regime_from_inclination, section_observables
+
+    h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
+    h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
+    if strain_rate == 0.0 and vorticity == 0.0:
+        return h, {"rule": "stability limit (no flow)", "stable_step": h}
+    quiet = problem.with_thermal(0.0)
+    n_rec = max(40, math.ceil(20.0 / max(strain_rate, 1e-12) / record_dt))
+    flow = FlowProtocol.constant(strain_rate, vorticity)
+    u0 = sphere_state(quiet)[None]
+
+    def pilot(step):
+        every = int(round(record_dt / step))
+        r = STEPPERS[stepper].advance(quiet, u0.copy(), t0=0.0, record_dt=record_dt, n_records=n_rec, flow=flow,
+                                      streams=[np.random.default_rng(0)], status=np.zeros((1, 3)),
+                                      max_deformation=0.8, step=record_dt / every)
+        if not r.ok:
+            return None
+        obs = section_observables(quiet.modes, r.u[0, n_rec // 2:], 1.0, q_obs)
+        return obs.theta, obs.amplitudes
+
+    coarse = pilot(h)
+    measured = {"rule": f"halving moves mean and rms theta by < {tol_theta:g} rad, mean A_q by < "
+                        f"{tol_relative:g} <A_2> and not the regime (noise-free pilot, {n_rec} samples)",
+                "stable_step": h}
+    for _ in range(max_halvings):
+        fine = pilot(h / 2)
+        if coarse is not None and fine is not None:
+            d_theta = max(abs(float(np.mean(coarse[0]) - np.mean(fine[0]))),
+                          abs(float(np.std(coarse[0]) - np.std(fine[0]))))
+            d_amp = float(np.max(np.abs(coarse[1][:, 2:].mean(axis=0) - fine[1][:, 2:].mean(axis=0)))
+                          / np.mean(fine[1][:, 2]))
+            same = regime_from_inclination(coarse[0]) == regime_from_inclination(fine[0])
+            if d_theta <= tol_theta and d_amp <= tol_relative and same:
+                return h, {**measured, "halvings": round(math.log2(measured["stable_step"] / h)),
+                           "theta_change_rad": d_theta, "amplitude_change": d_amp}
+        h /= 2
+        coarse = fine
+    return h, {**measured, "halvings": max_halvings, "note": "tolerance not reached"}
 
 
 def _scene_json_without_path(scene: Scene) -> str:
@@ -222,11 +284,13 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
     chunks = 0
     dt = plan.sample_dt
     try:
+        ends = [int(round(g["end_s"] / sc.run.sample_interval_s)) for g in plan.segments]
         while done < plan.n_samples:
-            k = min(sc.run.chunk_samples, plan.n_samples - done)
+            seg = next(j for j, e in enumerate(ends) if e > done)
+            k = min(sc.run.chunk_samples, ends[seg] - done)      # a chunk never crosses a change of the flow
             t0 = done * dt
             r = stepper.advance(P, U, t0=t0, record_dt=dt, n_records=k, flow=plan.flow, streams=streams,
-                                status=status, max_deformation=sc.run.max_deformation, step=plan.step)
+                                status=status, max_deformation=sc.run.max_deformation, step=plan.steps[seg])
             for e in range(n_real):
                 if r.status[e, 0] != OK and status[e, 0] == OK:
                     status[e] = r.status[e]
@@ -258,7 +322,7 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
 
 def _raise_if_failed(plan: RunPlan, records: dict, status: np.ndarray, path: Path) -> None:
     stopped = status[:, 0] != OK
-    step = plan.step if math.isfinite(plan.step) else plan.sample_dt
+    step = plan.steps[0] if math.isfinite(plan.steps[0]) else plan.sample_dt
     if np.all(stopped):
         why = status_message(status[0], step, plan.scene.run.max_deformation, 0)
         raise RunFailedError(f"every realisation stopped ({why or 'see realization_status'}"

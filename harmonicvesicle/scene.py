@@ -54,7 +54,9 @@ class RunOptions:
     ensemble: int = 1
     seed: int = 0
     sample_interval_s: float = 0.1
-    step_s: float | None = None          # None: the largest stable step, fitted into the sample interval
+    step_s: float | None = None          # None: chosen per segment by accuracy (run.accuracy_step)
+    step_tolerance_rad: float = 0.01     # halving the step moves theta by less than this (noise-free pilot)
+    step_tolerance_relative: float = 0.02  # ... and the contour harmonics by less than this fraction of A_2
     max_deformation: float = 0.8
     analysis_skip_fraction: float = 0.2  # part of each segment left out of its statistics (transient)
     chunk_samples: int = 200             # records written per chunk (a crash loses at most one chunk)
@@ -304,6 +306,8 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         seed=_number(r, "seed", "run", integer=True, lower=0, lower_open=False, default=0),
         sample_interval_s=_number(r, "sample_interval_s", "run", lower=0.0, default=RunOptions.sample_interval_s),
         step_s=_number(r, "step_s", "run", lower=0.0, default=None),
+        step_tolerance_rad=_number(r, "step_tolerance_rad", "run", lower=0.0, upper=0.5, default=0.01),
+        step_tolerance_relative=_number(r, "step_tolerance_relative", "run", lower=0.0, upper=0.5, default=0.02),
         max_deformation=_number(r, "max_deformation", "run", lower=0.0, default=0.8),
         analysis_skip_fraction=_number(r, "analysis_skip_fraction", "run", lower=0.0, lower_open=False, upper=0.9,
                                        default=0.2),

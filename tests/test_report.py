@@ -254,7 +254,9 @@ def test_spectra_figure_compares_one_quantity_per_axis(runs):
         for j in range(2):
             top, bot = _lines(axs[0, j]), _lines(axs[1, j])
             assert np.allclose(top["simulated <A_q^2> (records)"].get_ydata(), msq[j, sel])
-            assert np.allclose(top["thermal eps(q), mean tension"].get_ydata(), ds["eps_thermal"].values[j, sel])
+            eps = ds["eps_thermal"].values[j, sel]          # below sigma r0^2/kappa = -6 eps(2) is negative: not drawn
+            y = top["thermal eps(q), mean tension"].get_ydata()
+            assert np.allclose(y[eps > 0], eps[eps > 0]) and np.all(np.isnan(y[eps <= 0]))
             proj = ds["eps_projected"].values[j, sel]
             y = top["thermal 3D spectrum projected"].get_ydata()
             assert np.allclose(y[proj > 0], proj[proj > 0]) and np.all(np.isnan(y[proj <= 0]))

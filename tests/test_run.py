@@ -1,5 +1,6 @@
 """The main job: scenes, the run command, interruption and resume, reduced truncations, the report."""
 
+import json
 import os
 import signal
 import subprocess
@@ -313,7 +314,8 @@ def test_disk_estimate_refuses_oversized_runs(tmp_path, cache, capsys):
 
 def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
     """The stepper is chosen once, in the plan, dispatched through STEPPERS and recorded from there:
-    noise free at q_max 8 the file says radau and radau ran (not lawson_dp5)."""
+    noise free at q_max 8 the file says radau and radau ran (not lawson_dp5); with noise exp_heun (its
+    accuracy pilots included)."""
     import harmonicvesicle.integrators as integ
 
     ran = []
@@ -326,13 +328,13 @@ def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
         .replace("duration_s = 200.0", "duration_s = 20.0")
     path = run_scene(with_output(load_scene(_scene(tmp_path, text)), str(tmp_path / "det.nc")), cache_dir=cache)
     with xr.open_dataset(path) as ds:
-        assert ds.attrs["integrator"] == "radau" and ds.attrs["step_s"] == "adaptive"
+        assert ds.attrs["integrator"] == "radau" and json.loads(ds.attrs["step_s"]) == ["adaptive", "adaptive"]
     assert set(ran) == {"radau"}
     ran.clear()
     path = run_scene(with_output(load_scene(_scene(tmp_path)), str(tmp_path / "sto.nc")), cache_dir=cache)
     with xr.open_dataset(path) as ds:
-        assert ds.attrs["integrator"] == "exp_euler"
-    assert set(ran) == {"exp_euler"}
+        assert ds.attrs["integrator"] == "exp_heun"
+    assert set(ran) == {"exp_heun"}
 
 
 def test_two_runs_on_one_path(tmp_path, cache):
