@@ -49,11 +49,10 @@ import json
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import lru_cache
-from typing import Iterable
+
 
 __all__ = [
     "Mode", "mode_table", "Surd", "legendre_poly", "gaunt", "real_harmonic_sympy",
@@ -438,19 +437,9 @@ def write_couplings_cache(path: str, modes: tuple[Mode, ...], table: dict) -> No
     """Write the table atomically (temporary file in the same directory, fsync, os.replace)."""
     directory = os.path.dirname(path)
     os.makedirs(directory, exist_ok=True)
-    data = _canonical(_couplings_document(modes, table))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_gaunt_", suffix=".json", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from harmonicvesicle.fileio import atomic_write_bytes
+
+    atomic_write_bytes(path, _canonical(_couplings_document(modes, table)))
 
 
 def _compute_cubic_couplings(modes: tuple[Mode, ...]) -> dict:

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from fractions import Fraction
 
 import sympy as sp
@@ -173,16 +172,6 @@ def emit(key: TruncationKey, out_dir: str | None = None) -> str:
                 return path
     except OSError:
         pass
-    fd, tmp = tempfile.mkstemp(prefix=".tmp_", suffix=".json", dir=out_dir)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    from harmonicvesicle.fileio import atomic_write_bytes
+
+    return str(atomic_write_bytes(path, data))

@@ -41,8 +41,8 @@ from itertools import permutations
 
 import sympy as sp
 
-from .keys import ENERGY_ORDERS, HYDRODYNAMICS, TruncationError, TruncationKey
-from .basis import Mode, Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
+from .keys import TruncationError, TruncationKey
+from .basis import Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
 from .geometry import L, L1, L2, L3, expand_functional, quartic_coefficients
 from .hydro import mobility, rotation_rate, strain_coefficient, viscosity_contrast
 
