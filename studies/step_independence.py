@@ -9,8 +9,11 @@ the fine step h/2; the run at h uses the sums of consecutive pairs over sqrt 2 (
 path, each setting's noise still i.i.d. standard normal). Per realisation, over the stretch after
 the transient: mean and rms (standard deviation) of theta, mean A_3 (units of r0), and the
 experiments' regime. Reported: the paired mean difference (h minus h/2) with its standard error,
-against the tolerances of the step rule (0.01 rad for theta, 2 % for A_3), and how many
-realisations change regime. The same for ``exp_euler`` at its old default (the largest stable step)
+against the tolerances of the step rule (0.01 rad for theta, 2 % for A_3), the regime fractions at
+both steps and how many realisations change label. The rule is discontinuous: a realisation whose
+rms theta lies within the step's own change of pi/5 flips under any perturbation, so the test is
+on the fractions (net change at most twice the square root of the number of flips, the binomial
+noise of symmetric flips). The same for ``exp_euler`` at its old default (the largest stable step)
 shows what the previous default cost.
 
 Scenes: the accuracy study's three at S = 10 (omega/s = 1, 2.5, 4: TT, TR, TU at q_max = 6) and
@@ -92,6 +95,14 @@ def run(P, s, w, h, n_real, n_fine_steps, seed, scheme):
     return out
 
 
+def _counts(reg):
+    return [int(np.sum(reg == c)) for c in (0, 1, 2)]
+
+
+def _fractions(reg):
+    return "/".join(str(c) for c in _counts(reg))
+
+
 def statistics(P, U, n_skip):
     ob = section_observables(P.modes, U[:, n_skip:], 1.0, 4)
     th = ob.theta
@@ -125,15 +136,23 @@ def main(argv=None):
             a, b = (statistics(P, r[k][0][ok], int(round(transient * tau / REC_DT))) for k in ("h", "h/2"))
             row = dict(scene=name, q_max=q, S=S, Lambda=Lambda, scheme=scheme, step=h, n=int(ok.sum()),
                        regimes_h="/".join(regime_name(c) for c in a["regime"][:4]) + ("..." if ok.sum() > 4 else ""),
-                       regime_changes=int(np.sum(a["regime"] != b["regime"])))
+                       regime_changes=int(np.sum(a["regime"] != b["regime"])),
+                       fractions_h=_fractions(a["regime"]), fractions_h2=_fractions(b["regime"]),
+                       flip_distance=float(np.max(np.abs(a["rms_theta"][a["regime"] != b["regime"]] - math.pi / 5)))
+                       if np.any(a["regime"] != b["regime"]) else math.nan)
             for qty in ("mean_theta", "rms_theta", "mean_A3"):
                 d = a[qty] - b[qty]
                 row[f"{qty}"] = float(np.mean(b[qty]))
                 row[f"d_{qty}"] = float(np.mean(d))
                 row[f"se_{qty}"] = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
             row["rel_d_A3"] = row["d_mean_A3"] / row["mean_A3"]
+            # the regime rule is discontinuous: a realisation whose rms theta lies within the step's own
+            # change of pi/5 flips label under any perturbation; what must not move is the fraction
+            net = max(abs(x - y) for x, y in zip(_counts(a["regime"]), _counts(b["regime"])))
+            row["net_fraction_change"] = net / max(1, row["n"])
             row["within"] = (abs(row["d_mean_theta"]) <= TOL_THETA and abs(row["d_rms_theta"]) <= TOL_THETA
-                             and abs(row["rel_d_A3"]) <= TOL_REL and row["regime_changes"] == 0)
+                             and abs(row["rel_d_A3"]) <= TOL_REL
+                             and net <= max(1.0, 2.0 * math.sqrt(row["regime_changes"])))
             rows.append(row)
             rule = f"{how.get('halvings', '-')} halvings" if scheme == "exp_heun" else "largest stable step"
             print(f"{name} q{q} {scheme} h={h:.4g} ({rule}): "
@@ -152,13 +171,16 @@ def main(argv=None):
              f"tolerances {TOL_THETA} rad (theta) and {100 * TOL_REL:g} % (A_3); `exp_heun` at the run's default "
              "step (accuracy rule), `exp_euler` at the old default (largest stable step).\n",
              "| scene | q_max | S | Lambda | scheme | step [t_kappa] | rms theta | d mean theta | d rms theta | "
-             "<A_3>/r0 | d A_3 | regime changes | within |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "<A_3>/r0 | d A_3 | TT/TR/TU at h | at h/2 | labels changed (max abs(rms - pi/5) of those) | within |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['scene']} | {r['q_max']} | {r['S']:g} | {r['Lambda']:.3f} | {r['scheme']} | {r['step']:.4g} | "
                      f"{r['rms_theta']:.3f} | {r['d_mean_theta']:+.4f} +- {r['se_mean_theta']:.4f} | "
                      f"{r['d_rms_theta']:+.4f} +- {r['se_rms_theta']:.4f} | {r['mean_A3']:.4f} | "
-                     f"{100 * r['rel_d_A3']:+.2f} % | {r['regime_changes']}/{r['n']} | {'yes' if r['within'] else 'NO'} |")
+                     f"{100 * r['rel_d_A3']:+.2f} % | {r['fractions_h']} | {r['fractions_h2']} | "
+                     f"{r['regime_changes']}/{r['n']}"
+                     + (f" ({r['flip_distance']:.3f})" if r['regime_changes'] else "")
+                     + f" | {'yes' if r['within'] else 'NO'} |")
     with open(os.path.join(args.out, "step_independence.md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"wrote {args.out}/step_independence.md in {wall:.0f} s")
