@@ -143,16 +143,20 @@ def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: f
     mean A_2, and the experiments' regime not at all, over the second half of the pilot (the first
     half is the transient from the initial shape). The pilot is
     the deterministic part of the scheme the run uses, from the run's initial state, over 20 strain
-    times 1/s (at least 40 samples). Without flow the stability limit is kept (nothing to resolve but
-    the relaxation, which the exact Ornstein-Uhlenbeck factors treat exactly). Returns (step, what
-    was measured).
+    times 1/s (at least 40 samples). Without flow a quarter of the stability limit is taken: there is
+    nothing to resolve but the equilibrium law, whose O(h) bias (measured against an exact reference,
+    studies/fixed_area_law.py) is up to 3 % at the odd degrees at the limit and about 1 % at a
+    quarter of it. Returns (step, what was measured).
     """
     from .observe import regime_from_inclination, section_observables
 
     h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
     h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
     if strain_rate == 0.0 and vorticity == 0.0:
-        return h, {"rule": "stability limit (no flow)", "stable_step": h}
+        # nothing to resolve but the equilibrium law, whose O(h) bias at the stability limit is up to
+        # 3 % at the odd degrees and falls below ~1 % at a quarter of it (studies/fixed_area_law.py)
+        return h / 4, {"rule": "a quarter of the stability limit (no flow: the fixed-area law's O(h) bias)",
+                       "stable_step": h}
     quiet = problem.with_thermal(0.0)
     n_rec = max(40, math.ceil(20.0 / max(strain_rate, 1e-12) / record_dt))
     flow = FlowProtocol.constant(strain_rate, vorticity)
