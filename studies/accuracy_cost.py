@@ -95,6 +95,7 @@ THERMAL = 1.0 / 25.0          # kT / kappa
 Q_OBS = 5
 SPECTRUM_Q = (2, 3, 4, 5)
 REGIME_NAMES = {-1: "undetermined", TT: "TT", TR: "TR", TU: "TU"}
+SCHEME = ["exp_heun"]          # set from --scheme
 QUANTITIES = ("mean_theta", "rms_theta", "mean_A3", "spectrum")
 QUANTITY_LABELS = {"mean_theta": "mean theta", "rms_theta": "rms theta", "mean_A3": "mean A_3",
                    "spectrum": "fluctuation spectrum q=2..5"}
@@ -186,10 +187,10 @@ def run_seeded(P, S, ratio, h, n_real, seed, cfg, warm=True):
     u0 = np.tile(sphere_state(P), (n_real, 1))
     flow = FlowProtocol.constant(s, w)
     if warm:   # compilation / cache loading outside the timing
-        simulate_ensemble(P, u0[:1], t_end=4 * h, step=h, flow=flow, seed=seed + 99991)
+        simulate_ensemble(P, u0[:1], t_end=4 * h, step=h, flow=flow, seed=seed + 99991, scheme=SCHEME[0])
     c0 = time.process_time()
     w0 = time.perf_counter()
-    r = simulate_ensemble(P, u0, t_end=n_steps * h, step=h, record_every=rec, flow=flow, seed=seed,
+    r = simulate_ensemble(P, u0, t_end=n_steps * h, step=h, record_every=rec, flow=flow, seed=seed, scheme=SCHEME[0],
                           max_deformation=MAX_DEFORMATION)
     cpu = time.process_time() - c0
     wall = time.perf_counter() - w0
@@ -244,10 +245,10 @@ def run_stochastic(P, S, ratio, h_b, m, bank, n_real, cfg, rec_pow, c_normal, wa
     u0 = np.tile(sphere_state(P), (n_real, 1))
     flow = FlowProtocol.constant(s, w)
     if warm:   # compilation / cache loading outside the timing
-        simulate_ensemble(P, u0[:1], t_end=4 * h, step=h, flow=flow, seed=12345)
+        simulate_ensemble(P, u0[:1], t_end=4 * h, step=h, flow=flow, seed=12345, scheme=SCHEME[0])
     c0 = time.process_time()
     w0 = time.perf_counter()
-    r = simulate_ensemble(P, u0, t_end=n_steps * h, step=h, record_every=rec, flow=flow, noise=noise,
+    r = simulate_ensemble(P, u0, t_end=n_steps * h, step=h, record_every=rec, flow=flow, noise=noise, scheme=SCHEME[0],
                           max_deformation=MAX_DEFORMATION)
     cpu = time.process_time() - c0 + c_normal * noise.size
     wall = time.perf_counter() - w0
@@ -398,8 +399,11 @@ def main(argv=None):
     ap.add_argument("--kernels", default=None, help="kernel cache directory (default: codegen's)")
     ap.add_argument("--no-scan", action="store_true")
     ap.add_argument("--seed", type=int, default=20240)
+    ap.add_argument("--scheme", default="exp_heun", choices=("exp_heun", "exp_euler"),
+                    help="the stochastic stepper (default: the runs' default, exp_heun)")
     ap.add_argument("--replot", action="store_true", help="only redraw the figure from the CSV in --out")
     args = ap.parse_args(argv)
+    SCHEME[0] = args.scheme
     if args.replot:
         replot(args.out)
         return
@@ -475,14 +479,14 @@ def main(argv=None):
             for m in ms[q]:
                 r = run_stochastic(P, S, ratio, h_b, m, bank, cfg.n_grid, cfg, rec_pow, c_normal)
                 runs[(q, m)] = r
-                line = f"  exp_euler q={q:2d} h={r['step']:.4g}: cpu {r['cpu']:.2f}s ok {r['n_ok']}/{cfg.n_grid}"
+                line = f"  {SCHEME[0]} q={q:2d} h={r['step']:.4g}: cpu {r['cpu']:.2f}s ok {r['n_ok']}/{cfg.n_grid}"
                 if r["n_ok"] == cfg.n_grid:
                     e = errors(r, ref, refv, cfg.n_grid)
                     line += (" bias " + " ".join(f"{k}={v[1]:.3g}(+-{v[4] / 2:.2g})" for k, v in e.items()))
                 else:
                     line += " " + "; ".join(r["messages"][:1])
                 log(line)
-                add_rows(scene, "exp_euler", q, r, m, h_maxes[q], ref, refv)
+                add_rows(scene, SCHEME[0], q, r, m, h_maxes[q], ref, refv)
         del bank
         lawson = {}
         for q in cfg.lawson_q:
@@ -547,7 +551,7 @@ def _fmt_setting(r):
     if r["method"] == "lawson_dp5":
         return f"lawson_dp5 (no noise), q_max={r['q_max']}"
     plus = "+" if int(r.get("extrapolated", 0) or 0) else ""
-    return f"exp_euler q_max={r['q_max']}, h={float(r['step']):.3g}, n={r['ensemble']}{plus}"
+    return f"{r['method']} q_max={r['q_max']}, h={float(r['step']):.3g}, n={r['ensemble']}{plus}"
 
 
 def cheapest(rows, scene, qty, target):
@@ -582,7 +586,7 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
       f"(wall {wall / 60:.1f} min, CPU {cpu / 60:.1f} min of this process on a shared 2-core machine). "
       f"Delta = {EXCESS_AREA}, lambda = {VISCOSITY_CONTRAST:g}, kT/kappa = {THERMAL:g}; times in "
       "t_kappa = eta r0^3/kappa. Method and error definitions: the docstring of the script.\n")
-    w(f"Grid: exp_euler with q_max in {list(cfg.q_list)}, steps h_b 2^m, h_b = h_max({cfg.ref_q})/2^{cfg.ref_level} "
+    w(f"Grid: {SCHEME[0]} with q_max in {list(cfg.q_list)}, steps h_b 2^m, h_b = h_max({cfg.ref_q})/2^{cfg.ref_level} "
       f"the reference step, the {cfg.levels} largest m per q_max with h_b 2^m <= h_max(q_max) (h_max = "
       "max_stable_step of the scene and truncation; the m used are listed per scene below); "
       f"{cfg.n_grid} realisations run per setting on the first {cfg.n_grid} Brownian paths of the reference "
@@ -668,7 +672,7 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
     for sc, d in summary.items():
         for qty in QUANTITIES:
             sp = d["own"][qty]["spread"]
-            pr = [float(r[f"sdpair_{qty}"]) for r in rows if r["scene"] == sc and r["method"] == "exp_euler"
+            pr = [float(r[f"sdpair_{qty}"]) for r in rows if r["scene"] == sc and r["method"] in ("exp_euler", "exp_heun")
                   and r["ensemble"] == 1 and math.isfinite(float(r.get(f"sdpair_{qty}", math.nan) or math.nan))]
             med, worst = (float(np.median(pr)), max(pr)) if pr else (math.nan, math.nan)
 
@@ -680,7 +684,7 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
     w("")
     w("## Cheapest settings reaching 5% and 1%\n")
     w("Expected relative rms error of one run (bias against the reference and sampling error of its ensemble of "
-      "n). A setting counts only if also its resolution floor (2 sd of its bias estimate: paired for exp_euler, "
+      "n). A setting counts only if also its resolution floor (2 sd of its bias estimate: paired for the stochastic stepper, "
       "2 sigma_ref/scale for lawson_dp5) is below the target. + : ensemble larger than the realisations run "
       "(extrapolated with the measured spread); (*) : target below twice the reference's own step error "
       "estimate (|x(2h_b) - x(h_b)| + its sd), i.e. the error is against the reference, not against the "
@@ -722,7 +726,7 @@ def write_outputs(cfg, args, rows, summary, scan, wall, cpu):
     w("| scene | q_max | step | h/h_max | CPU s | mean theta | rms theta | mean A_3 | spectrum |")
     w("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        if r["method"] != "exp_euler" or r["ensemble"] != nmax:
+        if r["method"] not in ("exp_euler", "exp_heun") or r["ensemble"] != nmax:
             continue
         if "err_mean_theta" not in r:
             w(f"| {r['scene']} | {r['q_max']} | {r['step']:.4g} | {r['h_over_hmax']:.3f} | {r['cpu_s']:.3g} | "
@@ -758,7 +762,7 @@ def plot(rows, scenes, title, path):
     fig, axes = plt.subplots(2, 2, figsize=(11, 8.5), constrained_layout=True)
     for ax, qty in zip(axes.ravel(), QUANTITIES):
         for sc in scenes:
-            pts = [r for r in rows if r["scene"] == sc and r["method"] == "exp_euler" and good(r, qty)
+            pts = [r for r in rows if r["scene"] == sc and r["method"] in ("exp_euler", "exp_heun") and good(r, qty)
                    and not int(r.get("extrapolated", 0) or 0)]
             if pts:
                 qs = np.array([float(r["q_max"]) for r in pts])
@@ -782,7 +786,7 @@ def plot(rows, scenes, title, path):
         ax.set_title(QUANTITY_LABELS[qty])
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(title + "\ndots: exp_euler (size ~ q_max), stars: lawson_dp5 (no noise); "
+    fig.suptitle(title + "\ndots: " + SCHEME[0] + " (size ~ q_max), stars: lawson_dp5 (no noise); "
                  "error shown as max(error, resolution floor); fronts include extrapolated ensembles", fontsize=9)
     fig.savefig(path, dpi=130)
     plt.close(fig)
