@@ -10,25 +10,31 @@ Figures (PNG, in the output directory):
 
 * ``timeline.png``: theta(t) and A_2, A_3, A_4 (t) of realisation 0, flow segments shaded and labelled
   with their regime by the experiments' rule;
-* ``spectra.png``: per segment (one column each), two rows that each compare one quantity:
+* ``spectra.png``: per segment (one column each), two rows that each compare one quantity, one series
+  per regime present among the realisations (the realisations of one regime averaged together, never
+  pooled across regimes; the legend gives the regime and the number of realisations):
 
   - top, the second moment ``<|r_q|^2>`` of the complex contour harmonic about the centroid: the
     simulated ``<A_q^2>`` (A_q = |r_q|, computed here from the records ``A`` over the segment's
     analysis window, :func:`mean_square_amplitude`) beside the thermal prediction eps(q) with the
-    segment's mean tension (``eps_thermal``) and the exact projection of the truncation's thermal 3D
-    spectrum (``eps_projected``; both are <|r_q|^2> of fluctuations about a sphere, whose mean is 0),
-    the steady part ``<A_q>^2`` and, when the file holds the modes, the projection of the simulated
-    3D second moments (:func:`projected_mean_square`, the same quantity as <A_q^2> computed from the
-    modes instead of the contours);
+    regime's mean tension (``ensemble_eps_thermal``) and the exact projection of the truncation's
+    thermal 3D spectrum (``ensemble_eps_projected``; both are <|r_q|^2> of fluctuations about a sphere,
+    whose mean is 0), the steady part ``<A_q>^2`` and, when the file holds the modes, the projection
+    of the simulated 3D second moments (:func:`projected_mean_square`, the same quantity as <A_q^2>
+    computed from the modes instead of the contours);
   - bottom, fluctuations about the mean: the experiments' fluctuation spectrum
-    ``<(A_q - <A_q>)^2>`` (var |r_q|, ``A_fluctuation``) and the projection of the simulated 3D mode
-    variances (``eps_projected_simulated``, var r_q = <|r_q - <r_q>|^2> with the modes taken
-    independent). var |r_q| <= var r_q; the difference is the fluctuation of the phase of r_q (for
-    q = 2 the orientation of the vesicle), large where the mean amplitude is large (A_2 in TT);
+    ``<(A_q - <A_q>)^2>`` (var |r_q|, ``ensemble_A_fluctuation``) and the projection of the simulated 3D
+    mode variances (``ensemble_eps_projected_simulated``, var r_q = <|r_q - <r_q>|^2> with the modes
+    taken independent). var |r_q| <= var r_q; the difference is the fluctuation of the phase of r_q
+    (for q = 2 the orientation of the vesicle), large where the mean amplitude is large (A_2 in TT);
 * ``contours.png``: equatorial contours of realisation 0 at the snapshot times of each segment
   (``contour_time``, in the legend), x and y in um (flow along x).
 
-Text: ``summary.txt`` with, per segment and realisation, the regime, mean and rms theta and the period.
+Text: ``summary.txt`` with, per segment and realisation, the regime (and the steady-negative-inclination
+flag), mean and rms theta, the period with its spread, method and reason, the fractions of time in
+TT/TR/TU from the windows and the number of switches; then per segment and regime the ensemble
+summaries (number of realisations, mean theta, rms, period and its spread across realisations, mean
+dwell time).
 """
 
 from __future__ import annotations
@@ -49,9 +55,13 @@ DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where
 
 # what a finished run file holds: records and per-segment summary variables (harmonicvesicle.run.analyse)
 RUN_VARIABLES = ("time", "theta", "A", "tension", "segment_start_s", "segment_end_s", "segment_S",
-                 "segment_Lambda", "regime", "theta_mean", "theta_rms", "period", "tension_mean", "A_mean",
-                 "A_fluctuation")
-RECORD_DIMS = {"theta": ("realization", "time"), "A": ("realization", "time", "q")}
+                 "segment_Lambda", "regime", "theta_mean", "theta_rms", "period", "period_spread", "period_method",
+                 "period_reason", "tension_mean", "A_mean", "A_fluctuation", "regime_fraction", "regime_switches",
+                 "ensemble_count", "ensemble_A_fluctuation")
+RECORD_DIMS = {"theta": ("realization", "time"), "A": ("realization", "time", "q"),
+               "A_fluctuation": ("realization", "segment", "q"), "regime_fraction": ("realization", "segment",
+                                                                                     "regime_class")}
+REGIME_COLORS = {0: "C0", 1: "C1", 2: "C3", -1: "0.5"}
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _MAX_TEXT_SNIFF = 4 << 20
 
@@ -141,7 +151,7 @@ def check_run_file(path: str | os.PathLike) -> Path:
         for name, dims in RECORD_DIMS.items():
             if tuple(nc.variables[name].dimensions) != dims:
                 raise _refuse(path, f"variable {name} has dimensions {tuple(nc.variables[name].dimensions)}, "
-                                    f"a run file has {dims}")
+                                    f"a run file of this harmonicvesicle has {dims} (an older file: run it again)")
         if "time" not in nc.dimensions or len(nc.dimensions["time"]) < 1:
             raise _refuse(path, "holds no records")
     finally:
@@ -196,33 +206,33 @@ def analysis_window(t: np.ndarray, start_s: float, end_s: float, skip_fraction: 
 
 
 def mean_square_amplitude(ds) -> np.ndarray:
-    """Simulated ``<A_q^2>`` = ``<|r_q|^2>`` per segment, shape (segment, q), from the records ``A``.
+    """Simulated ``<A_q^2>`` = ``<|r_q|^2>`` per realisation and segment, shape (realization, segment, q),
+    from the records ``A``.
 
     Averaged over the segment's analysis window (the segment attributes ``segment_start_s``,
-    ``segment_end_s`` and the scene's ``run.analysis_skip_fraction``) and over the realisations whose
-    A is finite throughout the window, as the run's ``A_fluctuation``; NaN where the window has fewer
-    than 4 records or no such realisation. The mean square of the modulus, not its variance:
-    ``<A_q^2> = <A_q>^2 + <(A_q - <A_q>)^2>``.
+    ``segment_end_s`` and the scene's ``run.analysis_skip_fraction``), as the run's ``A_fluctuation``;
+    NaN where the window has fewer than 4 records or the realisation's A is not finite throughout it.
+    The mean square of the modulus, not its variance: ``<A_q^2> = <A_q>^2 + <(A_q - <A_q>)^2>``.
     """
     t = np.asarray(ds["time"].values, dtype=float)
     A = np.asarray(ds["A"].transpose("realization", "time", "q").values, dtype=float)
     frac = _skip_fraction(ds)
-    out = np.full((len(ds["segment_start_s"]), A.shape[2]), np.nan)
+    out = np.full((A.shape[0], len(ds["segment_start_s"]), A.shape[2]), np.nan)
     for j, (a, b) in enumerate(_segments(ds)):
         sel = analysis_window(t, float(a), float(b), frac)
         if sel.sum() < 4:
             continue
         seg = A[:, sel, :]
         good = np.all(np.isfinite(seg), axis=(1, 2))
-        if np.any(good):
-            out[j] = (seg[good] ** 2).mean(axis=(0, 1))
+        out[good, j] = (seg[good] ** 2).mean(axis=1)
     return out
 
 
 def projected_mean_square(ds) -> np.ndarray | None:
-    """``<|r_q|^2>`` per segment (segment, q) from the simulated modes, projected exactly onto the section.
+    """``<|r_q|^2>`` per realisation and segment (realization, segment, q) from the simulated modes,
+    projected exactly onto the section.
 
-    The full second moments <u_i u_j> of the modes over each analysis window (realisations finite
+    The full second moments <u_i u_j> of the realisation's modes over each analysis window (finite
     throughout it) mapped with :func:`harmonicvesicle.observe.projected_section_spectrum` (about the
     centroid: 0 at q = 1). The counterpart of :func:`mean_square_amplitude` computed from the 3D
     state instead of the contours. None when the file has no modes (``output.modes = false``).
@@ -239,39 +249,96 @@ def projected_mean_square(ds) -> np.ndarray | None:
         r0 = float(json.loads(ds.attrs.get("scene", "{}")).get("vesicle", {}).get("radius_um", np.nan))
     nq = ds.sizes["q"]
     frac = _skip_fraction(ds)
-    out = np.full((len(ds["segment_start_s"]), nq), np.nan)
+    out = np.full((u.shape[0], len(ds["segment_start_s"]), nq), np.nan)
     for j, (a, b) in enumerate(_segments(ds)):
         sel = analysis_window(t, float(a), float(b), frac)
         if sel.sum() < 4:
             continue
-        seg = u[:, sel, :]
-        good = np.all(np.isfinite(seg), axis=(1, 2))
-        if np.any(good):
-            x = seg[good].reshape(-1, u.shape[2])
-            out[j] = projected_section_spectrum(lm, x.T @ x / x.shape[0], r0, nq - 1)
+        for e in range(u.shape[0]):
+            x = u[e, sel, :]
+            if np.all(np.isfinite(x)):
+                out[e, j] = projected_section_spectrum(lm, x.T @ x / x.shape[0], r0, nq - 1)
     return out
 
 
+def regime_members(ds, j: int, code: int) -> np.ndarray:
+    """Which realisations are in regime ``code`` in segment j (bool, (realization,))."""
+    return np.asarray(ds["regime"].values[:, j]) == code
+
+
+def regime_mean(values: np.ndarray, ds, j: int, code: int) -> np.ndarray:
+    """Mean over the realisations in regime ``code`` in segment j of ``values`` (realization, segment, ...)
+    (NaN where none): the per-regime ensemble mean, never pooled across regimes."""
+    mem = regime_members(ds, j, code)
+    v = np.asarray(values)[mem, j]
+    if v.shape[0] == 0:
+        return np.full(np.asarray(values).shape[2:], np.nan)
+    return v.mean(axis=0)
+
+
+def _classes(ds):
+    return [int(c) for c in ds["regime_class"].values] if "regime_class" in ds else [0, 1, 2]
+
+
 # ------------------------------------------------------------------ text
+def _flag_names(var) -> dict:
+    vals = np.atleast_1d(var.attrs.get("flag_values", []))
+    names = str(var.attrs.get("flag_meanings", "")).split()
+    return {int(v): n for v, n in zip(vals, names)}
+
+
 def summary_text(ds) -> str:
     scene = json.loads(ds.attrs.get("scene", "{}"))
+    n_real = ds.sizes.get("realization", 1)
     lines = [f"harmonicvesicle run report: {scene.get('name') or ds.attrs.get('title', '')}",
              f"complete: {'yes' if int(ds.attrs.get('complete', 0)) else 'NO (partial file)'}",
              f"vesicle: r0 = {scene.get('vesicle', {}).get('radius_um')} um, excess area "
              f"{scene.get('vesicle', {}).get('excess_area')}, lambda = {scene.get('vesicle', {}).get('viscosity_contrast')}, "
              f"kappa = {scene.get('vesicle', {}).get('bending_rigidity_kT')} kT; "
              f"q_max = {scene.get('model', {}).get('q_max')}, noise = {scene.get('model', {}).get('noise')}, "
-             f"{ds.sizes.get('realization', 1)} realisation(s)", ""]
+             f"{n_real} realisation(s); sample interval {scene.get('run', {}).get('sample_interval_s')} s", "",
+             "per realisation (period: TU one revolution from the winding of theta, TR the significant spectral "
+             "peak; fractions of time in TT/TR/TU from the rule on windows of "
+             f"{scene.get('run', {}).get('regime_window_periods', 2)} flow periods)"]
+    reasons = _flag_names(ds["period_reason"])
+    methods = _flag_names(ds["period_method"])
     header = f"{'segment':>7} {'t [s]':>15} {'S':>8} {'Lambda':>7} {'real.':>5} {'regime':>12} " \
-             f"{'<theta>':>8} {'rms':>7} {'period [s]':>11}"
+             f"{'<theta>':>8} {'rms':>7} {'period [s]':>11} {'spread':>8} {'how / why':>20} " \
+             f"{'TT/TR/TU':>14} {'switches':>8}"
     lines.append(header)
+    neg = ds["steady_negative_inclination"].values if "steady_negative_inclination" in ds else None
+    fr = ds["regime_fraction"].values
     for j, (a, b) in enumerate(_segments(ds)):
-        for e in range(ds.sizes.get("realization", 1)):
-            reg = int(ds["regime"].values[e, j]) if "regime" in ds else -1
+        for e in range(n_real):
+            reg = int(ds["regime"].values[e, j])
+            name = REGIME_NAMES.get(reg, str(reg)) + ("-" if neg is not None and neg[e, j] else "")
+            rc, mc = int(ds["period_reason"].values[e, j]), int(ds["period_method"].values[e, j])
+            how = methods.get(mc, "?") if rc == 0 else reasons.get(rc, "?")
+            f = fr[e, j]
+            fr_txt = "/".join("--" if not math.isfinite(x) else f"{x:.2f}" for x in f)
             lines.append(f"{j:>7} {a:7.1f}-{b:<7.1f} {float(ds['segment_S'].values[j]):8.3g} "
-                         f"{float(ds['segment_Lambda'].values[j]):7.3g} {e:>5} {REGIME_NAMES.get(reg, reg):>12} "
+                         f"{float(ds['segment_Lambda'].values[j]):7.3g} {e:>5} {name:>12} "
                          f"{float(ds['theta_mean'].values[e, j]):8.3f} {float(ds['theta_rms'].values[e, j]):7.3f} "
-                         f"{float(ds['period'].values[e, j]):11.4g}")
+                         f"{float(ds['period'].values[e, j]):11.4g} {float(ds['period_spread'].values[e, j]):8.3g} "
+                         f"{how:>20} {fr_txt:>14} {int(ds['regime_switches'].values[e, j]):>8}")
+    if neg is not None and np.any(neg):
+        lines.append("(a '-' after TR: steady negative inclination, mean < -rms and no significant oscillation)")
+    lines += ["", "per regime (means over the realisations in that regime; never pooled across regimes)",
+              f"{'segment':>7} {'regime':>8} {'n':>3} {'<theta>':>8} {'rms':>7} {'period [s]':>11} "
+              f"{'std':>8} {'time frac.':>10} {'dwell [s]':>10}"]
+    classes = _classes(ds)
+    for j in range(len(_segments(ds))):
+        for k, c in enumerate(classes):
+            n = int(ds["ensemble_count"].values[j, k])
+            frac = float(ds["ensemble_regime_fraction"].values[j, k]) if "ensemble_regime_fraction" in ds else math.nan
+            if n == 0 and not frac > 0:
+                continue
+            dwell = float(ds["ensemble_dwell_mean"].values[j, k]) if "ensemble_dwell_mean" in ds else math.nan
+            lines.append(f"{j:>7} {REGIME_NAMES.get(c, c):>8} {n:>3} "
+                         f"{float(ds['ensemble_theta_mean'].values[j, k]):8.3f} "
+                         f"{float(ds['ensemble_theta_rms'].values[j, k]):7.3f} "
+                         f"{float(ds['ensemble_period'].values[j, k]):11.4g} "
+                         f"{float(ds['ensemble_period_std'].values[j, k]):8.3g} {frac:10.2f} {dwell:10.4g}")
     if "realization_status" in ds:
         st = ds["realization_status"].values
         if np.any(st != 0):
@@ -288,13 +355,21 @@ def _figure(**kw):
     return Figure(layout="constrained", **kw)
 
 
-def _regime(ds, j: int) -> str:
-    reg = int(ds["regime"].values[0, j]) if "regime" in ds else -1
-    return REGIME_NAMES.get(reg, "?")
+def _regime(ds, j: int, realization: int | None = None) -> str:
+    """The segment's regime: of one realisation, or of all ("TT" if they agree, else "TT 3, TR 1")."""
+    if "regime" not in ds:
+        return "?"
+    regs = np.asarray(ds["regime"].values[:, j]).astype(int)
+    if realization is not None:
+        return REGIME_NAMES.get(int(regs[realization]), "?")
+    codes, counts = np.unique(regs, return_counts=True)
+    if codes.size == 1:
+        return REGIME_NAMES.get(int(codes[0]), "?")
+    return ", ".join(f"{REGIME_NAMES.get(int(c), '?')} {int(n)}" for c, n in zip(codes, counts))
 
 
-def _segment_title(ds, j: int) -> str:
-    return (f"segment {j}: {_regime(ds, j)} (S = {float(ds['segment_S'].values[j]):.3g}, "
+def _segment_title(ds, j: int, realization: int | None = None) -> str:
+    return (f"segment {j}: {_regime(ds, j, realization)} (S = {float(ds['segment_S'].values[j]):.3g}, "
             f"Lambda = {float(ds['segment_Lambda'].values[j]):.3g})")
 
 
@@ -321,13 +396,13 @@ def timeline_figure(ds):
         for ax in axs:
             ax.axvspan(a, b, color=SEGMENT_COLORS[j % len(SEGMENT_COLORS)], lw=0)
         axs[0].text(0.5 * (a + b), math.pi / 2 + 0.28,
-                    f"{_regime(ds, j)}  (Lambda = {float(ds['segment_Lambda'].values[j]):.2f})",
+                    f"{_regime(ds, j, 0)}  (Lambda = {float(ds['segment_Lambda'].values[j]):.2f})",
                     ha="center", va="center", fontsize=10)
     for ax in axs:
         ax.tick_params(labelsize=10)
         if t.size > 1:
             ax.set_xlim(t[0] - (t[1] - t[0]), t[-1])
-    fig.suptitle("theta(t) and A_q(t) of realisation 0 (segments shaded; regime by the experiments' rule)",
+    fig.suptitle("theta(t) and A_q(t) of realisation 0 (segments shaded; its regime by the experiments' rule)",
                  fontsize=11)
     return fig
 
@@ -338,10 +413,11 @@ def _positive(y):
 
 
 def spectra_figure(ds):
-    """Per segment: <|r_q|^2> simulated vs thermal (top), fluctuations about the mean (bottom)."""
+    """Per segment: <|r_q|^2> simulated vs thermal (top), fluctuations about the mean (bottom), one series
+    per regime present (the realisations of that regime averaged)."""
     segs = _segments(ds)
     n_seg = len(segs)
-    fig = _figure(figsize=(4.4 * n_seg + 3.6, 8.4))
+    fig = _figure(figsize=(4.4 * n_seg + 4.2, 8.4))
     axs = fig.subplots(2, n_seg, squeeze=False, sharex=True)
     q = ds["q"].values
     sel = q >= 2
@@ -349,28 +425,36 @@ def spectra_figure(ds):
     proj_msq = projected_mean_square(ds)
     units = ds["A"].attrs.get("units", "um")
     u2 = "um^2" if units == "um" else f"({units})^2"
+    classes = _classes(ds)
     for j in range(n_seg):
         top, bot = axs[0, j], axs[1, j]
-        top.plot(q[sel], _positive(msq[j, sel]), "ko", ms=5, label="simulated <A_q^2> (records)")
-        if "A_mean" in ds:
-            top.plot(q[sel], _positive(ds["A_mean"].values[j, sel] ** 2), "x", color="0.55", ms=5,
-                     label="simulated <A_q>^2 (steady part)")
-        if "eps_thermal" in ds:
-            top.plot(q[sel], _positive(ds["eps_thermal"].values[j, sel]), "C0-", lw=1.5,
-                     label="thermal eps(q), mean tension")
-        if "eps_projected" in ds:
-            top.plot(q[sel], _positive(ds["eps_projected"].values[j, sel]), "C1--", lw=1.5,
-                     label="thermal 3D spectrum projected")
-        if proj_msq is not None:
-            top.plot(q[sel], _positive(proj_msq[j, sel]), "C2:", lw=2,
-                     label="simulated 3D modes projected")
-        top.set_title(f"{_segment_title(ds, j)}\nsigma r0^2/kappa = {float(ds['tension_mean'].values[j]):.3g}",
-                      fontsize=10)
-        bot.plot(q[sel], _positive(ds["A_fluctuation"].values[j, sel]), "s", color="0.2", ms=5,
-                 label="simulated <(A_q - <A_q>)^2> = var|r_q|\n(records; the experiments' a_q^2)")
-        if "eps_projected_simulated" in ds:
-            bot.plot(q[sel], _positive(ds["eps_projected_simulated"].values[j, sel]), "C4-.", lw=1.5,
-                     label="simulated <|r_q - <r_q>|^2> = var r_q\n(3D mode variances projected)")
+        for k, c in enumerate(classes):
+            n = int(ds["ensemble_count"].values[j, k])
+            if n == 0:
+                continue
+            col, name = REGIME_COLORS.get(c, "k"), f"{REGIME_NAMES.get(c, c)} ({n} real.)"
+            top.plot(q[sel], _positive(regime_mean(msq, ds, j, c)[sel]), "o", color=col, ms=5,
+                     label=f"{name}: simulated <A_q^2> (records)")
+            top.plot(q[sel], _positive(ds["ensemble_A_mean"].values[j, k, sel] ** 2), "x", color=col, ms=5,
+                     alpha=0.6, label=f"{name}: simulated <A_q>^2 (steady part)")
+            if "ensemble_eps_thermal" in ds:
+                top.plot(q[sel], _positive(ds["ensemble_eps_thermal"].values[j, k, sel]), "-", color=col, lw=1.5,
+                         label=f"{name}: thermal eps(q), mean tension")
+            if "ensemble_eps_projected" in ds:
+                top.plot(q[sel], _positive(ds["ensemble_eps_projected"].values[j, k, sel]), "--", color=col,
+                         lw=1.5, label=f"{name}: thermal 3D spectrum projected")
+            if proj_msq is not None:
+                top.plot(q[sel], _positive(regime_mean(proj_msq, ds, j, c)[sel]), ":", color=col, lw=2,
+                         label=f"{name}: simulated 3D modes projected")
+            bot.plot(q[sel], _positive(ds["ensemble_A_fluctuation"].values[j, k, sel]), "s", color=col, ms=5,
+                     label=f"{name}: simulated <(A_q - <A_q>)^2> = var|r_q|\n(records; the experiments' a_q^2)")
+            if "ensemble_eps_projected_simulated" in ds:
+                bot.plot(q[sel], _positive(ds["ensemble_eps_projected_simulated"].values[j, k, sel]), "-.",
+                         color=col, lw=1.5,
+                         label=f"{name}: simulated <|r_q - <r_q>|^2> = var r_q\n(3D mode variances projected)")
+        sig = ", ".join(f"{REGIME_NAMES.get(c, c)} {float(ds['ensemble_tension_mean'].values[j, k]):.3g}"
+                        for k, c in enumerate(classes) if int(ds["ensemble_count"].values[j, k]))
+        top.set_title(f"{_segment_title(ds, j)}\nsigma r0^2/kappa: {sig}", fontsize=10)
         for ax in (top, bot):
             ax.set_yscale("log")
             ax.tick_params(labelsize=9)
@@ -380,12 +464,17 @@ def spectra_figure(ds):
         if j == 0:
             top.set_ylabel(f"<|r_q|^2> = <A_q^2>  [{u2}]", fontsize=10)
             bot.set_ylabel(f"fluctuation about the mean  [{u2}]", fontsize=10)
-        if j == n_seg - 1:     # beside the last column, clear of the data
-            for ax in (top, bot):
-                ax.legend(fontsize=8.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-    fig.suptitle("equatorial contour spectra. Top: one quantity, the second moment <|r_q|^2> (A_q = |r_q|, about "
-                 "the centroid).\nBottom: fluctuations about the mean; var|r_q| <= var r_q, the difference is the "
-                 "phase (orientation) fluctuation of r_q", fontsize=10)
+    for ax in (axs[0, -1], axs[1, -1]):          # beside the last column, clear of the data
+        handles, labels = [], []
+        for a_ in axs[0 if ax is axs[0, -1] else 1]:
+            for h, l in zip(*a_.get_legend_handles_labels()):
+                if l not in labels:
+                    handles.append(h)
+                    labels.append(l)
+        ax.legend(handles, labels, fontsize=7.5, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+    fig.suptitle("equatorial contour spectra, per regime (realisations of one regime averaged). Top: one quantity, "
+                 "the second moment <|r_q|^2> (A_q = |r_q|, about the centroid).\nBottom: fluctuations about the mean; "
+                 "var|r_q| <= var r_q, the difference is the phase (orientation) fluctuation of r_q", fontsize=10)
     return fig
 
 
@@ -419,7 +508,7 @@ def contours_figure(ds):
         ax.set_xlabel("x [um] (flow direction)", fontsize=10)
         ax.set_ylabel("y [um]", fontsize=10)
         ax.tick_params(labelsize=9)
-        ax.set_title(_segment_title(ds, j), fontsize=10)
+        ax.set_title(_segment_title(ds, j, 0), fontsize=10)
         if ax.get_lines():
             ax.legend(fontsize=8, loc="center", title="time", title_fontsize=8, frameon=False)
     fig.suptitle("equatorial contours of realisation 0 (radius from the 3D origin)", fontsize=11)

@@ -7,10 +7,13 @@ drives the chosen stepper from the registry (``STEPPERS[plan.stepper]``)
 chunk by chunk, reduces the equatorial section of every sampled state to
 theta(t) and A_q(t), and appends each chunk to the crash-safe writer with
 everything needed to continue (state, status, random-stream states). At the
-end the per-segment analysis (empirical regime, mean and rms theta, period by
-Burg's method, mean and fluctuation spectra beside the thermal prediction and
-the exact projection of the simulated 3D spectrum) is written and the file
-appears atomically. A run in which every realisation stopped, or that holds
+end the analysis (:func:`analyse`: per realisation and segment the empirical
+regime and a steady-negative-inclination flag, mean and rms theta, the period
+(TU from the winding of theta, TR from a significance-tested spectral peak),
+tension, mean and fluctuation spectra beside the thermal prediction and the
+exact projection of the simulated 3D spectrum, the rule on windows of a few
+flow periods for intermittency; ensemble summaries per regime) is written and
+the file appears atomically. A run in which every realisation stopped, or that holds
 no finite record, raises :class:`RunFailedError` after its file is written.
 """
 
@@ -27,7 +30,7 @@ import numpy as np
 
 from . import __version__
 from .errors import ParameterError
-from .regimes import flag_attrs
+from .regimes import TR, TT, TU, UNDETERMINED, flag_attrs
 from .integrators import (OK, STEPPERS, Status, FlowProtocol, choose_stepper, max_stable_step, realization_streams,
                           status_message)
 from .scene import Scene
@@ -227,10 +230,11 @@ def _observe(plan: RunPlan, u: np.ndarray):
     ok = np.all(np.isfinite(u), axis=-1)
     theta = np.full(u.shape[:2], np.nan)
     amps = np.full(u.shape[:2] + (sc.output.q_obs + 1,), np.nan)
-    if np.any(ok):
-        obs = section_observables(plan.problem.modes, u[ok], sc.vesicle.radius_um, sc.output.q_obs)
-        theta[ok] = obs.theta
-        amps[ok] = obs.amplitudes
+    for e in range(u.shape[0]):      # one realisation at a time: its records do not depend on the ensemble size
+        if np.any(ok[e]):
+            obs = section_observables(plan.problem.modes, u[e, ok[e]], sc.vesicle.radius_um, sc.output.q_obs)
+            theta[e, ok[e]] = obs.theta
+            amps[e, ok[e]] = obs.amplitudes
     return theta, amps
 
 
@@ -357,9 +361,46 @@ def _tau_s(sc: Scene) -> float:
                                                                        math.sqrt(sc.vesicle.excess_area))
 
 
+REGIME_CLASSES = (TT, TR, TU)       # the classes of the ensemble summaries and of the regime fractions
+
+
+def _flags(names: dict) -> dict:
+    return {"flag_values": np.array(sorted(names), dtype=np.int32),
+            "flag_meanings": " ".join(names[k] for k in sorted(names))}
+
+
+def _window(t: np.ndarray, g: dict, skip_fraction: float) -> np.ndarray:
+    """The records of a segment that its statistics use: after ``skip_fraction`` of it, to its end (as
+    report.analysis_window)."""
+    skip = g["start_s"] + skip_fraction * (g["end_s"] - g["start_s"])
+    return (t > skip + 1e-9) & (t <= g["end_s"] + 1e-9)
+
+
+def _nanmean(x, axis=0):
+    x = np.asarray(x, dtype=float)
+    with np.errstate(invalid="ignore"):
+        n = np.sum(np.isfinite(x), axis=axis)
+        tot = np.nansum(x, axis=axis)
+        return np.where(n > 0, tot / np.maximum(n, 1), np.nan)
+
+
 def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
-    """Per-segment statistics of the recorded observables: (dims, values, attrs) per variable."""
-    from .observe import equilibrium_section_spectrum, summarize_stretch, thermal_spectrum
+    """Per-realisation, per-segment statistics of the recorded observables, the intermittency of each
+    stretch, and ensemble summaries per regime: (dims, values, attrs) per variable.
+
+    Per realisation and segment (dims (realization, segment[, q]); the segment's analysis window,
+    after ``run.analysis_skip_fraction`` of it; a realisation with a non-finite record in the window
+    gets NaN and the undetermined regime): the experiments' regime, the steady-negative-inclination
+    flag, theta mean and rms, the period with its spread, method and reason
+    (:func:`harmonicvesicle.observe.stretch_period`), both period estimates, the turns of the axis,
+    mean tension, A_q mean and fluctuation, eps(q) with the realisation's tension, the projected
+    spectra; the rule on windows of ``run.regime_window_periods`` flow periods: fractions of time in
+    TT, TR, TU, switches, dwell times. Ensemble summaries (dims (segment, regime_class[, q])): means over
+    the realisations whose segment regime is that class (never pooled across regimes), their number,
+    the spread of their periods; the fractions and dwell times over all realisations.
+    """
+    from .observe import (PERIOD_METHODS, PERIOD_REASONS, equilibrium_section_spectrum, summarize_stretch,
+                          thermal_spectrum)
 
     sc = plan.scene
     segs = plan.segments
@@ -371,62 +412,215 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     nq = A.shape[2]
     q = np.arange(nq)
     n_seg = len(segs)
-    regime = np.full((n_real, n_seg), -1, dtype=np.int32)
-    th_mean = np.full((n_real, n_seg), np.nan)
-    th_rms = np.full((n_real, n_seg), np.nan)
-    period = np.full((n_real, n_seg), np.nan)
-    sig_mean = np.full(n_seg, np.nan)
-    A_mean = np.full((n_seg, nq), np.nan)
-    A_fluct = np.full((n_seg, nq), np.nan)
-    eps = np.full((n_seg, nq), np.nan)
-    proj = np.full((n_seg, nq), np.nan)
+    n_cls = len(REGIME_CLASSES)
     dt = sc.run.sample_interval_s
+    skip = sc.run.analysis_skip_fraction
+    alpha = sc.run.period_significance
     kT_over_kappa = 1.0 / sc.vesicle.bending_rigidity_kT
     r0 = sc.vesicle.radius_um
+    window_s = np.array([sc.run.regime_window_periods * sc.flow_period_s(j) for j in range(n_seg)])
+
+    def full(shape, value=np.nan, dtype=float):
+        return np.full(shape, value, dtype=dtype)
+
+    rs = (n_real, n_seg)
+    regime = full(rs, UNDETERMINED, np.int32)
+    negative = np.zeros(rs, dtype=bool)
+    th_mean, th_rms, period, spread = full(rs), full(rs), full(rs), full(rs)
+    method = np.zeros(rs, dtype=np.int32)
+    reason = full(rs, 5, np.int32)                    # not_finite until measured
+    p_wind, p_spec, p_val, turns = full(rs), full(rs), full(rs), full(rs)
+    sig_mean = full(rs)
+    A_mean, A_fluct = full(rs + (nq,)), full(rs + (nq,))
+    eps, proj = full(rs + (nq,)), full(rs + (nq,))
+    fractions = full(rs + (n_cls,))
+    frac_neg = full(rs)
+    switches = np.zeros(rs, dtype=np.int32)
+    win_len = full(n_seg)
+    win_count = np.zeros(n_seg, dtype=np.int32)
+    win_labels, dwells = {}, {}
     for j, g in enumerate(segs):
-        skip = g["start_s"] + sc.run.analysis_skip_fraction * (g["end_s"] - g["start_s"])
-        sel = (t > skip + 1e-9) & (t <= g["end_s"] + 1e-9)
+        sel = _window(t, g, skip)
         if sel.sum() < 4:
+            reason[:, j] = 4                          # too_short
             continue
         for e in range(n_real):
-            th = theta[e, sel]
-            if not np.all(np.isfinite(th)):
+            th, Ae = theta[e, sel], A[e, sel]
+            if not (np.all(np.isfinite(th)) and np.all(np.isfinite(Ae))):
                 continue
-            summ = summarize_stretch(th, A[e, sel], dt)
-            regime[e, j], th_mean[e, j], th_rms[e, j], period[e, j] = (summ.regime, summ.theta_mean, summ.theta_rms,
-                                                                        summ.period)
-        Aseg = A[:, sel, :]
-        good = np.all(np.isfinite(Aseg), axis=(1, 2))
-        if not np.any(good):
-            continue
-        Aseg = Aseg[good]
-        A_mean[j] = Aseg.mean(axis=(0, 1))
-        A_fluct[j] = ((Aseg - Aseg.mean(axis=1, keepdims=True)) ** 2).mean(axis=(0, 1))
-        sig_mean[j] = float(np.nanmean(tension[good][:, sel]))
-        if sc.model.noise:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                eps[j, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, sig_mean[j])
-                proj[j] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0, sig_mean[j],
-                                                       nq - 1)
+            w = window_s[j] if math.isfinite(window_s[j]) else sel.sum() * dt
+            summ = summarize_stretch(th, Ae, dt, window=w, alpha=alpha)
+            regime[e, j], negative[e, j] = summ.regime, summ.steady_negative
+            th_mean[e, j], th_rms[e, j] = summ.theta_mean, summ.theta_rms
+            period[e, j], spread[e, j] = summ.period, summ.period_spread
+            method[e, j], reason[e, j] = summ.period_method, summ.period_reason
+            p_wind[e, j], p_spec[e, j], p_val[e, j] = summ.period_winding, summ.period_spectral, summ.period_p_value
+            turns[e, j] = summ.axis_turns
+            A_mean[e, j], A_fluct[e, j] = summ.mean_spectrum, summ.fluctuation_spectrum
+            sig_mean[e, j] = float(np.mean(tension[e, sel]))
+            iw = summ.windows
+            fractions[e, j], frac_neg[e, j], switches[e, j] = iw.fractions, iw.fraction_negative, iw.n_switches
+            win_len[j], win_count[j] = iw.window, iw.labels.size
+            win_labels[e, j] = iw.labels
+            dwells[e, j] = (iw.dwell_regime, iw.dwell_time, iw.dwell_censored)
+            if sc.model.noise and math.isfinite(sig_mean[e, j]):
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    eps[e, j, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, sig_mean[e, j])
+                    proj[e, j] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0,
+                                                              sig_mean[e, j], nq - 1)
+    n_win = max([1] + [v.size for v in win_labels.values()])
+    n_dwell = max([1] + [v[0].size for v in dwells.values()])
+    window_regime = full(rs + (n_win,), UNDETERMINED, np.int32)
+    dwell_regime = full(rs + (n_dwell,), UNDETERMINED, np.int32)
+    dwell_time = full(rs + (n_dwell,))
+    dwell_censored = np.zeros(rs + (n_dwell,), dtype=bool)
+    dwell_count = np.zeros(rs, dtype=np.int32)
+    dwell_mean = full(rs + (n_cls,))
+    for (e, j), lab in win_labels.items():
+        window_regime[e, j, :lab.size] = lab
+        reg, dur, cen = dwells[e, j]
+        dwell_regime[e, j, :reg.size], dwell_time[e, j, :reg.size], dwell_censored[e, j, :reg.size] = reg, dur, cen
+        dwell_count[e, j] = reg.size
+        for k, c in enumerate(REGIME_CLASSES):
+            d = dur[(reg == c) & ~cen]
+            if d.size:
+                dwell_mean[e, j, k] = float(d.mean())
+
+    # ensemble summaries per regime class: over the realisations in that regime, never pooled across regimes
+    cs = (n_seg, n_cls)
+    e_count = np.zeros(cs, dtype=np.int32)
+    e_th_mean, e_th_rms, e_period, e_period_std, e_sig = full(cs), full(cs), full(cs), full(cs), full(cs)
+    e_period_n = np.zeros(cs, dtype=np.int32)
+    e_A_mean, e_A_fluct, e_eps, e_proj = full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,))
+    e_frac = full(cs)
+    e_dwell_mean, e_dwell_n = full(cs), np.zeros(cs, dtype=np.int32)
+    for j in range(n_seg):
+        e_frac[j] = _nanmean(fractions[:, j], axis=0)
+        for k, c in enumerate(REGIME_CLASSES):
+            mem = regime[:, j] == c
+            e_count[j, k] = int(mem.sum())
+            d = [dwells[e, j][1][(dwells[e, j][0] == c) & ~dwells[e, j][2]] for e in range(n_real) if (e, j) in dwells]
+            d = np.concatenate(d) if d else np.zeros(0)
+            e_dwell_n[j, k] = d.size
+            if d.size:
+                e_dwell_mean[j, k] = float(d.mean())
+            if not mem.any():
+                continue
+            e_th_mean[j, k], e_th_rms[j, k] = th_mean[mem, j].mean(), th_rms[mem, j].mean()
+            per = period[mem, j][np.isfinite(period[mem, j])]
+            e_period_n[j, k] = per.size
+            if per.size:
+                e_period[j, k] = float(per.mean())
+            if per.size >= 2:
+                e_period_std[j, k] = float(per.std(ddof=1))
+            e_sig[j, k] = float(sig_mean[mem, j].mean())
+            e_A_mean[j, k], e_A_fluct[j, k] = A_mean[mem, j].mean(axis=0), A_fluct[mem, j].mean(axis=0)
+            if sc.model.noise and math.isfinite(e_sig[j, k]):
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    e_eps[j, k, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, e_sig[j, k])
+                    e_proj[j, k] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0,
+                                                                e_sig[j, k], nq - 1)
+
     flags = flag_attrs()
+    reasons, methods = _flags(PERIOD_REASONS), _flags(PERIOD_METHODS)
+    rule = (f"after {skip:g} of the segment; rms > pi/5 TU, else mean > rms TT, else TR")
+    per_regime = "; mean over the realisations whose segment regime is that class (NaN where none)"
+    RE = RS = ("realization", "segment")
+    RSQ = ("realization", "segment", "q")
+    SC, SCQ = ("segment", "regime_class"), ("segment", "regime_class", "q")
     out = {
-        "regime": (("realization", "segment"), regime,
-                   {"long_name": "regime by the experiments' rule on theta over the segment (after "
-                                 f"{sc.run.analysis_skip_fraction:g} of it): rms > pi/5 TU, else mean > rms TT, else TR",
-                    "units": "1", **flags}),
-        "theta_mean": (("realization", "segment"), th_mean, {"long_name": "mean inclination theta", "units": "rad"}),
-        "theta_rms": (("realization", "segment"), th_rms,
-                      {"long_name": "rms deviation of theta from its mean", "units": "rad"}),
-        "period": (("realization", "segment"), period,
-                   {"long_name": "oscillation period: Burg spectrum of A_2 (halved frequency in TU); NaN in TT "
-                                 "(no motion) and where the spectrum has no peak", "units": "s"}),
-        "tension_mean": (("segment",), sig_mean, {"long_name": "mean tension sigma r0^2/kappa", "units": "1"}),
-        "A_mean": (("segment", "q"), A_mean, {"long_name": "mean contour harmonic <A_q>", "units": "um"}),
-        "A_fluctuation": (("segment", "q"), A_fluct,
-                          {"long_name": "fluctuation spectrum <(A_q - <A_q>)^2>", "units": "um2"}),
-        "eps_thermal": (("segment", "q"), eps,
-                        {"long_name": "thermal prediction r0^2 kT/(kappa (q-1)(q+2)[q(q+1) + sigma r0^2/kappa]) with "
-                                      "the segment's mean tension", "units": "um2"}),
+        "regime_class": (("regime_class",), np.array(REGIME_CLASSES, dtype=np.int32),
+                         {"long_name": "regime class of the ensemble summaries and of the regime fractions",
+                          "units": "1", **flags}),
+        "regime": (RE, regime, {"long_name": f"regime by the experiments' rule on theta over the segment ({rule})",
+                                "units": "1", **flags}),
+        "steady_negative_inclination": (RS, negative, {
+            "long_name": "steady state with negative inclination: TR by the rule, mean(theta) < -rms(theta) and no "
+                         "significant spectral peak of theta or A_2 (the rule has no class for it)", "units": "1"}),
+        "theta_mean": (RS, th_mean, {"long_name": "mean inclination theta", "units": "rad"}),
+        "theta_rms": (RS, th_rms, {"long_name": "rms deviation of theta from its mean", "units": "rad"}),
+        "period": (RS, period, {
+            "long_name": "oscillation period as the experiments define it: TU one revolution of the major axis "
+                         "(2 pi; the halved A_2 frequency) from the winding of theta, 2 x duration / turns; TR 1/f of "
+                         "the significant multitaper spectral peak of theta or A_2 against the local red-noise "
+                         f"floor (false-alarm probability {alpha:g}); NaN with period_reason", "units": "s"}),
+        "period_spread": (RS, spread, {"long_name": "standard deviation of the individual revolutions (TU)",
+                                       "units": "s"}),
+        "period_method": (RS, method, {"long_name": "how the period was obtained", "units": "1", **methods}),
+        "period_reason": (RS, reason, {"long_name": "why the period is what it is (measured, or why NaN)",
+                                       "units": "1", **reasons}),
+        "period_winding": (RS, p_wind, {"long_name": "time per revolution from the winding of theta, 2 x duration / "
+                                                     "turns (whatever the regime; NaN below one revolution)",
+                                        "units": "s"}),
+        "period_spectral": (RS, p_spec, {"long_name": "period from the significant spectral peak of theta or A_2 "
+                                                      "(frequency halved in TU; whatever the regime; NaN without a "
+                                                      "significant peak)", "units": "s"}),
+        "period_p_value": (RS, p_val, {"long_name": "false-alarm probability of the spectral peak (the smaller of "
+                                                    "theta's and A_2's when neither is significant)", "units": "1"}),
+        "axis_turns": (RS, turns, {"long_name": "net turns of the major axis by pi over the analysis window (wraps "
+                                                "of theta)", "units": "1"}),
+        "tension_mean": (RS, sig_mean, {"long_name": "mean tension sigma r0^2/kappa", "units": "1"}),
+        "A_mean": (RSQ, A_mean, {"long_name": "mean contour harmonic <A_q> over the segment", "units": "um"}),
+        "A_fluctuation": (RSQ, A_fluct, {"long_name": "fluctuation spectrum <(A_q - <A_q>)^2> over the segment",
+                                         "units": "um2"}),
+        "eps_thermal": (RSQ, eps, {"long_name": "thermal prediction r0^2 kT/(kappa (q-1)(q+2)[q(q+1) + sigma r0^2/"
+                                                "kappa]) with the realisation's mean tension", "units": "um2"}),
+        "eps_projected": (RSQ, proj, {"long_name": "the thermal 3D spectrum kT/(kappa (l-1)(l+2)[l(l+1) + sigma "
+                                                   "r0^2/kappa]) of the truncation projected exactly onto the section: "
+                                                   "<|r_q|^2> about the centroid, with the realisation's mean tension",
+                                      "units": "um2"}),
+        "regime_window_s": (("segment",), win_len, {
+            "long_name": f"length of the windows of the intermittency analysis: about "
+                         f"{sc.run.regime_window_periods:g} flow periods 2 pi/omega (2 pi/s without vorticity), "
+                         "adjusted to tile the analysis window", "units": "s"}),
+        "regime_window_count": (("segment",), win_count, {"long_name": "number of windows", "units": "1"}),
+        "window_regime": (("realization", "segment", "window"), window_regime, {
+            "long_name": "the experiments' rule on each window (undetermined beyond regime_window_count)",
+            "units": "1", **flags}),
+        "regime_fraction": (("realization", "segment", "regime_class"), fractions, {
+            "long_name": "fraction of the windows (of the time) in each regime class", "units": "1"}),
+        "negative_inclination_fraction": (RS, frac_neg, {
+            "long_name": "fraction of the windows that the rule calls TR with mean(theta) < -rms(theta) (steady "
+                         "negative inclination; part of the TR fraction)", "units": "1"}),
+        "regime_switches": (RS, switches, {"long_name": "changes of the window regime between consecutive windows",
+                                           "units": "1"}),
+        "dwell_count": (RS, dwell_count, {"long_name": "number of dwells (runs of windows in one regime)",
+                                          "units": "1"}),
+        "dwell_regime": (("realization", "segment", "dwell"), dwell_regime, {
+            "long_name": "regime of each dwell, in order (undetermined beyond dwell_count)", "units": "1", **flags}),
+        "dwell_time": (("realization", "segment", "dwell"), dwell_time, {
+            "long_name": "duration of each dwell, a whole number of windows (NaN beyond dwell_count)", "units": "s"}),
+        "dwell_censored": (("realization", "segment", "dwell"), dwell_censored, {
+            "long_name": "the dwell touches the start or the end of the analysis window (its true length is "
+                         "longer or equal)", "units": "1"}),
+        "dwell_mean": (("realization", "segment", "regime_class"), dwell_mean, {
+            "long_name": "mean of the uncensored dwell times in each regime class", "units": "s"}),
+        "ensemble_count": (SC, e_count, {"long_name": "number of realisations whose segment regime is that class",
+                                         "units": "1"}),
+        "ensemble_theta_mean": (SC, e_th_mean, {"long_name": "mean inclination" + per_regime, "units": "rad"}),
+        "ensemble_theta_rms": (SC, e_th_rms, {"long_name": "rms deviation of theta" + per_regime, "units": "rad"}),
+        "ensemble_period": (SC, e_period, {"long_name": "period" + per_regime + " and a finite period",
+                                           "units": "s"}),
+        "ensemble_period_std": (SC, e_period_std, {"long_name": "standard deviation (ddof 1) of the periods of "
+                                                                "those realisations", "units": "s"}),
+        "ensemble_period_count": (SC, e_period_n, {"long_name": "realisations in the class with a finite period",
+                                                   "units": "1"}),
+        "ensemble_tension_mean": (SC, e_sig, {"long_name": "mean tension sigma r0^2/kappa" + per_regime,
+                                              "units": "1"}),
+        "ensemble_A_mean": (SCQ, e_A_mean, {"long_name": "mean contour harmonic <A_q>" + per_regime, "units": "um"}),
+        "ensemble_A_fluctuation": (SCQ, e_A_fluct, {"long_name": "fluctuation spectrum <(A_q - <A_q>)^2>, each "
+                                                                 "realisation's own, averaged" + per_regime,
+                                                    "units": "um2"}),
+        "ensemble_eps_thermal": (SCQ, e_eps, {"long_name": "thermal prediction eps(q) with the class's mean tension",
+                                              "units": "um2"}),
+        "ensemble_eps_projected": (SCQ, e_proj, {"long_name": "the thermal 3D spectrum projected onto the section, "
+                                                              "with the class's mean tension", "units": "um2"}),
+        "ensemble_regime_fraction": (SC, e_frac, {"long_name": "fraction of the time in each regime class, mean over "
+                                                               "all realisations (the windows' rule)", "units": "1"}),
+        "ensemble_dwell_mean": (SC, e_dwell_mean, {"long_name": "mean uncensored dwell time in each regime class, "
+                                                                "over the dwells of all realisations", "units": "s"}),
+        "ensemble_dwell_count": (SC, e_dwell_n, {"long_name": "number of uncensored dwells in each regime class",
+                                                 "units": "1"}),
         "realization_status": (("realization",), status[:, 0].astype(np.int32),
                                {"long_name": "how the realisation's integration ended", "units": "1",
                                 "flag_values": np.array([int(c) for c in Status], dtype=np.int32),
@@ -435,38 +629,40 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     if "u" in rec:
         from .observe import equatorial_radius, projected_section_spectrum
 
-        proj_sim = np.full((n_seg, nq), np.nan)
+        proj_sim = full(rs + (nq,))
+        e_proj_sim = full(cs + (nq,))
         n_snap = 4
         phi = np.linspace(0.0, 2 * math.pi, 128, endpoint=False)
         snaps = np.full((n_seg, n_snap, phi.size), np.nan)
         snap_t = np.full((n_seg, n_snap), np.nan)
         for j, g in enumerate(segs):
-            skip = g["start_s"] + sc.run.analysis_skip_fraction * (g["end_s"] - g["start_s"])
-            sel = (t > skip + 1e-9) & (t <= g["end_s"] + 1e-9)
-            uu = rec["u"][:, sel, :]
-            good = np.all(np.isfinite(uu), axis=(1, 2))
-            if sel.sum() >= 4 and np.any(good):
-                var = (uu[good] ** 2).mean(axis=(0, 1)) - uu[good].mean(axis=(0, 1)) ** 2
-                proj_sim[j] = projected_section_spectrum(plan.problem.modes, var, r0, nq - 1)
+            sel = _window(t, g, skip)
+            if sel.sum() >= 4:
+                for e in range(n_real):
+                    uu = rec["u"][e, sel, :]
+                    if np.all(np.isfinite(uu)):
+                        var = (uu ** 2).mean(axis=0) - uu.mean(axis=0) ** 2
+                        proj_sim[e, j] = projected_section_spectrum(plan.problem.modes, var, r0, nq - 1)
+                for k, c in enumerate(REGIME_CLASSES):
+                    mem = (regime[:, j] == c) & np.all(np.isfinite(proj_sim[:, j]), axis=-1)
+                    if mem.any():
+                        e_proj_sim[j, k] = proj_sim[mem, j].mean(axis=0)
             for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
                 tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
                 i = int(np.argmin(np.abs(t - tk)))
                 if np.all(np.isfinite(rec["u"][0, i])):
                     snaps[j, k] = equatorial_radius(plan.problem.modes, rec["u"][0, i], phi, r0)
                     snap_t[j, k] = t[i]
-        out["eps_projected_simulated"] = (("segment", "q"), proj_sim,
-                                          {"long_name": "the simulated 3D mode variances <u^2> - <u>^2 of the segment "
-                                                        "projected exactly onto the section: the fluctuation "
-                                                        "<|r_q - <r_q>|^2> about the centroid (mode covariances "
-                                                        "left out)", "units": "um2"})
+        out["eps_projected_simulated"] = (RSQ, proj_sim, {
+            "long_name": "the simulated 3D mode variances <u^2> - <u>^2 of the realisation over the segment "
+                         "projected exactly onto the section: the fluctuation <|r_q - <r_q>|^2> about the centroid "
+                         "(mode covariances left out)", "units": "um2"})
+        out["ensemble_eps_projected_simulated"] = (SCQ, e_proj_sim, {
+            "long_name": "eps_projected_simulated" + per_regime, "units": "um2"})
         out["contour_radius"] = (("segment", "snapshot", "phi"), snaps,
                                  {"long_name": "equatorial radius r(pi/2, phi) from the 3D origin of realisation 0 "
                                                "at 1/4, 1/2, 3/4 and the end of each segment", "units": "um"})
         out["contour_phi"] = (("phi",), phi, {"long_name": "azimuth of the contour samples", "units": "rad"})
         out["contour_time"] = (("segment", "snapshot"), snap_t, {"long_name": "time of the contour snapshot",
                                                                  "units": "s"})
-    out["eps_projected"] = (("segment", "q"), proj,
-                            {"long_name": "the thermal 3D spectrum kT/(kappa (l-1)(l+2)[l(l+1) + sigma r0^2/kappa]) "
-                                          "of the truncation projected exactly onto the section: <|r_q|^2> about the "
-                                          "centroid, with the segment's mean tension", "units": "um2"})
     return out

@@ -53,13 +53,15 @@ class ModelOptions:
 class RunOptions:
     ensemble: int = 1
     seed: int = 0
-    sample_interval_s: float = 0.1
+    sample_interval_s: float | None = None  # None: tied to the flow time scale (default_sample_interval)
     step_s: float | None = None          # None: chosen per segment by accuracy (run.accuracy_step)
     step_tolerance_rad: float = 0.01     # halving the step moves theta by less than this (noise-free pilot)
     step_tolerance_relative: float = 0.02  # ... and the contour harmonics by less than this fraction of A_2
     max_deformation: float = 0.8
     analysis_skip_fraction: float = 0.2  # part of each segment left out of its statistics (transient)
     chunk_samples: int = 200             # records written per chunk (a crash loses at most one chunk)
+    regime_window_periods: float = 2.0   # intermittency: the rule on windows of this many flow periods 2 pi/omega
+    period_significance: float = 0.01    # false-alarm probability of the spectral peak test (TR periods)
 
 
 @dataclass(frozen=True)
@@ -79,6 +81,11 @@ class Scene:
     run: RunOptions = field(default_factory=RunOptions)
     output: OutputOptions = field(default_factory=OutputOptions)
     name: str = ""
+
+    def __post_init__(self):
+        if self.run.sample_interval_s is None:     # a scene built in Python: the documented default
+            object.__setattr__(self, "run", replace(self.run, sample_interval_s=default_sample_interval(
+                [(sg.duration_s, sg.strain_rate_per_s, sg.vorticity_per_s) for sg in self.flow])))
 
     # ---------------------------------------------------------------- derived
     @property
@@ -132,10 +139,65 @@ class Scene:
     def duration_s(self) -> float:
         return float(sum(s.duration_s for s in self.flow))
 
+    def flow_period_s(self, i: int) -> float:
+        """The flow period of segment i: 2 pi/omega (one turn of the imposed rotation); 2 pi/s without
+        vorticity; inf without any flow."""
+        seg = self.flow[i]
+        if seg.vorticity_per_s > 0:
+            return 2.0 * math.pi / seg.vorticity_per_s
+        if seg.strain_rate_per_s > 0:
+            return 2.0 * math.pi / seg.strain_rate_per_s
+        return math.inf
+
     def to_json(self) -> str:
         return json.dumps({"name": self.name, "vesicle": asdict(self.vesicle), "medium": asdict(self.medium),
                            "flow": [asdict(s) for s in self.flow], "model": asdict(self.model),
                            "run": asdict(self.run), "output": asdict(self.output)}, sort_keys=True)
+
+
+# ------------------------------------------------------------------ the default sample interval
+SAMPLES_PER_FLOW_TIME = 20       # default: 20 samples per shortest flow time min(1/s, 2 pi/omega)
+MIN_SAMPLES_PER_SEGMENT = 50     # ... and at least 50 samples in the shortest segment
+_NICE = (5.0, 2.5, 2.0, 1.0)
+
+
+def default_sample_interval(segments) -> float:
+    """The default run.sample_interval_s, tied to the flow time scale.
+
+    ``segments``: (duration_s, strain_rate_per_s, vorticity_per_s) per flow segment. The target is
+    min over the segments with flow of min(1/s, 2 pi/omega) / 20 (``SAMPLES_PER_FLOW_TIME``: the strain
+    time and one turn of the imposed rotation each get 20 samples, a turn of a tumbling axis by pi at
+    least 10), and at most the shortest duration / 50. It is rounded down to the largest "nice" value
+    m 10^k (m = 5, 2.5, 2, 1) that divides every duration into a whole number of samples, if one lies
+    within a factor 4 of the target; otherwise to G/ceil(G/target), G the greatest common divisor of
+    the durations (as fractions with denominators up to 10^6). Without any flow: shortest duration / 50.
+    """
+    from fractions import Fraction
+
+    durs = [float(d) for d, _, _ in segments]
+    scales = []
+    for _, s, w in segments:
+        t = min(1.0 / s if s > 0 else math.inf, 2.0 * math.pi / w if w > 0 else math.inf)
+        if math.isfinite(t):
+            scales.append(t)
+    target = min(durs) / MIN_SAMPLES_PER_SEGMENT
+    if scales:
+        target = min(target, min(scales) / SAMPLES_PER_FLOW_TIME)
+
+    def divides(dt):
+        return all(abs(d / dt - round(d / dt)) <= 1e-9 * max(1.0, d / dt) and round(d / dt) >= 2 for d in durs)
+
+    k = math.floor(math.log10(target))
+    for e in (k, k - 1):
+        for m in _NICE:
+            dt = m * 10.0 ** e
+            if dt <= target * (1 + 1e-12) and dt >= target / 4 and divides(dt):
+                return float(f"{dt:.12g}")
+    g = Fraction(durs[0]).limit_denominator(10 ** 6)
+    for d in durs[1:]:
+        f = Fraction(d).limit_denominator(10 ** 6)
+        g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator), g.denominator * f.denominator)
+    return float(g) / math.ceil(float(g) / target * (1 - 1e-12))
 
 
 # ------------------------------------------------------------------ validation helpers
@@ -199,7 +261,8 @@ def _field(fn, *args, **kw):
 VESICLE_KEYS = {"radius_um", "excess_area", "reduced_volume", "viscosity_contrast", "bending_rigidity_kT",
                 "bending_rigidity_J"}
 MEDIUM_KEYS = {"viscosity_mPa_s", "temperature_K"}
-FLOW_KEYS = {"duration_s", "strain_rate_per_s", "vorticity_per_s", "shear_rate_per_s", "S", "Lambda", "label"}
+FLOW_KEYS = {"duration_s", "strain_rate_per_s", "vorticity_per_s", "shear_rate_per_s", "S", "Lambda", "omega_over_s",
+             "label"}
 MODEL_KEYS = {f.name for f in fields(ModelOptions)}
 RUN_KEYS = {f.name for f in fields(RunOptions)}
 OUTPUT_KEYS = {f.name for f in fields(OutputOptions)}
@@ -254,8 +317,9 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         given = [k for k in ("strain_rate_per_s", "shear_rate_per_s", "S") if k in f]
         if len(given) != 1:
             raise _err(f"{where}.strain_rate_per_s", None, None,
-                       f"{where} needs exactly one of strain_rate_per_s (+ vorticity_per_s), shear_rate_per_s, "
-                       f"or S (+ Lambda); got {', '.join(given) or 'none'}")
+                       f"{where} needs exactly one of strain_rate_per_s (+ vorticity_per_s or omega_over_s), "
+                       f"shear_rate_per_s, or S (+ Lambda or omega_over_s); got {', '.join(given) or 'none'}")
+        ratio = _number(f, "omega_over_s", where, lower=0.0, lower_open=False) if "omega_over_s" in f else None
         if "shear_rate_per_s" in f:
             if "vorticity_per_s" in f or "Lambda" in f:
                 raise _err(f"{where}.vorticity_per_s", None, None,
@@ -263,20 +327,54 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
                            f"vorticity_per_s or Lambda")
             g = _number(f, "shear_rate_per_s", where, lower=0.0, lower_open=False)
             s, w = 0.5 * g, 0.5 * g
+            if ratio is not None and abs(ratio - 1.0) > 1e-9:
+                raise _err(f"{where}.omega_over_s", ratio, None,
+                           f"contradictory {where}.omega_over_s = {ratio:g} and {where}.shear_rate_per_s: simple "
+                           f"shear has omega_over_s = 1; for another planar flow give strain_rate_per_s (or S) "
+                           f"with omega_over_s")
         elif "S" in f:
             if "vorticity_per_s" in f:
-                raise _err(f"{where}.vorticity_per_s", None, None, f"{where}: give S with Lambda, not vorticity_per_s")
+                raise _err(f"{where}.vorticity_per_s", None, None,
+                           f"{where}: give S with Lambda or omega_over_s, not vorticity_per_s")
             S = _number(f, "S", where, lower=0.0)
-            L = _number(f, "Lambda", where, lower=0.0, lower_open=False, required=True)
+            if "Lambda" not in f and ratio is None:
+                raise _err(f"{where}.Lambda", None, None,
+                           f"missing field {where}.Lambda (or {where}.omega_over_s): S needs one of them")
+            from .parameters import lambda_prefactor
+
+            pre = lambda_prefactor(vesicle.viscosity_contrast) * math.sqrt(vesicle.excess_area)
+            if "Lambda" in f:
+                L = _number(f, "Lambda", where, lower=0.0, lower_open=False)
+                if ratio is not None and abs(L - pre * ratio) > 1e-9 * max(L, pre * ratio, 1e-12):
+                    raise _err(f"{where}.omega_over_s", ratio, None,
+                               f"contradictory {where}.Lambda = {L:g} and {where}.omega_over_s = {ratio:g}: with "
+                               f"vesicle.excess_area = {vesicle.excess_area:g} and vesicle.viscosity_contrast = "
+                               f"{vesicle.viscosity_contrast:g}, omega_over_s = {ratio:g} is Lambda = "
+                               f"{pre * ratio:.6g} (Lambda = (23 lambda + 32)/(8 sqrt(30 pi)) (omega/s) "
+                               f"sqrt(Delta)); give only one of them")
+            else:
+                L = pre * ratio
             pf = _field(flow_from_groups, vesicle, medium, S=S, Lambda=L, _where=where)
             s, w = pf.strain_rate_per_s, pf.vorticity_per_s
         else:
             if "Lambda" in f:
-                raise _err(f"{where}.Lambda", f["Lambda"], None, f"{where}: give Lambda with S, not with strain_rate_per_s")
+                raise _err(f"{where}.Lambda", f["Lambda"], None,
+                           f"{where}: give Lambda with S, not with strain_rate_per_s (use omega_over_s)")
             s = _number(f, "strain_rate_per_s", where, lower=0.0, lower_open=False)
             w = _number(f, "vorticity_per_s", where, default=0.0)
             if not math.isfinite(w):
                 raise _err(f"{where}.vorticity_per_s", w, "finite")
+            if ratio is not None:
+                if s == 0.0:
+                    raise _err(f"{where}.omega_over_s", ratio, None,
+                               f"{where}.omega_over_s needs a strain rate > 0 (strain_rate_per_s = 0 here); give "
+                               f"vorticity_per_s for a pure rotation")
+                if "vorticity_per_s" in f and abs(w - ratio * s) > 1e-9 * max(abs(w), ratio * s, 1e-300):
+                    raise _err(f"{where}.omega_over_s", ratio, None,
+                               f"contradictory {where}.vorticity_per_s = {w:g} and {where}.omega_over_s = "
+                               f"{ratio:g} with strain_rate_per_s = {s:g} (omega_over_s s = {ratio * s:g}); "
+                               f"give only one of them")
+                w = ratio * s
         label = f.get("label", "")
         if not isinstance(label, str):
             raise _err(f"{where}.label", label, "a string")
@@ -304,14 +402,19 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
     run = RunOptions(
         ensemble=_number(r, "ensemble", "run", integer=True, lower=1, lower_open=False, default=1),
         seed=_number(r, "seed", "run", integer=True, lower=0, lower_open=False, default=0),
-        sample_interval_s=_number(r, "sample_interval_s", "run", lower=0.0, default=RunOptions.sample_interval_s),
+        sample_interval_s=_number(r, "sample_interval_s", "run", lower=0.0, default=None),
         step_s=_number(r, "step_s", "run", lower=0.0, default=None),
         step_tolerance_rad=_number(r, "step_tolerance_rad", "run", lower=0.0, upper=0.5, default=0.01),
         step_tolerance_relative=_number(r, "step_tolerance_relative", "run", lower=0.0, upper=0.5, default=0.02),
         max_deformation=_number(r, "max_deformation", "run", lower=0.0, default=0.8),
         analysis_skip_fraction=_number(r, "analysis_skip_fraction", "run", lower=0.0, lower_open=False, upper=0.9,
                                        default=0.2),
-        chunk_samples=_number(r, "chunk_samples", "run", integer=True, lower=1, lower_open=False, default=200))
+        chunk_samples=_number(r, "chunk_samples", "run", integer=True, lower=1, lower_open=False, default=200),
+        regime_window_periods=_number(r, "regime_window_periods", "run", lower=0.0, default=2.0),
+        period_significance=_number(r, "period_significance", "run", lower=0.0, upper=0.5, default=0.01))
+    if run.sample_interval_s is None:
+        run = replace(run, sample_interval_s=default_sample_interval(
+            [(sg.duration_s, sg.strain_rate_per_s, sg.vorticity_per_s) for sg in segments]))
     if model.noise and medium.temperature_K <= 0:
         raise _err("medium.temperature_K", medium.temperature_K, "> 0 with noise")
     for i, seg in enumerate(segments):
@@ -323,8 +426,10 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
     if run.step_s is not None:
         n = run.sample_interval_s / run.step_s
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            how = "" if "sample_interval_s" in r else " (the default from the flow time scale; set it explicitly)"
             raise _err("run.step_s", run.step_s, "a divisor of run.sample_interval_s",
-                       f"run.step_s = {run.step_s:g} must divide run.sample_interval_s = {run.sample_interval_s:g}")
+                       f"run.step_s = {run.step_s:g} must divide run.sample_interval_s = {run.sample_interval_s:g}"
+                       f"{how}")
     o = d.get("output", {})
     _check_keys(o, OUTPUT_KEYS, "output")
     path = o.get("path", "run.nc")

@@ -63,7 +63,7 @@ TEMPORARY_SUFFIX = ".tmp"
 WRITER_FORMAT_VERSION = 2
 PARTIAL_FORMAT = "NETCDF3_64BIT_OFFSET"
 FINAL_FORMATS = ("NETCDF4", "NETCDF3_64BIT_OFFSET")
-SUMMARY_DIMS = ("realization", "segment", "q", "snapshot", "phi")
+SUMMARY_DIMS = ("realization", "segment", "q", "snapshot", "phi", "regime_class", "window", "dwell")
 SEGMENT_KEYS = ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")
 OPTIONAL_SEGMENT_KEYS = ("S", "Lambda")      # NaN where the segment has no strain
 RESERVED_ATTRS = ("Conventions", "complete", "status", "r0_um", "harmonicvesicle_writer_format")
@@ -707,7 +707,8 @@ class RunWriter:
 
         ``summary`` maps variable names to ``(dims, values, attrs)`` with dims
         among realization, segment, q and attrs holding at least ``units`` and
-        ``long_name`` (summary-only dimensions ``snapshot`` and ``phi`` are sized by the values).
+        ``long_name`` (summary-only dimensions ``snapshot``, ``phi``, ``regime_class``, ``window`` and
+        ``dwell`` are sized by the values).
         ``drop`` names record variables kept in the partial file (for the analysis) but left out
         of the final file. The partial files are removed; returns the final path.
         """
@@ -738,7 +739,7 @@ class RunWriter:
         if not isinstance(summary, dict):
             raise ParameterError("summary", type(summary).__name__, "a dict name -> (dims, values, attrs)")
         sizes = {"realization": self.n_realizations, "segment": self.n_segments, "q": self.q_obs + 1}
-        extra = {}            # summary-only dimensions (snapshot, phi): sized by the first variable using them
+        extra = {}            # summary-only dimensions (snapshot, phi, ...): sized by the first variable using them
         out = {}
         for name, item in summary.items():
             field = f"summary[{name!r}]"

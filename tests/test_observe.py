@@ -345,8 +345,9 @@ def test_projected_section_spectrum_against_monte_carlo():
 # ------------------------------------------------------------------ periods
 def test_burg_period_of_noisy_sinusoid():
     """Burg's dominant frequency of a noisy sinusoid (8 periods, 60 samples per period, noise std 0.5 of
-    the amplitude) is within a quarter of the Rayleigh resolution 1/T_stretch of the true frequency, for
-    every seed; and on a long oversampled stretch (decimation path, n = 6000)."""
+    the amplitude), and the significance-tested oscillation_period, are within a quarter of the Rayleigh
+    resolution 1/T_stretch of the true frequency, for every seed; and Burg on a long oversampled stretch
+    (decimation path, n = 6000)."""
     dt = 0.1
     for seed in range(8):
         rng = np.random.default_rng(seed)
@@ -379,17 +380,21 @@ def test_burg_sign_convention_on_ar2():
     assert abs(w_peak - math.acos(-1.5 * 1.9 / (4 * -0.9))) < 0.02
 
 
-def test_burg_period_halved_in_tumbling():
-    """In TU A_2 peaks twice per revolution: the period returned is twice the A_2 period (one revolution)."""
+def test_period_halved_in_tumbling():
+    """In TU A_2 peaks twice per revolution: oscillation_period returns twice the A_2 period (one revolution),
+    from the significance-tested spectral peak (spectral_peak), which lies within a quarter Rayleigh
+    resolution of the true A_2 frequency, as Burg's highest peak does on this clean signal."""
     rng = np.random.default_rng(3)
     dt, T_rev = 0.05, 4.0
     t = np.arange(800) * dt                              # 10 revolutions
     a2 = 0.3 + 0.05 * np.cos(4 * np.pi * t / T_rev) + 0.01 * rng.standard_normal(t.size)
     tol = 0.25 / (t.size * dt)                           # quarter Rayleigh resolution in frequency
-    f = ob.dominant_frequency(a2, dt)
-    assert abs(f - 2 / T_rev) < tol
-    assert ob.oscillation_period(a2, dt, ob.TU) == pytest.approx(2 / f)
-    assert ob.oscillation_period(a2, dt, ob.TR) == pytest.approx(1 / f)
+    assert abs(ob.dominant_frequency(a2, dt) - 2 / T_rev) < tol
+    pk = ob.spectral_peak(a2, dt)
+    assert pk.significant and pk.reason == "measured" and pk.p_value < 1e-10
+    assert abs(pk.frequency - 2 / T_rev) < tol
+    assert ob.oscillation_period(a2, dt, ob.TU) == pytest.approx(2 / pk.frequency)
+    assert ob.oscillation_period(a2, dt, ob.TR) == pytest.approx(1 / pk.frequency)
 
 
 def test_burg_honest_failure():

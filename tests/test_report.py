@@ -14,9 +14,10 @@ import xarray as xr
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
 from harmonicvesicle.observe import section_map
+from harmonicvesicle.regimes import REGIME_NAMES
 from harmonicvesicle.report import (analysis_window, check_run_file, contours_figure, load_run,
-                                    mean_square_amplitude, projected_mean_square, spectra_figure, timeline_figure,
-                                    write_report)
+                                    mean_square_amplitude, projected_mean_square, spectra_figure, summary_text,
+                                    timeline_figure, write_report)
 from harmonicvesicle.run import run_scene
 from harmonicvesicle.scene import load_scene, with_output
 
@@ -186,35 +187,36 @@ def _window(ds, j):
 
 
 def test_mean_square_amplitude_is_the_mean_of_A_squared_per_segment(runs):
-    """<A_q^2> over each segment's analysis window (skip fraction from the scene, here 0.3), over the
-    realisations: a direct numpy computation; and <A^2> = mean over realisations of <A>_t^2 plus the run's
-    A_fluctuation (same window as the run's analysis). A realisation with a NaN in the window is left out."""
+    """<A_q^2> per realisation over each segment's analysis window (skip fraction from the scene, here 0.3):
+    a direct numpy computation; and <A^2> = <A>_t^2 + the run's A_fluctuation of the same realisation (same
+    window as the run's analysis, per realisation: nothing pooled). A realisation with a NaN in the window
+    gets NaN there and leaves the others as they were."""
     ds = load_run(runs["plain"])
     A = ds["A"].transpose("realization", "time", "q").values
     msq = mean_square_amplitude(ds)
-    assert msq.shape == (2, ds.sizes["q"])
+    assert msq.shape == (2, 2, ds.sizes["q"])
+    assert ds["A_fluctuation"].dims == ("realization", "segment", "q")
     for j in range(2):
         w = _window(ds, j)
         assert w.sum() == 70 and np.array_equal(w, analysis_window(ds["time"].values, *(
             float(ds[v].values[j]) for v in ("segment_start_s", "segment_end_s")), 0.3))
-        direct = np.mean(A[:, w, :] ** 2, axis=(0, 1))
-        assert np.allclose(msq[j], direct, rtol=1e-13, atol=0)
-        per_real = np.mean(A[:, w, :].mean(axis=1) ** 2, axis=0)
-        assert np.allclose(msq[j], per_real + ds["A_fluctuation"].values[j], rtol=1e-10)
+        direct = np.mean(A[:, w, :] ** 2, axis=1)
+        assert np.allclose(msq[:, j], direct, rtol=1e-13, atol=0)
+        assert np.allclose(msq[:, j], ds["A_mean"].values[:, j] ** 2 + ds["A_fluctuation"].values[:, j], rtol=1e-10)
     # the mean square, not the variance: in TT the steady A_2 dominates it
-    assert msq[0, 2] > 100 * ds["A_fluctuation"].values[0, 2]
+    assert np.all(msq[:, 0, 2] > 100 * ds["A_fluctuation"].values[:, 0, 2])
     bad = ds.copy(deep=True)
     w1 = np.nonzero(_window(ds, 1))[0]
     bad["A"][dict(realization=1, time=int(w1[5]))] = np.nan
     m2 = mean_square_amplitude(bad)
-    assert np.array_equal(m2[0], msq[0])
-    assert np.allclose(m2[1], np.mean(A[0, w1, :] ** 2, axis=0), rtol=1e-13)
+    assert np.array_equal(m2[:, 0], msq[:, 0]) and np.array_equal(m2[0, 1], msq[0, 1])
+    assert np.all(np.isnan(m2[1, 1]))
 
 
 def test_projected_mean_square_from_the_modes(runs):
-    """With the modes in the file: <|r_q|^2> = r0^2 <|sum_i M_qi u_i|^2> over the window (section_map, a
-    direct numpy computation), 0 at q = 1 (about the centroid); at q = 2 it agrees with the contours'
-    <A_2^2> (the steady deformation dominates). Without modes: None."""
+    """With the modes in the file: <|r_q|^2> = r0^2 <|sum_i M_qi u_i|^2> over the window, per realisation
+    (section_map, a direct numpy computation), 0 at q = 1 (about the centroid); at q = 2 it agrees with the
+    contours' <A_2^2> (the steady deformation dominates). Without modes: None."""
     ds = load_run(runs["modes"])
     pm = projected_mean_square(ds)
     u = ds["modes"].transpose("realization", "time", "mode").values
@@ -227,10 +229,10 @@ def test_projected_mean_square_from_the_modes(runs):
         w = _window(ds, j)
         assert np.all(np.isfinite(u[:, w, :]))
         rq = r0 * np.einsum("qi,eti->etq", M, u[:, w, :])
-        direct = np.mean(np.abs(rq) ** 2, axis=(0, 1))
-        direct[1] = 0.0
-        assert np.allclose(pm[j], direct, rtol=1e-10, atol=1e-15)
-        assert abs(pm[j, 2] / msq[j, 2] - 1) < 0.02
+        direct = np.mean(np.abs(rq) ** 2, axis=1)
+        direct[:, 1] = 0.0
+        assert np.allclose(pm[:, j], direct, rtol=1e-10, atol=1e-15)
+        assert np.all(np.abs(pm[:, j, 2] / msq[:, j, 2] - 1) < 0.02)
     assert projected_mean_square(load_run(runs["plain"])) is None
 
 
@@ -239,9 +241,10 @@ def _lines(ax):
 
 
 def test_spectra_figure_compares_one_quantity_per_axis(runs):
-    """Top row: <|r_q|^2> (the label says so): the simulated <A_q^2> from the records beside eps(q) and the
-    projected thermal spectrum, no variance. Bottom row: the fluctuations about the mean, A_fluctuation and
-    the projected simulated mode variances, each labelled as what it is."""
+    """Top row: <|r_q|^2> (the label says so): per regime present, the simulated <A_q^2> from the records
+    (the mean over that regime's realisations) beside eps(q) and the projected thermal spectrum with that
+    regime's tension, no variance. Bottom row: the fluctuations about the mean, ensemble_A_fluctuation and
+    the projected simulated mode variances, each labelled as what it is and with its regime."""
     for key in ("plain", "modes"):
         ds = load_run(runs[key])
         fig = spectra_figure(ds)
@@ -253,20 +256,40 @@ def test_spectra_figure_compares_one_quantity_per_axis(runs):
         msq = mean_square_amplitude(ds)
         for j in range(2):
             top, bot = _lines(axs[0, j]), _lines(axs[1, j])
-            assert np.allclose(top["simulated <A_q^2> (records)"].get_ydata(), msq[j, sel])
-            eps = ds["eps_thermal"].values[j, sel]          # below sigma r0^2/kappa = -6 eps(2) is negative: not drawn
-            y = top["thermal eps(q), mean tension"].get_ydata()
-            assert np.allclose(y[eps > 0], eps[eps > 0]) and np.all(np.isnan(y[eps <= 0]))
-            proj = ds["eps_projected"].values[j, sel]
-            y = top["thermal 3D spectrum projected"].get_ydata()
-            assert np.allclose(y[proj > 0], proj[proj > 0]) and np.all(np.isnan(y[proj <= 0]))
-            assert ("simulated 3D modes projected" in top) == (key == "modes")
-            assert not any("A_q - <A_q>" in k or "r_q - <r_q>" in k for k in top)
-            fl = [ln for k, ln in bot.items() if "<(A_q - <A_q>)^2>" in k]
-            assert len(fl) == 1 and np.allclose(fl[0].get_ydata(), ds["A_fluctuation"].values[j, sel])
-            assert any("<|r_q - <r_q>|^2>" in k for k in bot)
+            present = [(k, int(c)) for k, c in enumerate(ds["regime_class"].values)
+                       if ds["ensemble_count"].values[j, k]]
+            assert present, "every segment has a regime"
+            for k, c in present:
+                name = f"{REGIME_NAMES[c]} ({int(ds['ensemble_count'].values[j, k])} real.)"
+                mem = ds["regime"].values[:, j] == c
+                assert np.allclose(top[f"{name}: simulated <A_q^2> (records)"].get_ydata(),
+                                   msq[mem, j].mean(axis=0)[sel])
+                eps = ds["ensemble_eps_thermal"].values[j, k, sel]   # negative below sigma r0^2/kappa = -6: not drawn
+                y = top[f"{name}: thermal eps(q), mean tension"].get_ydata()
+                assert np.allclose(y[eps > 0], eps[eps > 0]) and np.all(np.isnan(y[eps <= 0]))
+                proj = ds["ensemble_eps_projected"].values[j, k, sel]
+                y = top[f"{name}: thermal 3D spectrum projected"].get_ydata()
+                assert np.allclose(y[proj > 0], proj[proj > 0]) and np.all(np.isnan(y[proj <= 0]))
+                assert (f"{name}: simulated 3D modes projected" in top) == (key == "modes")
+                fl = [ln for lab, ln in bot.items() if lab.startswith(name) and "<(A_q - <A_q>)^2>" in lab]
+                assert len(fl) == 1 and np.allclose(fl[0].get_ydata(), ds["ensemble_A_fluctuation"].values[j, k, sel])
+                assert np.allclose(ds["ensemble_A_fluctuation"].values[j, k],
+                                   ds["A_fluctuation"].values[mem, j].mean(axis=0))
+            assert not any("A_q - <A_q>" in lab or "r_q - <r_q>" in lab for lab in top)
+            assert any("<|r_q - <r_q>|^2>" in lab for lab in bot)   # the run always has the modes (partial file)
             assert axs[1, j].get_xlabel() == "azimuthal wavenumber q"
         assert axs[0, 1].get_legend() is not None and axs[1, 1].get_legend() is not None
+
+
+def test_summary_text_per_realisation_and_per_regime(runs):
+    """summary.txt has one line per segment and realisation (regime, period with how it was obtained or why
+    it is missing, fractions of time TT/TR/TU, switches) and a per-regime block."""
+    ds = load_run(runs["plain"])
+    text = summary_text(ds)
+    assert "TT/TR/TU" in text and "per regime" in text and "never pooled across regimes" in text
+    assert "steady" in text                       # the TT segment's period: NaN, reason "steady"
+    assert "theta_winding" in text                # the TU segment's period: from the winding of theta
+    assert text.count("\n") > 2 * 2 + 8
 
 
 def test_contours_figure_has_axis_labels_and_a_time_legend(runs):
