@@ -30,7 +30,7 @@ On-disk design (three files beside the output ``PATH`` while a run goes on)
   releases it when the holder dies.
 
 :meth:`RunWriter.finish` writes a fresh, tidy final file (netCDF4/HDF5 with
-compression by default, dimensions ordered ``(realization, time, ...)``, the
+zlib compression, dimensions ordered ``(realization, time, ...)``, the
 summary variables added, ``complete = 1``) under a temporary name, renames it
 to ``PATH`` (atomic on POSIX) and only then removes the partial files. A crash
 while finishing leaves the partial files untouched, so the run can be resumed.
@@ -62,7 +62,7 @@ STATE_SUFFIX = ".part.state"
 TEMPORARY_SUFFIX = ".tmp"
 WRITER_FORMAT_VERSION = 2
 PARTIAL_FORMAT = "NETCDF3_64BIT_OFFSET"
-FINAL_FORMATS = ("NETCDF4", "NETCDF3_64BIT_OFFSET")
+COMPLEVEL = 4                  # zlib level of the final (netCDF4/HDF5) file
 SUMMARY_DIMS = ("realization", "segment", "q", "snapshot", "phi", "regime_class", "window", "dwell")
 SEGMENT_KEYS = ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")
 OPTIONAL_SEGMENT_KEYS = ("S", "Lambda")      # NaN where the segment has no strain
@@ -285,8 +285,6 @@ class RunWriter:
         self.n_modes = int(layout["n_modes"])
         self.n_segments = int(layout["n_segments"])
         self.write_modes = bool(layout["write_modes"])
-        self.final_format = str(layout["final_format"])
-        self.complevel = int(layout["complevel"])
         chunks = state["chunks"]
         self._n_records = chunks[-1]["end"] if chunks else 0
         self._last_time_s = chunks[-1]["t_last"] if chunks else -math.inf
@@ -296,14 +294,13 @@ class RunWriter:
     @classmethod
     def create(cls, path, *, n_realizations: int, mode_lm, q_obs: int, write_modes: bool, segments: list,
                attrs: dict, r0_um: float, overwrite: bool = False, fsync: bool = True,
-               final_format: str = "NETCDF4", complevel: int = 4, A_units: str = "um") -> "RunWriter":
+               ) -> "RunWriter":
         """Create the partial files of a new run, with every dimension, variable and attribute.
 
         ``overwrite`` replaces an existing output (the old final file stays in place until the new
         one is finished) or the partial files of an interrupted run; without it either is refused.
         ``fsync`` also forces each chunk to the disk (survives power loss, not only a killed
-        process); ``final_format`` and ``complevel`` choose the final file's format and zlib level
-        (NETCDF4 only); ``A_units`` is the unit of A ("um" or "1" for units of r0).
+        process).
 
         Raises :class:`~harmonicvesicle.errors.ParameterError` for bad values, :class:`OutputBusyError`
         when another process writes the path, and :class:`WriterError` for a bad path, before
@@ -312,12 +309,6 @@ class RunWriter:
         path = Path(path)
         n_real, lm, q_obs, seg_table, stored_attrs, r0_um = cls._validate_create(
             n_realizations, mode_lm, q_obs, segments, attrs, r0_um)
-        if final_format not in FINAL_FORMATS:
-            raise ParameterError("final_format", final_format, " or ".join(FINAL_FORMATS))
-        if not (isinstance(complevel, numbers.Integral) and 0 <= complevel <= 9):
-            raise ParameterError("complevel", complevel, "an integer 0..9")
-        if A_units not in ("um", "1"):
-            raise ParameterError("A_units", A_units, '"um" (micrometres) or "1" (units of r0)')
         cls._check_paths_for_create(path, overwrite=True)          # directory and type checks
         lock = _take_lock(path)
         try:
@@ -334,8 +325,7 @@ class RunWriter:
             try:
                 nc = netCDF4.Dataset(part, "w", format=PARTIAL_FORMAT, clobber=False)
                 cls._define(nc, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=bool(write_modes),
-                            seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um, final_format=final_format,
-                            complevel=int(complevel), A_units=A_units)
+                            seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um)
                 nc.sync()
                 if fsync:
                     fd = os.open(part, os.O_RDONLY)
@@ -351,8 +341,7 @@ class RunWriter:
                     "attrs": _encode_json_value(dict(attrs)),
                     "layout": {"n_realizations": n_real, "q_obs": q_obs, "n_modes": int(lm.shape[0]),
                                "mode_lm": lm.tolist(), "n_segments": int(seg_table.shape[0]),
-                               "write_modes": bool(write_modes), "final_format": final_format,
-                               "complevel": int(complevel), "A_units": A_units},
+                               "write_modes": bool(write_modes)},
                     "record_begin": begin,
                     "record_size": record_bytes(n_real, q_obs, int(lm.shape[0]), bool(write_modes)),
                     "header_sha256": _sha256(head[:4], head[8:]),
@@ -459,8 +448,7 @@ class RunWriter:
 
 
     @staticmethod
-    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um, final_format,
-                complevel, A_units):
+    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um):
         n_modes = lm.shape[0]
         n_seg = seg_table.shape[0]
         nc.set_fill_on()
@@ -474,8 +462,6 @@ class RunWriter:
         nc.setncattr("harmonicvesicle_writer_format", np.int32(WRITER_FORMAT_VERSION))
         for name, value in attrs.items():
             nc.setncattr(name, value)
-        nc.setncattr("harmonicvesicle_writer_final_format", final_format)
-        nc.setncattr("harmonicvesicle_writer_complevel", np.int32(complevel))
 
         nc.createDimension("time", None)
         nc.createDimension("realization", n_real)
@@ -524,9 +510,8 @@ class RunWriter:
             valid_range=np.array([-np.pi / 2, np.pi / 2]))
         a_comment = ("modulus of the q-th Fourier coefficient of the contour radius measured from the centroid "
                      "of its area")
-        var("A", "f8", ("time", "realization", "q"), A_units,
-            "Fourier amplitude A_q of the equatorial contour", fill=nan, comment=a_comment
-            + ("" if A_units == "um" else f"; in units of r0 = {r0_um!r} um"))
+        var("A", "f8", ("time", "realization", "q"), "um",
+            "Fourier amplitude A_q of the equatorial contour", fill=nan, comment=a_comment)
         var("tension", "f8", ("time", "realization"), "1",
             "dimensionless membrane tension sigma r0^2 / kappa", fill=nan)
         var("flow_segment", "i4", ("time",), "1", "index of the flow segment in force at the record",
@@ -767,9 +752,6 @@ class RunWriter:
                 values = values.astype(str)
             if values.dtype.kind not in "biufU":
                 raise ParameterError(f"{field} values", values.dtype, "numbers, booleans or strings")
-            if values.dtype.kind in "iu" and values.size and (values.min() < _INT32_MIN or values.max() > _INT32_MAX) \
-                    and self.final_format != "NETCDF4":
-                raise ParameterError(f"{field} values", "integers beyond 32 bits", "32-bit integers in netCDF3")
             if not isinstance(attrs, dict) or not isinstance(attrs.get("units"), str) \
                     or not isinstance(attrs.get("long_name"), str):
                 raise ParameterError(f"{field} attrs", attrs, "a dict with str 'units' and 'long_name'")
@@ -785,17 +767,14 @@ class RunWriter:
         src = self._nc
         src.set_auto_mask(False)
         n_rec = self._n_records
-        nc4 = self.final_format == "NETCDF4"
-        dst = netCDF4.Dataset(tmp, "w", format=self.final_format, clobber=False)
+        dst = netCDF4.Dataset(tmp, "w", format="NETCDF4", clobber=False)
         try:
             dst.set_fill_off()
             for name in src.ncattrs():
-                if name in ("harmonicvesicle_writer_final_format", "harmonicvesicle_writer_complevel"):
-                    continue
                 dst.setncattr(name, src.getncattr(name))
             dst.setncattr("complete", np.int32(1))
             dst.setncattr("status", f"complete: {n_rec} records of {self.n_realizations} realisations")
-            kept = [v for n, v in src.variables.items() if not n.startswith("resume_") and n not in drop]
+            kept = [v for n, v in src.variables.items() if n not in drop]
             used = {d for v in kept for d in v.dimensions}
             if "mode" in used and not any("mode" in v.dimensions and v.dimensions[:1] == ("time",) for v in kept):
                 used.discard("mode")       # only the mode labels are left: drop them with the modes
@@ -808,7 +787,7 @@ class RunWriter:
                 for d, n in zip(dims, values.shape):
                     if d not in dst.dimensions:
                         dst.createDimension(d, n)
-            compress = dict(zlib=True, complevel=self.complevel, shuffle=True) if nc4 and self.complevel > 0 else {}
+            compress = dict(zlib=True, complevel=COMPLEVEL, shuffle=True)
             for name, var in src.variables.items():
                 if name not in kept_names:
                     continue
@@ -835,16 +814,8 @@ class RunWriter:
                         ov[:, t0:t1, ...] = np.swapaxes(data, 0, 1)
             for name, (dims, values, attrs) in summary.items():
                 if values.dtype.kind == "U":
-                    if nc4:
-                        ov = dst.createVariable(name, str, dims)
-                        ov[...] = values.astype(object)
-                    else:
-                        width = max(1, max((len(v.encode("utf-8")) for v in values.ravel()), default=1))
-                        strlen = f"{name}_strlen"
-                        dst.createDimension(strlen, width)
-                        ov = dst.createVariable(name, "S1", dims + (strlen,))
-                        ov.setncattr("_Encoding", "utf-8")
-                        ov[...] = netCDF4.stringtochar(values.astype(f"S{width}"))
+                    ov = dst.createVariable(name, str, dims)
+                    ov[...] = values.astype(object)
                 else:
                     if values.dtype.kind == "b":
                         values = values.astype(np.int8)
@@ -852,8 +823,8 @@ class RunWriter:
                         attrs.setdefault("flag_values", np.array([0, 1], dtype=np.int8))
                         attrs.setdefault("flag_meanings", "false true")
                     elif values.dtype.kind in "iu":
-                        fits32 = not values.size or (values.min() >= _INT32_MIN and values.max() <= _INT32_MAX)
-                        values = values.astype(np.int32 if fits32 else np.int64)
+                        values = values.astype(np.int32 if values.size == 0 or (
+                            values.min() >= _INT32_MIN and values.max() <= _INT32_MAX) else np.int64)
                     ov = dst.createVariable(name, values.dtype, dims)
                     ov[...] = values
                 for key, value in attrs.items():
@@ -861,11 +832,6 @@ class RunWriter:
             dst.sync()
         finally:
             dst.close()
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
     # ------------------------------------------------------------------------------------------------ closing

@@ -246,7 +246,7 @@ def test_round_trip_layout_units_and_values(tmp_path, reference):
 def test_without_modes_has_no_mode_dimension(tmp_path):
     """write_modes=False: no mode dimension or labels in the output (the state is still resumable)."""
     out = tmp_path / "nomodes.nc"
-    produce(out, n_chunks=1, write_modes=False, final_format="NETCDF3_64BIT_OFFSET")
+    produce(out, n_chunks=1, write_modes=False)
     with xr.open_dataset(out) as ds:
         assert "mode" not in ds.sizes and "modes" not in ds and "mode_l" not in ds
         assert list(ds.regime.values) == ["TT", "TR"]
