@@ -481,6 +481,37 @@ def _area_along_b(u, v, quad, ci, cc, qi, qc, area_constant, coef, nb):
 
 
 @njit(cache=True)
+def _flow_rates_b(u, c, w, ri, rc, si, sv, out, nb):
+    """flow_rates for a block: rotation w R u plus the strain forcing c e (c = s times c(lambda))."""
+    for i in range(u.shape[0]):
+        for e in range(nb):
+            out[i, e] = 0.0
+    for q in range(ri.shape[0]):
+        a = ri[q, 0]
+        b = ri[q, 1]
+        wr = w * rc[q]
+        for e in range(nb):
+            out[a, e] += wr * u[b, e]
+    for q in range(si.shape[0]):
+        for e in range(nb):
+            out[si[q], e] += c * sv[q]
+
+
+@njit(cache=True)
+def _tension_b(rates, gamma, ge, ga, constrained, out, nb):
+    """spectral.tension per realisation of a block (0 where unconstrained or at the sphere)."""
+    for e in range(nb):
+        out[e] = 0.0
+        if constrained:
+            num = 0.0
+            den = 0.0
+            for i in range(rates.shape[0]):
+                num += ga[i, e] * (rates[i, e] - gamma[i] * ge[i, e])
+                den += gamma[i] * ga[i, e] * ga[i, e]
+            out[e] = 0.0 if den == 0.0 else num / den
+
+
+@njit(cache=True)
 def _shape_deviation_b(u, ygrid, nb, acc, best):
     """best[e] = max over the directions of |sum_i u[i, e] Y_i(x)| (the same sums as _shape_deviation)."""
     for e in range(nb):
@@ -555,30 +586,10 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
         _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
-        c = s * strain_c
-        for i in range(n):
-            for e in range(nb):
-                f[i, e] = 0.0
-        for q in range(ri.shape[0]):
-            a = ri[q, 0]
-            b = ri[q, 1]
-            wr = w * rc[q]
-            for e in range(nb):
-                f[a, e] += wr * u[b, e]
-        for q in range(si.shape[0]):
-            for e in range(nb):
-                f[si[q], e] += c * sv[q]
+        _flow_rates_b(u, s * strain_c, w, ri, rc, si, sv, f, nb)
         for e in range(nb):
-            sig[e] = 0.0
             g[e] = 0.0
-        if constrained:
-            for e in range(nb):
-                num = 0.0
-                den = 0.0
-                for i in range(n):
-                    num += ga[i, e] * (f[i, e] - gamma[i] * ge[i, e])
-                    den += gamma[i] * ga[i, e] * ga[i, e]
-                sig[e] = 0.0 if den == 0.0 else num / den
+        _tension_b(f, gamma, ge, ga, constrained, sig, nb)
         for i in range(n):
             for e in range(nb):
                 f[i, e] -= gamma[i] * (ge[i, e] + sig[e] * ga[i, e])
@@ -628,28 +639,8 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
                 u[i, e] = E * u[i, e] + phi1 * h * N + amp[i] * math.sqrt(var) * XI[e0 + e, k, i]
         if heun:            # as in _exp_euler_step: the exponential Heun corrector of the deterministic drift
             _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
-            for i in range(n):
-                for e in range(nb):
-                    hv[i, e] = 0.0
-            for q in range(ri.shape[0]):
-                a = ri[q, 0]
-                b = ri[q, 1]
-                wr = w * rc[q]
-                for e in range(nb):
-                    hv[a, e] += wr * u[b, e]
-            for q in range(si.shape[0]):
-                for e in range(nb):
-                    hv[si[q], e] += c * sv[q]
-            for e in range(nb):
-                sig2 = 0.0
-                if constrained:
-                    num = 0.0
-                    den = 0.0
-                    for i in range(n):
-                        num += ga[i, e] * (hv[i, e] - gamma[i] * ge[i, e])
-                        den += gamma[i] * ga[i, e] * ga[i, e]
-                    sig2 = 0.0 if den == 0.0 else num / den
-                acc1[e] = sig2
+            _flow_rates_b(u, s * strain_c, w, ri, rc, si, sv, hv, nb)
+            _tension_b(hv, gamma, ge, ga, constrained, acc1, nb)
             for i in range(n):
                 for e in range(nb):
                     d2 = hv[i, e] - gamma[i] * (ge[i, e] + acc1[e] * ga[i, e])
