@@ -384,6 +384,114 @@ def _nanmean(x, axis=0):
         return np.where(n > 0, tot / np.maximum(n, 1), np.nan)
 
 
+def _ensemble_summaries(plan, regime, th_mean, th_rms, period, sig_mean, A_mean, A_fluct, fractions, dwells, nq):
+    """Per segment and regime class: means over the realisations in that class (never pooled across
+    regimes), their number and the spread of their periods; the fractions and dwells over all."""
+    from .observe import equilibrium_section_spectrum, thermal_spectrum
+
+    sc = plan.scene
+    n_real, n_seg = regime.shape
+    n_cls = len(REGIME_CLASSES)
+    q = np.arange(nq)
+    kT_over_kappa = 1.0 / sc.vesicle.bending_rigidity_kT
+    r0 = sc.vesicle.radius_um
+
+    def full(shape, value=np.nan, dtype=float):
+        return np.full(shape, value, dtype=dtype)
+
+    cs = (n_seg, n_cls)
+    e_count = np.zeros(cs, dtype=np.int32)
+    e_th_mean, e_th_rms, e_period, e_period_std, e_sig = full(cs), full(cs), full(cs), full(cs), full(cs)
+    e_period_n = np.zeros(cs, dtype=np.int32)
+    e_A_mean, e_A_fluct, e_eps, e_proj = full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,))
+    e_frac = full(cs)
+    e_dwell_mean, e_dwell_n = full(cs), np.zeros(cs, dtype=np.int32)
+    for j in range(n_seg):
+        e_frac[j] = _nanmean(fractions[:, j], axis=0)
+        for k, c in enumerate(REGIME_CLASSES):
+            mem = regime[:, j] == c
+            e_count[j, k] = int(mem.sum())
+            d = [dwells[e, j][1][(dwells[e, j][0] == c) & ~dwells[e, j][2]] for e in range(n_real) if (e, j) in dwells]
+            d = np.concatenate(d) if d else np.zeros(0)
+            e_dwell_n[j, k] = d.size
+            if d.size:
+                e_dwell_mean[j, k] = float(d.mean())
+            if not mem.any():
+                continue
+            e_th_mean[j, k], e_th_rms[j, k] = th_mean[mem, j].mean(), th_rms[mem, j].mean()
+            per = period[mem, j][np.isfinite(period[mem, j])]
+            e_period_n[j, k] = per.size
+            if per.size:
+                e_period[j, k] = float(per.mean())
+            if per.size >= 2:
+                e_period_std[j, k] = float(per.std(ddof=1))
+            e_sig[j, k] = float(sig_mean[mem, j].mean())
+            e_A_mean[j, k], e_A_fluct[j, k] = A_mean[mem, j].mean(axis=0), A_fluct[mem, j].mean(axis=0)
+            if sc.model.noise and math.isfinite(e_sig[j, k]):
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    e_eps[j, k, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, e_sig[j, k])
+                    e_proj[j, k] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0,
+                                                                e_sig[j, k], nq - 1)
+
+    return (e_count, e_th_mean, e_th_rms, e_period, e_period_std, e_period_n, e_sig, e_A_mean, e_A_fluct, e_eps,
+            e_proj, e_frac, e_dwell_mean, e_dwell_n)
+
+
+def _mode_summaries(plan, rec, regime, out, per_regime, nq):
+    """From the stored modes: the simulated 3D spectrum projected onto the section (per realisation and
+    per regime class) and contour snapshots of realisation 0; added to ``out``."""
+    sc = plan.scene
+    segs = plan.segments
+    t = rec["time"]
+    n_real, n_seg = regime.shape
+    skip = sc.run.analysis_skip_fraction
+    r0 = sc.vesicle.radius_um
+    rs, cs = (n_real, n_seg), (n_seg, len(REGIME_CLASSES))
+    RSQ, SCQ = ("realization", "segment", "q"), ("segment", "regime_class", "q")
+
+    def full(shape, value=np.nan, dtype=float):
+        return np.full(shape, value, dtype=dtype)
+
+    from .observe import equatorial_radius, projected_section_spectrum
+
+    proj_sim = full(rs + (nq,))
+    e_proj_sim = full(cs + (nq,))
+    n_snap = 4
+    phi = np.linspace(0.0, 2 * math.pi, 128, endpoint=False)
+    snaps = np.full((n_seg, n_snap, phi.size), np.nan)
+    snap_t = np.full((n_seg, n_snap), np.nan)
+    for j, g in enumerate(segs):
+        sel = _window(t, g, skip)
+        if sel.sum() >= 4:
+            for e in range(n_real):
+                uu = rec["u"][e, sel, :]
+                if np.all(np.isfinite(uu)):
+                    var = (uu ** 2).mean(axis=0) - uu.mean(axis=0) ** 2
+                    proj_sim[e, j] = projected_section_spectrum(plan.problem.modes, var, r0, nq - 1)
+            for k, c in enumerate(REGIME_CLASSES):
+                mem = (regime[:, j] == c) & np.all(np.isfinite(proj_sim[:, j]), axis=-1)
+                if mem.any():
+                    e_proj_sim[j, k] = proj_sim[mem, j].mean(axis=0)
+        for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
+            tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
+            i = int(np.argmin(np.abs(t - tk)))
+            if np.all(np.isfinite(rec["u"][0, i])):
+                snaps[j, k] = equatorial_radius(plan.problem.modes, rec["u"][0, i], phi, r0)
+                snap_t[j, k] = t[i]
+    out["eps_projected_simulated"] = (RSQ, proj_sim, {
+        "long_name": "the simulated 3D mode variances <u^2> - <u>^2 of the realisation over the segment "
+                     "projected exactly onto the section: the fluctuation <|r_q - <r_q>|^2> about the centroid "
+                     "(mode covariances left out)", "units": "um2"})
+    out["ensemble_eps_projected_simulated"] = (SCQ, e_proj_sim, {
+        "long_name": "eps_projected_simulated" + per_regime, "units": "um2"})
+    out["contour_radius"] = (("segment", "snapshot", "phi"), snaps,
+                             {"long_name": "equatorial radius r(pi/2, phi) from the 3D origin of realisation 0 "
+                                           "at 1/4, 1/2, 3/4 and the end of each segment", "units": "um"})
+    out["contour_phi"] = (("phi",), phi, {"long_name": "azimuth of the contour samples", "units": "rad"})
+    out["contour_time"] = (("segment", "snapshot"), snap_t, {"long_name": "time of the contour snapshot",
+                                                             "units": "s"})
+
+
 def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     """Per-realisation, per-segment statistics of the recorded observables, the intermittency of each
     stretch, and ensemble summaries per regime: (dims, values, attrs) per variable.
@@ -486,40 +594,9 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
             if d.size:
                 dwell_mean[e, j, k] = float(d.mean())
 
-    # ensemble summaries per regime class: over the realisations in that regime, never pooled across regimes
-    cs = (n_seg, n_cls)
-    e_count = np.zeros(cs, dtype=np.int32)
-    e_th_mean, e_th_rms, e_period, e_period_std, e_sig = full(cs), full(cs), full(cs), full(cs), full(cs)
-    e_period_n = np.zeros(cs, dtype=np.int32)
-    e_A_mean, e_A_fluct, e_eps, e_proj = full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,)), full(cs + (nq,))
-    e_frac = full(cs)
-    e_dwell_mean, e_dwell_n = full(cs), np.zeros(cs, dtype=np.int32)
-    for j in range(n_seg):
-        e_frac[j] = _nanmean(fractions[:, j], axis=0)
-        for k, c in enumerate(REGIME_CLASSES):
-            mem = regime[:, j] == c
-            e_count[j, k] = int(mem.sum())
-            d = [dwells[e, j][1][(dwells[e, j][0] == c) & ~dwells[e, j][2]] for e in range(n_real) if (e, j) in dwells]
-            d = np.concatenate(d) if d else np.zeros(0)
-            e_dwell_n[j, k] = d.size
-            if d.size:
-                e_dwell_mean[j, k] = float(d.mean())
-            if not mem.any():
-                continue
-            e_th_mean[j, k], e_th_rms[j, k] = th_mean[mem, j].mean(), th_rms[mem, j].mean()
-            per = period[mem, j][np.isfinite(period[mem, j])]
-            e_period_n[j, k] = per.size
-            if per.size:
-                e_period[j, k] = float(per.mean())
-            if per.size >= 2:
-                e_period_std[j, k] = float(per.std(ddof=1))
-            e_sig[j, k] = float(sig_mean[mem, j].mean())
-            e_A_mean[j, k], e_A_fluct[j, k] = A_mean[mem, j].mean(axis=0), A_fluct[mem, j].mean(axis=0)
-            if sc.model.noise and math.isfinite(e_sig[j, k]):
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    e_eps[j, k, 2:] = thermal_spectrum(q[2:], r0, kT_over_kappa, 1.0, e_sig[j, k])
-                    e_proj[j, k] = equilibrium_section_spectrum(plan.problem.modes, r0, kT_over_kappa, 1.0,
-                                                                e_sig[j, k], nq - 1)
+    (e_count, e_th_mean, e_th_rms, e_period, e_period_std, e_period_n, e_sig, e_A_mean, e_A_fluct, e_eps, e_proj,
+     e_frac, e_dwell_mean, e_dwell_n) = _ensemble_summaries(plan, regime, th_mean, th_rms, period, sig_mean, A_mean,
+                                                            A_fluct, fractions, dwells, nq)
 
     flags = flag_attrs()
     reasons, methods = _flags(PERIOD_REASONS), _flags(PERIOD_METHODS)
@@ -627,42 +704,5 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
                                 "flag_meanings": " ".join(c.name.lower() for c in Status)}),
     }
     if "u" in rec:
-        from .observe import equatorial_radius, projected_section_spectrum
-
-        proj_sim = full(rs + (nq,))
-        e_proj_sim = full(cs + (nq,))
-        n_snap = 4
-        phi = np.linspace(0.0, 2 * math.pi, 128, endpoint=False)
-        snaps = np.full((n_seg, n_snap, phi.size), np.nan)
-        snap_t = np.full((n_seg, n_snap), np.nan)
-        for j, g in enumerate(segs):
-            sel = _window(t, g, skip)
-            if sel.sum() >= 4:
-                for e in range(n_real):
-                    uu = rec["u"][e, sel, :]
-                    if np.all(np.isfinite(uu)):
-                        var = (uu ** 2).mean(axis=0) - uu.mean(axis=0) ** 2
-                        proj_sim[e, j] = projected_section_spectrum(plan.problem.modes, var, r0, nq - 1)
-                for k, c in enumerate(REGIME_CLASSES):
-                    mem = (regime[:, j] == c) & np.all(np.isfinite(proj_sim[:, j]), axis=-1)
-                    if mem.any():
-                        e_proj_sim[j, k] = proj_sim[mem, j].mean(axis=0)
-            for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
-                tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
-                i = int(np.argmin(np.abs(t - tk)))
-                if np.all(np.isfinite(rec["u"][0, i])):
-                    snaps[j, k] = equatorial_radius(plan.problem.modes, rec["u"][0, i], phi, r0)
-                    snap_t[j, k] = t[i]
-        out["eps_projected_simulated"] = (RSQ, proj_sim, {
-            "long_name": "the simulated 3D mode variances <u^2> - <u>^2 of the realisation over the segment "
-                         "projected exactly onto the section: the fluctuation <|r_q - <r_q>|^2> about the centroid "
-                         "(mode covariances left out)", "units": "um2"})
-        out["ensemble_eps_projected_simulated"] = (SCQ, e_proj_sim, {
-            "long_name": "eps_projected_simulated" + per_regime, "units": "um2"})
-        out["contour_radius"] = (("segment", "snapshot", "phi"), snaps,
-                                 {"long_name": "equatorial radius r(pi/2, phi) from the 3D origin of realisation 0 "
-                                               "at 1/4, 1/2, 3/4 and the end of each segment", "units": "um"})
-        out["contour_phi"] = (("phi",), phi, {"long_name": "azimuth of the contour samples", "units": "rad"})
-        out["contour_time"] = (("segment", "snapshot"), snap_t, {"long_name": "time of the contour snapshot",
-                                                                 "units": "s"})
+        _mode_summaries(plan, rec, regime, out, per_regime, nq)
     return out
