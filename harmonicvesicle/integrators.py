@@ -168,6 +168,23 @@ def _shape_deviation(u, ygrid):
 
 
 @njit(cache=True)
+def _ou_factors(L, h):
+    """The exact factors of du = L u dt + N dt + b dW over a step h: x = L h, e^x - 1, E = e^x,
+    phi1 = (e^x - 1)/x and the Ornstein-Uhlenbeck variance per unit b^2, (e^{2x} - 1)/(2L)."""
+    x = L * h
+    if abs(x) < 1e-12:
+        return x, x, 1.0 + x, 1.0 + 0.5 * x, h * (1.0 + x)
+    em1 = math.expm1(x)
+    return x, em1, em1 + 1.0, em1 / x, math.expm1(2.0 * x) / (2.0 * L)
+
+
+@njit(cache=True)
+def _phi2(x, em1):
+    """phi2(x) = (e^x - 1 - x)/x^2 of the exponential Heun corrector (series near 0)."""
+    return 0.5 + x / 6.0 if abs(x) < 1e-5 else (em1 - x) / (x * x)
+
+
+@njit(cache=True)
 def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri,
                     rc, si, sv, area_constant, area0, xi, work):
     """One exponential-Euler step in place; returns the tension acting in the step (the deterministic
@@ -223,22 +240,12 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     for i in range(n):
         L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref * quad[i, 1])
         L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1])
-        x = L * h
-        em1 = x
-        if abs(x) < 1e-12:
-            E = 1.0 + x
-            phi1 = 1.0 + 0.5 * x
-            var = h * (1.0 + x)
-        else:
-            em1 = math.expm1(x)
-            E = em1 + 1.0
-            phi1 = em1 / x
-            var = math.expm1(2.0 * x) / (2.0 * L)
+        x, em1, E, phi1, var = _ou_factors(L, h)
         N = f[i] - L_det * u[i]
         if heun:
             u0[i] = u[i]
             Lk[i] = L
-            phi2[i] = 0.5 + x / 6.0 if abs(x) < 1e-5 else (em1 - x) / (x * x)
+            phi2[i] = _phi2(x, em1)
         u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * xi[i]
     if heun:
         # exponential Heun (Cox-Matthews ETD2) on the deterministic drift: the predictor above (with its
@@ -620,22 +627,12 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
             for e in range(nb):
                 L = -gamma[i] * 2.0 * (quad[i, 0] + sig_ref[e] * quad[i, 1])
                 L_det = -gamma[i] * 2.0 * (quad[i, 0] + sig[e] * quad[i, 1])
-                x = L * h
-                em1 = x
-                if abs(x) < 1e-12:
-                    E = 1.0 + x
-                    phi1 = 1.0 + 0.5 * x
-                    var = h * (1.0 + x)
-                else:
-                    em1 = math.expm1(x)
-                    E = em1 + 1.0
-                    phi1 = em1 / x
-                    var = math.expm1(2.0 * x) / (2.0 * L)
+                x, em1, E, phi1, var = _ou_factors(L, h)
                 N = f[i, e] - L_det * u[i, e]
                 if heun:
                     u0[i, e] = u[i, e]
                     Lk[i, e] = L
-                    phi2[i, e] = 0.5 + x / 6.0 if abs(x) < 1e-5 else (em1 - x) / (x * x)
+                    phi2[i, e] = _phi2(x, em1)
                 u[i, e] = E * u[i, e] + phi1 * h * N + amp[i] * math.sqrt(var) * XI[e0 + e, k, i]
         if heun:            # as in _exp_euler_step: the exponential Heun corrector of the deterministic drift
             _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
