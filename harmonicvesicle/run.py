@@ -105,9 +105,13 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         steps = tuple(scene.run.step_s / tk for _ in scene.flow)
         choice = tuple({"rule": "run.step_s"} for _ in scene.flow)
     else:
-        picked = [accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
-                                tol_theta=scene.run.step_tolerance_rad, tol_relative=scene.run.step_tolerance_relative)
-                  for s, w in zip(flow.strain_rate, flow.vorticity)]
+        pilots = {}             # one pilot per distinct flow (a protocol may return to an earlier flow)
+        for s, w in zip(flow.strain_rate, flow.vorticity):
+            if (s, w) not in pilots:
+                pilots[s, w] = accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
+                                             tol_theta=scene.run.step_tolerance_rad,
+                                             tol_relative=scene.run.step_tolerance_relative)
+        picked = [pilots[s, w] for s, w in zip(flow.strain_rate, flow.vorticity)]
         steps = tuple(p[0] for p in picked)
         choice = tuple(p[1] for p in picked)
     n_real = scene.run.ensemble if scene.model.noise else 1
