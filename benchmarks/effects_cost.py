@@ -17,7 +17,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from harmonicvesicle.run import make_plan, run_scene
+from harmonicvesicle.run import RunFailedError, make_plan, run_scene
 from harmonicvesicle.scene import default_scene, with_output
 
 
@@ -42,18 +42,24 @@ def main():
         for label, sc in variants():
             sc = with_output(sc, os.path.join(d, "x.nc"))
             plan = make_plan(sc)                     # derive/compile once, not timed
-            run_scene(replace(sc, flow=sc.flow[:1], run=replace(sc.run, chunk_samples=50)), overwrite=True)   # warm the integrator
-            t0 = time.perf_counter()
-            run_scene(sc, overwrite=True)
-            wall = time.perf_counter() - t0
+            outcome = ""
+            try:
+                run_scene(replace(sc, flow=sc.flow[:1], run=replace(sc.run, chunk_samples=50)),
+                          overwrite=True)   # warm the integrator
+                t0 = time.perf_counter()
+                run_scene(sc, overwrite=True)
+            except RunFailedError as exc:
+                outcome = f"failed: {str(exc).split(' (')[0]}"
+            wall = time.perf_counter() - t0 if not outcome else float("nan")
             key = sc.truncation()
+            steps = ", ".join("adaptive" if h != h else f"{h * plan.t_kappa_s:.3g}" for h in plan.steps)
             rows.append((label, plan.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
-                         f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}",
-                         "exp_euler" if sc.model.noise else ("radau" if sc.model.q_max >= 8 else "lawson_dp5"),
-                         plan.steps[0] * plan.t_kappa_s, wall))
+                         f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}", plan.stepper, steps,
+                         outcome or f"{wall:.2f}"))
             print(rows[-1], flush=True)
-    lines = ["| scene variant | modes | truncation | integrator | step [s] | wall [s] |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]:.3g} | {r[5]:.2f} |" for r in rows]
+    lines = ["| scene variant | modes | truncation | integrator | step per segment [s] | wall [s] |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} |" for r in rows]
     text = "\n".join(lines) + "\n"
     print(text)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
