@@ -29,8 +29,11 @@ def variants():
     yield "no noise (deterministic; even, z-symmetric modes only)", replace(s, model=replace(m, noise=False))
     yield "q_max = 6", replace(s, model=replace(m, q_max=6))
     yield "q_max = 10", replace(s, model=replace(m, q_max=10))
-    yield "energy order 4 (q_max = 6)", replace(s, model=replace(m, q_max=6, energy_order=4))
     yield "ensemble 8 (instead of 2)", replace(s, run=replace(s.run, ensemble=8))
+    warn = replace(s.run, energy_error_action="warn")       # report the expansion's error, do not stop
+    yield "expanded cubic energy (instead of exact geometry)", replace(s, model=replace(m, energy="expanded"), run=warn)
+    yield "expanded quartic energy (q_max = 6)", replace(s, model=replace(m, q_max=6, energy_order=4,
+                                                                          energy="expanded"), run=warn)
 
 
 def main():
@@ -53,13 +56,16 @@ def main():
             wall = time.perf_counter() - t0 if not outcome else float("nan")
             key = sc.truncation()
             steps = ", ".join("adaptive" if h != h else f"{h * plan.t_kappa_s:.3g}" for h in plan.steps)
+            geo = plan.problem.geometry
+            energy = (f"exact ({geo[0].shape[1]} x {geo[1].shape[2]})" if plan.problem.exact
+                      else f"expanded, order {key.energy_order}")
             rows.append((label, plan.problem.n_modes, f"q{key.q_max} {'odd' if key.odd else 'even'} "
-                         f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}", plan.stepper, steps,
+                         f"{'sym' if key.symmetric_only else 'all'} e{key.energy_order}", energy, plan.stepper, steps,
                          outcome or f"{wall:.2f}"))
             print(rows[-1], flush=True)
-    lines = ["| scene variant | modes | truncation | integrator | step per segment [s] | wall [s] |",
-             "|---|---|---|---|---|---|"]
-    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} |" for r in rows]
+    lines = ["| scene variant | modes | truncation | energy (grid) | integrator | step per segment [s] | wall [s] |",
+             "|---|---|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
     text = "\n".join(lines) + "\n"
     print(text)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)

@@ -268,10 +268,10 @@ def jitcsde_throughput(sde, P, u0, seconds, repeats, segment=SEGMENT):
 
 # ------------------------------------------------------------------ cost breakdown of our step
 @njit
-def _time_step(u, h, s, w, sc, gamma, amp, thermal, quad, ci, cc, qi, qc, ri, rc, si, sv, ac, a0, xi, work):
-    for k in range(xi.shape[0]):
-        _exp_euler_step(u, h, s, w, sc, gamma, amp, thermal, True, True, quad, ci, cc, qi, qc, ri, rc, si, sv,
-                        ac, a0, xi[k], work)
+def _time_step(u, h, s, w, sc, gamma, amp, thermal, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, ac, a0, xi, work):
+    for k in range(xi.shape[0]):   # exp_euler with the correction drift and the full Ito tension, constrained
+        _exp_euler_step(u, h, s, w, sc, gamma, amp, thermal, True, True, False, True, quad, ci, cc, qi, qc, geo, ri,
+                        rc, si, sv, ac, a0, xi[k], work)
 
 
 @njit
@@ -336,13 +336,13 @@ def cost_breakdown(P, reps_target=0.3):
     t_line = per_call(_time_area_line, u, ge, *tabs, P.area_constant, np.empty(5), reps=reps)
     xi = rng.standard_normal((max(50, reps // 4), n))
     uu = u.copy()
-    _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs,
+    _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs, P.geometry,
                *P.flow_tables(), P.area_constant, P.area0, xi[:2], work)
     t_step = math.inf
     for _ in range(3):
         uu = u.copy()
         t0 = time.perf_counter()
-        _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs,
+        _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs, P.geometry,
                    *P.flow_tables(), P.area_constant, P.area0, xi, work)
         t_step = min(t_step, (time.perf_counter() - t0) / xi.shape[0] * 1e6)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)

@@ -10,6 +10,9 @@ harmonicvesicle.spectral functions the kernel uses, the same for every kernel).
 building the arrays (the kernel is data: nothing is imported or compiled per kernel).
 
     python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--energy-order 3|4]
+
+The last columns time the drift with exact geometry (``model.energy = "exact"``: values and gradients by
+quadrature on the run-time grid of a Delta = 0.64 shape) against the tables' drift.
 """
 
 from __future__ import annotations
@@ -60,7 +63,19 @@ t3 = time.perf_counter()
 for _ in range(n):
     k.drift(u, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
 t4 = time.perf_counter()
-print(json.dumps(dict(first=t1 - t0, load=tl, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n)))
+# the drift with exact geometry (model.energy = "exact") at a Delta = 0.64 shape, on its run-time grid
+from harmonicvesicle.spectral import model_drift, problem_from_kernel, sphere_state
+P = problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.0, excess_area=0.64, energy="exact")
+ue = sphere_state(P)
+args_e = (1.0, 1.0, P.strain_coefficient, P.gamma, *P.tables(), P.geometry, *P.flow_tables())
+model_drift(ue, *args_e, out)
+ne = max(20, n // 10)
+t5 = time.perf_counter()
+for _ in range(ne):
+    model_drift(ue, *args_e, out)
+t6 = time.perf_counter()
+print(json.dumps(dict(first=t1 - t0, load=tl, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n,
+                      exact_drift=(t6 - t5) / ne, grid=[int(P.geometry[0].shape[1]), int(P.geometry[1].shape[2])])))
 """
 
 
@@ -83,18 +98,19 @@ def measure(q: int, energy_order: int = 3) -> dict:
                     derive=d["derive"] + d["emit"], size=d["size"],
                     first_call_cold=compile_run["first"], first_call_cached=cached["first"], load=cached["load"],
                     drift=cached["drift"],
-                    kernel_drift=cached["kernel_drift"])
+                    kernel_drift=cached["kernel_drift"], exact_drift=cached["exact_drift"], grid=cached["grid"])
 
 
 def table(rows) -> str:
     out = ["| q_max | energy order | modes | cubic couplings | quartic couplings | derive+emit (s) | JSON file (kB) | "
            "load_kernel (s) | first call, empty numba cache (s) | imports + load + first call, cached (s) | "
-           "spectral.drift (us) | Kernel.drift (us) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "spectral.drift (us) | Kernel.drift (us) | exact-geometry drift, Delta 0.64 (us) | its grid |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['q_max']} | {r['energy_order']} | {r['modes']} | {r['cubic']} | {r['quartic']} | "
                    f"{r['derive']:.1f} | {r['size'] / 1024:.0f} | {r['load']:.3f} | {r['first_call_cold']:.1f} | "
-                   f"{r['first_call_cached']:.2f} | {r['drift'] * 1e6:.1f} | {r['kernel_drift'] * 1e6:.1f} |")
+                   f"{r['first_call_cached']:.2f} | {r['drift'] * 1e6:.1f} | {r['kernel_drift'] * 1e6:.1f} | "
+                   f"{r['exact_drift'] * 1e6:.0f} | {r['grid'][0]} x {r['grid'][1]} |")
     return "\n".join(out)
 
 

@@ -84,15 +84,18 @@ def build_model(key: TruncationKey) -> SpectralModel:
     area, energy = expand_functional("area", key.energy_order), expand_functional("energy", key.energy_order)
     eq = [_frac(energy.quadratic.subs(L, degree_eigenvalue(m.l))) for m in modes]
     aq = [_frac(area.quadratic.subs(L, degree_eigenvalue(m.l))) for m in modes]
-    kern_e = sp.lambdify((L1, L2, L3), energy.cubic, modules=[{"Rational": sp.Rational}, "sympy"])
-    kern_a = sp.lambdify((L1, L2, L3), area.cubic, modules="sympy")
+    def kern(expr, Ls):
+        # exact substitution (a lambdified kernel prints rationals such as -1/6 as Python divisions: floats,
+        # which nsimplify could not always recover, e.g. at q_max 16)
+        return sp.expand(expr.xreplace(dict(zip((L1, L2, L3), (sp.Integer(v) for v in Ls)))))
+
     cache_e, cache_a = {}, {}
     cubic = []
     for (i, j, k), g in sorted(cubic_couplings(modes).items()):
         Ls = tuple(sorted(degree_eigenvalue(modes[x].l) for x in (i, j, k)))
         if Ls not in cache_e:
-            cache_e[Ls] = _frac(sp.nsimplify(kern_e(*[sp.Integer(v) for v in Ls])))
-            cache_a[Ls] = _frac(sp.nsimplify(kern_a(*[sp.Integer(v) for v in Ls])))
+            cache_e[Ls] = _frac(kern(energy.cubic, Ls))
+            cache_a[Ls] = _frac(kern(area.cubic, Ls))
         mult = len(set(permutations((i, j, k))))
         ce, ca = g * (mult * cache_e[Ls]), g * (mult * cache_a[Ls])
         if not (ce.is_zero() and ca.is_zero()):

@@ -62,8 +62,8 @@ import numpy as np
 from numba import njit, prange
 
 from .rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
-from .spectral import (SpectralProblem, real_harmonics, area_hessian_times, drift, flow_rates, gradients, hessian_diagonal,
-                       project_to_area, tension)
+from .spectral import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
+                       model_drift, model_gradients, model_project, tension)
 
 
 class Status(enum.IntEnum):
@@ -74,9 +74,11 @@ class Status(enum.IntEnum):
     NON_FINITE = 2
     STEP_SIZE_UNDERFLOW = 3
     CONSTRAINT_FAILED = 4
+    ENERGY_EXPANSION_INVALID = 5    # set by the run stage's energy monitor (harmonicvesicle.run), not by a stepper
 
 
-OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED = (int(s) for s in Status)
+OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED, ENERGY_EXPANSION_INVALID = \
+    (int(s) for s in Status)
 STATUS_NAMES = {int(s): s.name.lower() for s in Status}
 
 
@@ -185,8 +187,8 @@ def _phi2(x, em1):
 
 
 @njit(cache=True)
-def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri,
-                    rc, si, sv, area_constant, area0, xi, work):
+def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad, ci, cc, qi, qc,
+                    geo, ri, rc, si, sv, area_constant, area0, xi, work):
     """One exponential-Euler step in place; returns the tension acting in the step (the deterministic
     Lagrange multiplier plus the Ito part of the constraint force, sigma r0^2/kappa).
 
@@ -198,7 +200,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     f = work[2]
     v = work[3]
     hv = work[4]
-    gradients(u, quad, ci, cc, qi, qc, ge, ga)
+    model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
     flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
     sig = tension(f, gamma, ge, ga) if constrained else 0.0
     g = 0.0
@@ -221,7 +223,7 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     # normal part is then fixed by the projection, so the limit is the projected scheme's.
     sig_ref = sig
     if constrained and thermal > 0.0 and g > 0.0:
-        area_hessian_times(u, v, quad, ci, cc, qi, qc, hv)
+        model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, hv)
         vhv = 0.0
         tr = 0.0
         for i in range(n):
@@ -253,43 +255,43 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
         # with sigma of the point itself; the Ito and correction terms stay at u_n (weak order 1)
         g2e = work[8]
         g2a = work[9]
-        gradients(u, quad, ci, cc, qi, qc, g2e, g2a)
+        model_gradients(u, quad, ci, cc, qi, qc, geo, g2e, g2a)
         flow_rates(u, s, w, strain_c, ri, rc, si, sv, hv)
         sig2 = tension(hv, gamma, g2e, g2a) if constrained else 0.0
         for i in range(n):
             d2 = hv[i] - gamma[i] * (g2e[i] + sig2 * g2a[i])
             u[i] += h * phi2[i] * (d2 - fdet[i] - Lk[i] * (u[i] - u0[i]))
-    if constrained and not _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, hv):
+    if constrained and not _project_robust(u, v, quad, ci, cc, qi, qc, geo, area_constant, area0, ge, ga, hv):
         return math.nan
     return sig_ref
 
 
 @njit(cache=True)
-def _project_robust(u, v, quad, ci, cc, qi, qc, area_constant, area0, ge, ga, dirv):
+def _project_robust(u, v, quad, ci, cc, qi, qc, geo, area_constant, area0, ge, ga, dirv):
     """Project onto A = A0 along v; if that line misses the surface (a step too large for the
     shape), along Gamma grad A at the new point, then radially. False if all fail."""
     save = u.copy()
-    res = project_to_area(u, v, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    res = model_project(u, v, quad, ci, cc, qi, qc, geo, area_constant, area0, AREA_TOL)
     if abs(res) <= 1e-12 * area0:
         return True
     for i in range(u.shape[0]):
         u[i] = save[i]
-    gradients(u, quad, ci, cc, qi, qc, ge, ga)
+    model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
     for i in range(u.shape[0]):
         dirv[i] = ga[i]
-    res = project_to_area(u, dirv, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    res = model_project(u, dirv, quad, ci, cc, qi, qc, geo, area_constant, area0, AREA_TOL)
     if abs(res) <= 1e-12 * area0:
         return True
     for i in range(u.shape[0]):
         u[i] = save[i]
-    res = project_to_area(u, save, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+    res = model_project(u, save, quad, ci, cc, qi, qc, geo, area_constant, area0, AREA_TOL)
     return abs(res) <= 1e-12 * area0
 
 
 @njit(cache=True)
 def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
                    heun,
-                   constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
+                   constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant, area0, xi, ygrid, max_def,
                    rec_u, rec_sigma, status):
     """n_steps steps from time t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
@@ -299,8 +301,7 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
         sig = _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_full, heun, constrained, quad,
-                              ci, cc,
-                              qi, qc, ri, rc, si, sv, area_constant, area0, xi[k], work)
+                              ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant, area0, xi[k], work)
         finite = True
         for i in range(n):
             if not math.isfinite(u[i]):
@@ -334,14 +335,14 @@ def _exp_euler_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, ga
 @njit(parallel=True, cache=True)
 def _exp_euler_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, correction, ito_full,
                         heun,
-                        constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
+                        constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant, area0, XI, ygrid, max_def,
                         REC_U, REC_SIG, STATUS):
     for e in prange(U.shape[0]):
         if STATUS[e, 0] != OK:
             continue
         _exp_euler_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                       correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0, XI[e],
-                       ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
+                       correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant, area0,
+                       XI[e], ygrid, max_def, REC_U[e], REC_SIG[e], STATUS[e])
 
 
 # ------------------------------------------------------------------ batched ensembles (structure of arrays)
@@ -553,8 +554,8 @@ def _newton_on_polynomial(coef, e, area0, tol):
 
 @njit(cache=True)
 def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                     correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
-                     XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4, hi4,
+                     correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant,
+                     area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4, hi4,
                      hc4):
     """_exp_euler_run for the realisations e0 .. e0 + nb - 1 together (structure of arrays)."""
     n = U.shape[1]
@@ -659,7 +660,7 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
                     for i in range(n):
                         col[i] = pre[i, e]
                         vcol[i] = v[i, e]
-                    okc = _project_robust(col, vcol, quad, ci, cc, qi, qc, area_constant, area0, w1, w2, w3)
+                    okc = _project_robust(col, vcol, quad, ci, cc, qi, qc, geo, area_constant, area0, w1, w2, w3)
                     for i in range(n):
                         u[i, e] = col[i]
                     if not okc:
@@ -716,8 +717,8 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
 
 @njit(parallel=True, cache=True)
 def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                                correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant,
-                                area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, block, gp3, gi3, gc3, gp4, gi4, gc4,
+                                correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv,
+                                area_constant, area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, block, gp3, gi3, gc3, gp4, gi4, gc4,
                                 hp3, hi3, hc3, hp4, hi4, hc4):
     n_real = U.shape[0]
     n_blocks = (n_real + block - 1) // block
@@ -725,21 +726,21 @@ def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws,
         e0 = b * block
         nb = min(block, n_real - e0)
         _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
-                         correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, ri, rc, si, sv, area_constant, area0,
-                         XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4,
+                         correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant,
+                         area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4,
                          hi4, hc4)
 
 
 @njit(cache=True)
-def _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, out):
+def _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, Ldiag, out):
     """N(u) = f(u) - L u for the frozen diagonal L."""
-    drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out)
+    model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, out)
     for i in range(u.shape[0]):
         out[i] -= Ldiag[i] * u[i]
 
 
 @njit(cache=True)
-def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv,
+def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv,
                 area_constant, area0, rtol, atol, h0, max_steps, ygrid, max_def, rec_u, rec_sigma, status,
                 counters):
     """Adaptive Lawson-DP5 from t0 through the output times t_out (non-decreasing, >= t0)."""
@@ -777,11 +778,12 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
                 t_stop = starts[q]
         hh = min(h, t_stop - t)
         s, w = _flow_at(t, starts, ss, ws)
-        gradients(u, quad, ci, cc, qi, qc, ge, ga)
+        model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
         flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
         sig = tension(f, gamma, ge, ga)
         # the stiff diagonal: Gamma times the Hessian diagonal of F + sigma A at the step's start
-        # (bending, tension, and the curvature couplings of the cubic/quartic terms)
+        # (bending, tension, and the curvature couplings of the cubic/quartic terms; with exact geometry the
+        # expansion's diagonal: the splitting is exact for any L, only its efficiency depends on it)
         hessian_diagonal(u, quad, ci, cc, qi, qc, sig, Ldiag)
         for i in range(n):
             Ldiag[i] = -gamma[i] * Ldiag[i]
@@ -792,14 +794,14 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
                 for i in range(n):
                     ex[a, b, i] = math.exp(dc * hh * Ldiag[i]) if dc != 0.0 else 1.0
         # stages in the original variables: Y_a = e^{c_a h L} u + h sum_b A_ab e^{(c_a - c_b) h L} K_b
-        _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, K[0])
+        _nonlinear(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, Ldiag, K[0])
         for a in range(1, 7):
             for i in range(n):
                 acc = ex[a, 0, i] * u[i]
                 for b in range(a):
                     acc += hh * _DP_A[a, b] * ex[a, b, i] * K[b, i]
                 Y[i] = acc
-            _nonlinear(Y, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, Ldiag, K[a])
+            _nonlinear(Y, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, Ldiag, K[a])
         enorm = 0.0
         for i in range(n):
             y5 = ex[6, 0, i] * u[i]
@@ -830,7 +832,7 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
                 status[2] = t
                 return
             continue
-        project_to_area(unew, dirv, quad, ci, cc, qi, qc, area_constant, area0, AREA_TOL)
+        model_project(unew, dirv, quad, ci, cc, qi, qc, geo, area_constant, area0, AREA_TOL)
         for i in range(n):
             u[i] = unew[i]
         t = t + hh
@@ -850,7 +852,7 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
             for i in range(n):
                 rec_u[j, i] = u[i]
             s2, w2 = _flow_at(t, starts, ss, ws)
-            rec_sigma[j] = drift(u, s2, w2, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, f)
+            rec_sigma[j] = model_drift(u, s2, w2, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, f)
             j += 1
     status[0] = OK
     status[1] = steps
@@ -962,12 +964,12 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     n_real, n = U.shape
     if n != problem.n_modes:
         raise ValueError(f"u0 has {n} modes; the truncation has {problem.n_modes}")
-    tabs = problem.tables()
+    tabs = problem.tables() + (problem.geometry,)
     for e in range(n_real if constrained else 0):
         g = np.empty(n)
         ge = np.empty(n)
-        gradients(U[e], *tabs, ge, g)
-        project_to_area(U[e], problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+        model_gradients(U[e], *tabs, ge, g)
+        model_project(U[e], problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
     n_steps = int(round(t_end / step))
     if abs(n_steps * step - t_end) > 1e-9 * max(1.0, t_end):
         raise ValueError(f"t_end = {t_end} is not a whole number of steps of {step}")
@@ -982,6 +984,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         streams = realization_streams(seed, n_real)
     chunk = max(record_every, (chunk_steps // record_every) * record_every)
     use_batch = n_real >= BATCH_MIN_ENSEMBLE if batched is None else bool(batched)
+    if problem.exact:
+        use_batch = False      # the batched tables are the expansion's; exact geometry takes the single path
     ordered = output_ordered_tables(problem) if use_batch else None
     block = batch_block(n_real, numba.get_num_threads()) if block_size is None else int(block_size)
     done = 0
@@ -1032,6 +1036,10 @@ def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
                 f"budding or pinching is beyond this model)")
     if code == NON_FINITE:
         return f"realization {realization} stopped at t = {t:.6g} t_kappa: the state became non-finite"
+    if code == ENERGY_EXPANSION_INVALID:     # st[1] is the time itself (the monitor works on samples, not steps)
+        return (f"realization {realization} stopped at t = {st[1]:.6g} t_kappa: the expanded energy differs from "
+                f"the exact one (at equal true area) by {st[2]:.3g} kT, beyond run.max_energy_error_kT (the expansion is not valid for "
+                f"this shape; raise model.energy_order or use model.energy = 'exact')")
     if code == CONSTRAINT_FAILED:
         return (f"realization {realization} stopped at t = {t:.6g} t_kappa: no projection onto the area "
                 f"constraint exists (the step {step:g} is too large for this excess area and temperature; "
@@ -1040,7 +1048,7 @@ def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
 
 
 @njit(cache=True)
-def drift_jacobian(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, J):
+def drift_jacobian(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, J):
     """Jacobian of the deterministic drift (with the tension's own dependence on u), central differences."""
     n = u.shape[0]
     a = np.empty(n)
@@ -1052,9 +1060,9 @@ def drift_jacobian(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, s
     eps = 1e-7 * max(1.0, scale)
     for j in range(n):
         x[j] = u[j] + eps
-        drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, a)
+        model_drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, a)
         x[j] = u[j] - eps
-        drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, b)
+        model_drift(x, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, b)
         x[j] = u[j]
         for i in range(n):
             J[i, j] = (a[i] - b[i]) / (2.0 * eps)
@@ -1065,7 +1073,7 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
     from scipy.integrate import solve_ivp
 
     n = problem.n_modes
-    tabs = problem.tables()
+    tabs = problem.tables() + (problem.geometry,)
     ftabs = problem.flow_tables()
     rec_u = np.full((t_out.size, n), np.nan)
     rec_s = np.full(t_out.size, np.nan)
@@ -1078,8 +1086,8 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
 
     def project(y):
         y = np.array(y, dtype=np.float64)
-        gradients(y, *tabs, ge, ga)
-        project_to_area(y, problem.gamma * ga, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+        model_gradients(y, *tabs, ge, ga)
+        model_project(y, problem.gamma * ga, *tabs, problem.area_constant, problem.area0, AREA_TOL)
         return y
 
     starts = list(flow.starts) + [math.inf]
@@ -1098,7 +1106,7 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
         if seg_end > t:
             def f(_t, x):
                 o = np.empty(n)
-                drift(np.ascontiguousarray(x), *args, o)
+                model_drift(np.ascontiguousarray(x), *args, o)
                 return o
 
             def jac(_t, x):
@@ -1118,7 +1126,7 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
             states = [u.copy() for _ in sel]
         for j, y in zip(sel, states):
             rec_u[j] = y
-            rec_s[j] = drift(y, *args, out)
+            rec_s[j] = model_drift(y, *args, out)
             if _shape_deviation(y, ygrid) > max_deformation:
                 status[0] = LEFT_SMALL_DEFORMATION
                 status[2] = t_out[j]
@@ -1150,11 +1158,11 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     flow = flow or FlowProtocol.constant(0.0, 0.0)
     u = np.array(u0, dtype=np.float64, copy=True)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
-    tabs = problem.tables()
+    tabs = problem.tables() + (problem.geometry,)
     ge = np.empty(u.size)
     g = np.empty(u.size)
-    gradients(u, *tabs, ge, g)
-    project_to_area(u, problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
+    model_gradients(u, *tabs, ge, g)
+    model_project(u, problem.gamma * g, *tabs, problem.area_constant, problem.area0, AREA_TOL)
     ygrid = monitor_harmonics(problem.modes)
     if method == "radau":
         rec_u, rec_s, status, (steps, evals) = _integrate_radau(problem, u, t_out, flow, rtol, atol,
@@ -1185,9 +1193,9 @@ def _deterministic_message(st, max_deformation) -> str:
 
 
 @njit(cache=True)
-def explicit_rates(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out):
+def explicit_rates(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, out):
     """The part of the deterministic drift that exp_euler treats explicitly: f(u) - L(sigma(u)) u."""
-    sig = drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, ri, rc, si, sv, out)
+    sig = model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, out)
     for i in range(u.shape[0]):
         out[i] += gamma[i] * 2.0 * (quad[i, 0] + sig * quad[i, 1]) * u[i]
 
@@ -1199,7 +1207,7 @@ def explicit_spectral_radius(problem: SpectralProblem, strain_rate: float, vorti
     J = np.empty((n, n))
     a = np.empty(n)
     b = np.empty(n)
-    args = (strain_rate, vorticity, problem.strain_coefficient, problem.gamma, *problem.tables(),
+    args = (strain_rate, vorticity, problem.strain_coefficient, problem.gamma, *problem.tables(), problem.geometry,
             *problem.flow_tables())
     eps = 1e-7 * max(1.0, float(np.max(np.abs(u))))
     for j in range(n):

@@ -31,8 +31,8 @@ import numpy as np
 from . import __version__
 from .errors import ParameterError
 from .regimes import TR, TT, TU, UNDETERMINED, flag_attrs
-from .integrators import (OK, STEPPERS, Status, FlowProtocol, choose_stepper, max_stable_step, realization_streams,
-                          status_message)
+from .integrators import (ENERGY_EXPANSION_INVALID, OK, STEPPERS, Status, FlowProtocol, choose_stepper,
+                          max_stable_step, realization_streams, status_message)
 from .scene import Scene
 from .spectral import problem_from_kernel, sphere_state
 from .writer import RunWriter, record_bytes
@@ -80,6 +80,7 @@ class RunPlan:
     keep_modes: bool            # the final file keeps the mode amplitudes
     bytes_partial: int          # size of the record file while running
     bytes_final: int            # upper bound of the final file (uncompressed)
+    monitor_geometry: tuple = ()  # exact-geometry tables of the energy monitor (the problem's own when exact)
 
     @property
     def bytes_total(self) -> int:
@@ -90,8 +91,26 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
     """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes."""
     key = truncation or scene.truncation()
     kernel = kernel_for(key, cache_dir)
-    problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
-                                  thermal=scene.thermal, excess_area=scene.vesicle.excess_area)
+    try:
+        problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
+                                      thermal=scene.thermal, excess_area=scene.vesicle.excess_area,
+                                      energy=scene.energy_model)
+        if problem.exact:
+            monitor_geometry = problem.geometry
+        else:
+            from .exact_compiled import geometry_tables
+            from .spectral import exact_grid
+
+            try:
+                grid = exact_grid(problem)
+            except ValueError:         # the monitor of a run far beyond its validity: the default rule
+                grid = None            # (the exact values of shapes that are not radial graphs are NaN)
+            monitor_geometry = geometry_tables(problem.modes, *(grid or (None, None)))
+    except ValueError as exc:
+        raise ParameterError("vesicle.excess_area", scene.vesicle.excess_area, None,
+                             f"vesicle.excess_area = {scene.vesicle.excess_area:g}: {exc}; the shape is beyond a "
+                             "radial graph r(theta, phi) of this model") from None
+    grid = f"{monitor_geometry[0].shape[1]} x {monitor_geometry[1].shape[2]}"
     tk = scene.t_kappa_s
     flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
                                  [s.strain_rate_per_s * tk for s in scene.flow],
@@ -131,12 +150,91 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         "tau_s": _tau_s(scene),
         "segment_labels": json.dumps([g["label"] for g in segs]),
         "n_modes": problem.n_modes,
+        "energy_model": (f"exact geometry (quadrature on a {grid} Gauss-Legendre x Fourier grid)" if problem.exact
+                         else f"expanded to order {scene.model.energy_order} in the modes"),
+        "energy_monitor": (f"exact geometry on a {grid} grid; bound {scene.run.max_energy_error_kT:g} kT, action "
+                           f"{scene.run.energy_error_action if not problem.exact else 'none (exact energy)'}"),
         "source": "harmonicvesicle run",
     }
     n_modes, q_obs = problem.n_modes, scene.output.q_obs
+    n_extra = len(EXTRA_RECORDS)
     return RunPlan(scene, key, kernel, problem, flow, stepper, steps, choice, dt, n_samples, n_real, tk, segs, attrs,
-                   scene.output.modes, n_samples * record_bytes(n_real, q_obs, n_modes, True),
-                   n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes))
+                   scene.output.modes, n_samples * record_bytes(n_real, q_obs, n_modes, True, n_extra),
+                   n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes, n_extra), monitor_geometry)
+
+
+EXTRA_RECORDS = (
+    ("energy_expansion_error", "kT", "error of the expanded Helfrich energy at equal true area",
+     "(F_expanded - F_exact) + sigma (A_expanded - A_exact) of the recorded shape in units of kT, sigma the "
+     "recorded tension: the expansion's energy error plus the energy its area error is worth (to first order, "
+     "dF/dA = -sigma on the constraint); the energy monitor's quantity"),
+    ("area_expansion_error", "1", "expanded minus exact membrane area of the recorded shape, over r0^2",
+     "the constrained area is the model's own (exact geometry: the exact one; expanded: the polynomial's)"),
+)
+
+
+def expansion_errors(plan: RunPlan, u: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The energy monitor's quantities of recorded states u (n_real, k, n_modes) with tensions sigma (n_real, k):
+    E = (F_expanded - F_exact) + sigma (A_expanded - A_exact) in kT and A_expanded - A_exact over r0^2;
+    NaN where a state is not finite. The exact side on the plan's monitor grid.
+
+    Why the area term: an expanded run holds its polynomial area at A0, so its shapes have the true area
+    A_exact = A0 - (A_expanded - A_exact); on the constraint dF/dA = -sigma, so the exact energy at the true
+    area A0 differs from F_exact(u) by sigma (A_expanded - A_exact) to first order. E is therefore the error
+    of the expanded energy against the exact energy on the same true area, the quantity the ground states
+    of the validity map compare (at Delta = 0.05 the area term is almost all of it)."""
+    from .exact_compiled import exact_evaluate
+    from .spectral import functional
+
+    P = plan.problem
+    tabs = P.tables()
+    geo = plan.monitor_geometry
+    kappa_kT = plan.scene.vesicle.bending_rigidity_kT
+    de = np.full(u.shape[:2], np.nan)
+    da = np.full(u.shape[:2], np.nan)
+    dummy = np.empty(0)
+    for e in range(u.shape[0]):
+        for j in range(u.shape[1]):
+            x = u[e, j]
+            if not np.all(np.isfinite(x)):
+                continue
+            a, f, _ = exact_evaluate(np.ascontiguousarray(x), geo, 0, dummy, dummy)
+            da[e, j] = functional(x, *tabs, 1, P.area_constant) - a
+            de[e, j] = (functional(x, *tabs, 0, P.energy_constant) - f + sigma[e, j] * da[e, j]) * kappa_kT
+    return de, da
+
+
+def apply_energy_monitor(plan: RunPlan, r, t0: float, status: np.ndarray, de: np.ndarray,
+                         warned: set | None = None) -> list[str]:
+    """The energy monitor on a chunk: with the expanded energy, a realisation whose |energy_expansion_error|
+    (:func:`expansion_errors`) exceeds run.max_energy_error_kT at a sample stops there (action "stop": that record and the later ones
+    become NaN, status ENERGY_EXPANSION_INVALID with the time and the value) or is reported (action
+    "warn", once per realisation). Returns the messages. Exact-geometry runs are not monitored (their
+    energy is exact; the expansion's error is recorded as a diagnostic)."""
+    sc = plan.scene
+    if plan.problem.exact:
+        return []
+    bound = sc.run.max_energy_error_kT
+    msgs = []
+    for e in range(de.shape[0]):
+        bad = np.nonzero(np.abs(de[e]) > bound)[0]
+        if bad.size == 0 or status[e, 0] != OK or (warned is not None and e in warned):
+            continue
+        j = int(bad[0])
+        t_j = t0 + plan.sample_dt * (j + 1)
+        row = np.array([ENERGY_EXPANSION_INVALID, t_j, abs(de[e, j])])
+        msg = status_message(row, plan.sample_dt, sc.run.max_deformation, e)
+        if sc.run.energy_error_action == "warn":
+            msg = msg.replace("stopped at", "exceeded the energy bound at") + "; it goes on (energy_error_action = 'warn')"
+            if warned is not None:
+                warned.add(e)
+        msgs.append(msg)
+        if sc.run.energy_error_action == "stop":
+            status[e] = row
+            r.u[e, j:] = np.nan
+            r.sigma[e, j:] = np.nan
+            de[e, j:] = np.nan
+    return msgs
 
 
 def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
@@ -280,7 +378,7 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
         # spectrum); the final file has them only when output.modes asks for them
         writer = RunWriter.create(path, n_realizations=n_real, mode_lm=P.modes, q_obs=sc.output.q_obs,
                                   write_modes=True, segments=seg_table, attrs=plan.attrs,
-                                  r0_um=sc.vesicle.radius_um, overwrite=overwrite)
+                                  r0_um=sc.vesicle.radius_um, overwrite=overwrite, extra_records=EXTRA_RECORDS)
         U = np.repeat(sphere_state(P)[None], n_real, axis=0)
         streams = realization_streams(sc.run.seed, n_real)
         done = 0
@@ -294,6 +392,7 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
         except ImportError:
             bar = None
     chunks = 0
+    warned = set()
     dt = plan.sample_dt
     try:
         ends = [int(round(g["end_s"] / sc.run.sample_interval_s)) for g in plan.segments]
@@ -306,11 +405,16 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
             for e in range(n_real):
                 if r.status[e, 0] != OK and status[e, 0] == OK:
                     status[e] = r.status[e]
+            de, da = expansion_errors(plan, r.u, r.sigma)
+            for msg in apply_energy_monitor(plan, r, t0, status, de, warned):
+                _warn(msg)
+            da[~np.isfinite(de)] = np.nan
             theta, amps = _observe(plan, r.u)
             t_s = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s
             done += k
             writer.append(t_s, theta, amps, r.sigma, _segment_index(plan, t_s), r.u, step=done, u=U,
-                          rng_states=[g.bit_generator.state for g in streams], status=status)
+                          rng_states=[g.bit_generator.state for g in streams], status=status,
+                          extras={"energy_expansion_error": de, "area_expansion_error": da})
             if bar:
                 bar.update(k)
             chunks += 1
@@ -330,6 +434,13 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
             bar.close()
     _raise_if_failed(plan, records, status, out)
     return out
+
+
+def _warn(msg: str) -> None:
+    """A run's notice on stderr (one line)."""
+    import sys
+
+    print(f"harmonicvesicle: {msg}", file=sys.stderr)
 
 
 def _raise_if_failed(plan: RunPlan, records: dict, status: np.ndarray, path: Path) -> None:
@@ -353,6 +464,9 @@ def _read_partial(part: Path) -> dict:
                "theta": ds["theta"].transpose("realization", "time").values,
                "A": ds["A"].transpose("realization", "time", "q").values,
                "tension": ds["tension"].transpose("realization", "time").values}
+        for name, *_ in EXTRA_RECORDS:
+            if name in ds:
+                out[name] = ds[name].transpose("realization", "time").values
         if "modes" in ds:
             out["u"] = ds["modes"].transpose("realization", "time", "mode").values
     return out
@@ -707,6 +821,14 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
                                 "flag_values": np.array([int(c) for c in Status], dtype=np.int32),
                                 "flag_meanings": " ".join(c.name.lower() for c in Status)}),
     }
+    if "energy_expansion_error" in rec:
+        de = np.abs(rec["energy_expansion_error"])
+        with np.errstate(invalid="ignore"):
+            worst = np.where(np.any(np.isfinite(de), axis=1), np.nanmax(np.where(np.isfinite(de), de, -1.0), axis=1),
+                             np.nan)
+        out["energy_expansion_error_max"] = (("realization",), worst, {
+            "long_name": "largest |energy_expansion_error| over the realisation's samples (energy monitor)",
+            "units": "kT"})
     if "u" in rec:
         _mode_summaries(plan, rec, regime, out, per_regime, nq)
     return out

@@ -29,6 +29,12 @@ from .parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_group
 from ._toml import read_toml
 
 Q_MAX_RANGE = (2, 16)
+ENERGY_CHOICES = ("auto", "exact", "expanded")
+# The largest excess area at which the expanded energy of each order agrees with exact geometry at every
+# q_max of the validity map (ground-state energy within 0.1 kappa, tension within 0.1 |sigma| + 0.5; README,
+# "Where the expansion holds"; studies/results/validity_map/). model.energy = "auto" uses the expansion up to
+# there and exact geometry beyond.
+EXPANSION_TRUSTED_DELTA = {3: 0.3, 4: 0.3}
 
 
 @dataclass(frozen=True)
@@ -47,6 +53,8 @@ class ModelOptions:
     noise: bool = True
     hydrodynamics: str = "leading"
     energy_order: int = 3
+    energy: str = "auto"           # "exact" (geometry by quadrature), "expanded" (the order-energy_order
+                                   # polynomial) or "auto" (expanded where the validity map trusts it)
 
 
 @dataclass(frozen=True)
@@ -61,6 +69,8 @@ class RunOptions:
     analysis_skip_fraction: float = 0.2  # part of each segment left out of its statistics (transient)
     chunk_samples: int = 200             # records written per chunk (a crash loses at most one chunk)
     regime_window_periods: float = 2.0   # intermittency: the rule on windows of this many flow periods 2 pi/omega
+    max_energy_error_kT: float = 2.5     # energy monitor: bound on the expanded energy's error at the samples (kT)
+    energy_error_action: str = "stop"    # "stop" the realisation or "warn" when the bound is exceeded
     period_significance: float = 0.01    # false-alarm probability of the spectral peak test (TR periods)
 
 
@@ -98,6 +108,15 @@ class Scene:
     def t_kappa_s(self) -> float:
         """eta r0^3 / kappa: the time unit of the spectral model."""
         return self.medium.viscosity_mPa_s * 1e-3 * (self.vesicle.radius_um * 1e-6) ** 3 / self.kappa_J
+
+    @property
+    def energy_model(self) -> str:
+        """"exact" or "expanded": model.energy, with "auto" resolved by the validity map (EXPANSION_TRUSTED_DELTA)."""
+        e = self.model.energy
+        if e == "auto":
+            return "expanded" if self.vesicle.excess_area <= EXPANSION_TRUSTED_DELTA[self.model.energy_order] \
+                else "exact"
+        return e
 
     @property
     def thermal(self) -> float:
@@ -390,9 +409,12 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         raise _err("model.hydrodynamics", hyd, "'leading'",
                    "model.hydrodynamics = 'second' is not derived yet; allowed: 'leading'")
     eo = _number(m, "energy_order", "model", integer=True, default=3, lower=3, lower_open=False, upper=4)
+    energy = m.get("energy", ModelOptions.energy)
+    if energy not in ENERGY_CHOICES:
+        raise _err("model.energy", energy, "'auto', 'exact' or 'expanded'")
     model = ModelOptions(q_max=q_max, odd_modes=_bool(m, "odd_modes", "model", True),
                          out_of_plane=_bool(m, "out_of_plane", "model", True), noise=_bool(m, "noise", "model", True),
-                         hydrodynamics=hyd, energy_order=eo)
+                         hydrodynamics=hyd, energy_order=eo, energy=energy)
     if model.noise and not model.out_of_plane:
         raise _err("model.out_of_plane", False, "true when model.noise = true",
                    "model.out_of_plane = false needs model.noise = false: thermal noise excites the modes "
@@ -411,7 +433,11 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
                                        default=0.2),
         chunk_samples=_number(r, "chunk_samples", "run", integer=True, lower=1, lower_open=False, default=200),
         regime_window_periods=_number(r, "regime_window_periods", "run", lower=0.0, default=2.0),
-        period_significance=_number(r, "period_significance", "run", lower=0.0, upper=0.5, default=0.01))
+        period_significance=_number(r, "period_significance", "run", lower=0.0, upper=0.5, default=0.01),
+        max_energy_error_kT=_number(r, "max_energy_error_kT", "run", lower=0.0, default=2.5),
+        energy_error_action=r.get("energy_error_action", "stop"))
+    if run.energy_error_action not in ("stop", "warn"):
+        raise _err("run.energy_error_action", run.energy_error_action, "'stop' or 'warn'")
     if run.sample_interval_s is None:
         run = replace(run, sample_interval_s=default_sample_interval(
             [(sg.duration_s, sg.strain_rate_per_s, sg.vorticity_per_s) for sg in segments]))

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from .exact_compiled import EMPTY_GEOMETRY, exact_evaluate
+
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
 
@@ -47,6 +49,14 @@ class SpectralProblem:
     energy_constant: float = 8.0 * math.pi
     quartic_index: np.ndarray = field(default_factory=lambda: EMPTY_INDEX4)
     quartic_coef: np.ndarray = field(default_factory=lambda: EMPTY_COEF2)
+    # exact geometry (exact_compiled.geometry_tables): when set, the energy, the area and the constraint
+    # are the exact ones by quadrature; the tables above then give only the stiff diagonal of the
+    # integrators and the expansion the energy monitor compares with
+    geometry: tuple = field(default_factory=lambda: EMPTY_GEOMETRY)
+
+    @property
+    def exact(self) -> bool:
+        return self.geometry[0].shape[1] > 0
 
     @property
     def n_modes(self) -> int:
@@ -101,19 +111,72 @@ def _replace(p, **kw):
     return replace(p, **kw)
 
 
-def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, excess_area: float) -> SpectralProblem:
-    """Bind a loaded kernel (codegen.runtime_loader.Kernel) to a vesicle."""
+ENERGY_MODELS = ("expanded", "exact")
+
+
+def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, excess_area: float,
+                        energy: str = "expanded", grid: tuple | None = None) -> SpectralProblem:
+    """Bind a loaded kernel (codegen.runtime_loader.Kernel) to a vesicle.
+
+    ``energy``: "expanded" (the kernel's polynomial energy and area) or "exact" (exact geometry by
+    quadrature, :mod:`harmonicvesicle.exact_compiled`, on ``grid`` = (n_theta, n_phi), default
+    :func:`exact_grid` for this excess area)."""
+    if energy not in ENERGY_MODELS:
+        raise ValueError(f"energy = {energy!r}; allowed: {', '.join(ENERGY_MODELS)}")
     t = kernel.tables
     quad, ci, cc, ri, rc, si, sv = t[:7]
     qi, qc = (t[7], t[8]) if len(t) >= 9 else (EMPTY_INDEX4, EMPTY_COEF2)
     mod = kernel.module
     gamma = np.asarray(mod.mobility(float(viscosity_contrast)), dtype=np.float64)
-    return SpectralProblem(
+    problem = SpectralProblem(
         modes=np.asarray(kernel.modes, dtype=np.int64), quad=quad, cubic_index=ci, cubic_coef=cc,
         rot_index=ri, rot_coef=rc, strain_index=si, strain_value=sv, gamma=gamma,
         strain_coefficient=float(mod.strain_coefficient(float(viscosity_contrast))),
         thermal=float(thermal), area0=4.0 * math.pi + float(excess_area),
         quartic_index=np.ascontiguousarray(qi, dtype=np.int64), quartic_coef=np.ascontiguousarray(qc))
+    if energy == "exact":
+        return with_exact_geometry(problem, grid)
+    return problem
+
+
+EXACT_GRID_TOL = 1e-10
+
+
+def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int = 0) -> tuple[int, int]:
+    """The quadrature grid of the exact geometry at run time: the smallest of the ladder of
+    :func:`exact_compiled.choose_grid` whose values and gradients agree to ``tol`` with a finer one, at
+    a reference shape of this excess area made rougher than the run's shapes: the prolate l = 2 shape
+    plus random higher modes of the thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))),
+    on the exact area."""
+    from .exact_compiled import choose_grid
+    from .exact_geometry import ExactGeometry
+
+    modes = problem.modes
+    l = modes[:, 0].astype(float)
+    u = sphere_state(problem)
+    u = u + np.random.default_rng(seed).normal(size=u.size) * 0.2 / np.sqrt((l - 1) * (l + 2) * l * (l + 1))
+    g = ExactGeometry(modes)
+    dA = problem.area0 - problem.area_constant
+    try:
+        for _ in range(60):            # scale onto the exact area (radially in mode space)
+            a = g.values(u)[0] - problem.area_constant
+            if abs(a - dA) <= 1e-13 * problem.area0:
+                break
+            u = u * math.sqrt(dA / a)
+        else:
+            raise ValueError("the scaling onto the exact area did not converge")
+        return choose_grid(modes, u, tol)
+    except ValueError as exc:
+        raise ValueError(f"exact geometry cannot represent excess area {dA:g} in this truncation: the reference "
+                         f"shape of the run-time grid ({exc})") from None
+
+
+def with_exact_geometry(problem: SpectralProblem, grid: tuple | None = None) -> SpectralProblem:
+    """The problem with the exact energy, area and constraint (quadrature on ``grid``, default :func:`exact_grid`)."""
+    from .exact_compiled import geometry_tables
+
+    nt, nph = grid if grid is not None else exact_grid(problem)
+    return _replace(problem, geometry=geometry_tables(problem.modes, int(nt), int(nph)))
 
 
 # ------------------------------------------------------------------ compiled pieces
@@ -332,6 +395,114 @@ def project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, to
     return res
 
 
+# ------------------------------------------------------------------ the energy model (expanded or exact)
+# What the integrators call: the expanded polynomials of the tables, or, when ``geo`` holds exact-geometry
+# tables (geo[0].shape[1] > 0), the exact functionals by quadrature. Same meaning, same signatures.
+@njit(cache=True)
+def model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga):
+    """grad (F/kappa) and grad (A/r0^2) at fixed volume (NaN where the exact shape is not a radial graph)."""
+    if geo[0].shape[1] == 0:
+        gradients(u, quad, ci, cc, qi, qc, ge, ga)
+        return
+    a, f, u00 = exact_evaluate(u, geo, 2, ge, ga)
+    if not math.isfinite(a):
+        for i in range(u.shape[0]):
+            ge[i] = math.nan
+            ga[i] = math.nan
+
+
+@njit(cache=True)
+def model_values(u, quad, ci, cc, qi, qc, geo, area_constant, energy_constant):
+    """(A/r0^2, F/kappa) of the model."""
+    if geo[0].shape[1] == 0:
+        return (functional(u, quad, ci, cc, qi, qc, 1, area_constant),
+                functional(u, quad, ci, cc, qi, qc, 0, energy_constant))
+    dummy = np.empty(0)
+    a, f, u00 = exact_evaluate(u, geo, 0, dummy, dummy)
+    return a, f
+
+
+@njit(cache=True)
+def model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, out):
+    """(Hessian of A/r0^2) v; exact geometry: central difference of the exact area gradient along v with
+    step eps = 1e-5 max(1, max|u|)/max|v| (truncation error ~ eps^2 times the third derivative, about 1e-10
+    relative; round-off about 1e-16/eps)."""
+    if geo[0].shape[1] == 0:
+        area_hessian_times(u, v, quad, ci, cc, qi, qc, out)
+        return
+    n = u.shape[0]
+    vn = 0.0
+    un = 0.0
+    for i in range(n):
+        vn = max(vn, abs(v[i]))
+        un = max(un, abs(u[i]))
+    if vn == 0.0:
+        for i in range(n):
+            out[i] = 0.0
+        return
+    eps = 1e-5 * max(1.0, un) / vn
+    x = np.empty(n)
+    gp = np.empty(n)
+    gm = np.empty(n)
+    dummy = np.empty(0)
+    for i in range(n):
+        x[i] = u[i] + eps * v[i]
+    exact_evaluate(x, geo, 1, dummy, gp)
+    for i in range(n):
+        x[i] = u[i] - eps * v[i]
+    exact_evaluate(x, geo, 1, dummy, gm)
+    for i in range(n):
+        out[i] = (gp[i] - gm[i]) / (2.0 * eps)
+
+
+@njit(cache=True)
+def model_project(u, direction, quad, ci, cc, qi, qc, geo, area_constant, area0, tol):
+    """Move u along ``direction`` until A(u) = area0; returns the residual A - area0.
+
+    Expanded: :func:`project_to_area` (the exact polynomial along the line). Exact geometry: Newton on
+    mu -> A(u + mu d) with the exact derivative grad A(u + mu d) . d, from mu = 0."""
+    if geo[0].shape[1] == 0:
+        return project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol)
+    n = u.shape[0]
+    x = u.copy()
+    ga = np.empty(n)
+    dummy = np.empty(0)
+    mu = 0.0
+    res = math.nan
+    for _ in range(30):
+        for i in range(n):
+            x[i] = u[i] + mu * direction[i]
+        a, f, u00 = exact_evaluate(x, geo, 1, dummy, ga)
+        res = a - area0
+        if not math.isfinite(res):
+            return math.nan
+        if abs(res) <= tol * area0:
+            break
+        d = 0.0
+        for i in range(n):
+            d += ga[i] * direction[i]
+        if d == 0.0 or not math.isfinite(d):
+            break
+        mu -= res / d
+    for i in range(n):
+        u[i] = x[i]
+    return res
+
+
+@njit(cache=True)
+def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, out):
+    """Deterministic du/dt (units 1/t_kappa) into out; returns sigma_bar (as :func:`drift`, either energy)."""
+    n = u.shape[0]
+    ge = np.empty(n)
+    ga = np.empty(n)
+    model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
+    flow_rates(u, s, w, strain_c, ri, rc, si, sv, out)
+    sig = tension(out, gamma, ge, ga)
+    for i in range(n):
+        out[i] -= gamma[i] * (ge[i] + sig * ga[i])
+    return sig
+
+
 def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = None, amplitude: float = 1.0):
     """A state on the area constraint: a random shape (or the l = 2 prolate along x) scaled onto A = A0."""
     n = problem.n_modes
@@ -345,10 +516,12 @@ def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = Non
                 u[i] = math.sqrt(3.0) / 2.0
     else:
         u = rng.normal(size=n) * amplitude / (problem.degrees.astype(float) ** 2)
-    # scale onto the quadratic area, then project exactly
+    # scale onto the quadratic area, then project onto the model's area (expanded or exact) radially
     a2 = float(np.sum(problem.quad[:, 1] * u * u))
     u *= math.sqrt((problem.area0 - problem.area_constant) / a2)
     project_to_area(u, u.copy(), *problem.tables(), problem.area_constant, problem.area0, 1e-15)
+    if problem.exact:
+        model_project(u, u.copy(), *problem.tables(), problem.geometry, problem.area_constant, problem.area0, 1e-15)
     return u
 
 

@@ -131,9 +131,12 @@ def _temporary_path(path) -> Path:
     return path.with_name(path.name + TEMPORARY_SUFFIX)
 
 
-def record_bytes(n_realizations: int, q_obs: int, n_modes: int, write_modes: bool) -> int:
+RECORD_NAMES = ("time", "theta", "A", "tension", "flow_segment", "modes")
+
+
+def record_bytes(n_realizations: int, q_obs: int, n_modes: int, write_modes: bool, n_extra: int = 0) -> int:
     """Bytes of one time record in the partial file (the final file is at most as large, uncompressed)."""
-    per = 8 + 4 + n_realizations * 8 * (1 + (q_obs + 1) + 1 + (n_modes if write_modes else 0))
+    per = 8 + 4 + n_realizations * 8 * (1 + (q_obs + 1) + 1 + (n_modes if write_modes else 0) + n_extra)
     return per + (-per) % 4
 
 
@@ -285,6 +288,7 @@ class RunWriter:
         self.n_modes = int(layout["n_modes"])
         self.n_segments = int(layout["n_segments"])
         self.write_modes = bool(layout["write_modes"])
+        self.extra_records = tuple(layout.get("extra_records", ()))
         chunks = state["chunks"]
         self._n_records = chunks[-1]["end"] if chunks else 0
         self._last_time_s = chunks[-1]["t_last"] if chunks else -math.inf
@@ -294,13 +298,14 @@ class RunWriter:
     @classmethod
     def create(cls, path, *, n_realizations: int, mode_lm, q_obs: int, write_modes: bool, segments: list,
                attrs: dict, r0_um: float, overwrite: bool = False, fsync: bool = True,
-               ) -> "RunWriter":
+               extra_records: tuple = ()) -> "RunWriter":
         """Create the partial files of a new run, with every dimension, variable and attribute.
 
         ``overwrite`` replaces an existing output (the old final file stays in place until the new
         one is finished) or the partial files of an interrupted run; without it either is refused.
         ``fsync`` also forces each chunk to the disk (survives power loss, not only a killed
-        process).
+        process). ``extra_records``: further per-realisation float record variables, each
+        ``(name, units, long_name, comment)``, appended through ``append(extras={name: values})``.
 
         Raises :class:`~harmonicvesicle.errors.ParameterError` for bad values, :class:`OutputBusyError`
         when another process writes the path, and :class:`WriterError` for a bad path, before
@@ -309,6 +314,12 @@ class RunWriter:
         path = Path(path)
         n_real, lm, q_obs, seg_table, stored_attrs, r0_um = cls._validate_create(
             n_realizations, mode_lm, q_obs, segments, attrs, r0_um)
+        extra_records = tuple(tuple(x) for x in extra_records)
+        for x in extra_records:
+            if len(x) != 4 or not all(isinstance(v, str) for v in x) or not x[0].isidentifier() \
+                    or x[0] in RECORD_NAMES:
+                raise ParameterError("extra_records", x, "(name, units, long_name, comment) strings with a new "
+                                     "identifier as name")
         cls._check_paths_for_create(path, overwrite=True)          # directory and type checks
         lock = _take_lock(path)
         try:
@@ -325,7 +336,7 @@ class RunWriter:
             try:
                 nc = netCDF4.Dataset(part, "w", format=PARTIAL_FORMAT, clobber=False)
                 cls._define(nc, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=bool(write_modes),
-                            seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um)
+                            seg_table=seg_table, attrs=stored_attrs, r0_um=r0_um, extra_records=extra_records)
                 nc.sync()
                 if fsync:
                     fd = os.open(part, os.O_RDONLY)
@@ -341,9 +352,10 @@ class RunWriter:
                     "attrs": _encode_json_value(dict(attrs)),
                     "layout": {"n_realizations": n_real, "q_obs": q_obs, "n_modes": int(lm.shape[0]),
                                "mode_lm": lm.tolist(), "n_segments": int(seg_table.shape[0]),
-                               "write_modes": bool(write_modes)},
+                               "write_modes": bool(write_modes), "extra_records": [x[0] for x in extra_records]},
                     "record_begin": begin,
-                    "record_size": record_bytes(n_real, q_obs, int(lm.shape[0]), bool(write_modes)),
+                    "record_size": record_bytes(n_real, q_obs, int(lm.shape[0]), bool(write_modes),
+                                                len(extra_records)),
                     "header_sha256": _sha256(head[:4], head[8:]),
                     "chunks": [],
                     "resume": None,
@@ -448,7 +460,7 @@ class RunWriter:
 
 
     @staticmethod
-    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um):
+    def _define(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_um, extra_records=()):
         n_modes = lm.shape[0]
         n_seg = seg_table.shape[0]
         nc.set_fill_on()
@@ -519,6 +531,8 @@ class RunWriter:
         if write_modes:
             var("modes", "f8", ("time", "realization", "mode"), "1", "real spherical-harmonic shape amplitude u_lm",
                 fill=nan, coordinates="mode_l mode_m", comment=f"in units of r0 = {r0_um!r} um")
+        for name, units, long_name, comment in extra_records:
+            var(name, "f8", ("time", "realization"), units, long_name, fill=nan, comment=comment)
 
 
     # ------------------------------------------------------------------------------------------------ resume
@@ -587,12 +601,13 @@ class RunWriter:
         return self._n_records
 
     def append(self, time_s, theta, A, tension, segment, modes=None, *, step: int, u, rng_states, status,
-               state_time_s: float | None = None) -> None:
+               state_time_s: float | None = None, extras: dict | None = None) -> None:
         """Append k records along ``time`` and store the resume state; the files are consistent on disk after.
 
         ``state_time_s`` is the time of the state ``u`` at ``step`` (default:
         the last record's time). ``modes`` is required when the writer was
-        created with ``write_modes=True`` and ignored otherwise. k = 0 only
+        created with ``write_modes=True`` and ignored otherwise. ``extras`` holds
+        a (n_realizations, k) array for every one of the writer's ``extra_records``. k = 0 only
         updates the resume state.
         """
         self._check_open()
@@ -609,6 +624,10 @@ class RunWriter:
         theta = _as_float_array("theta", theta, (n_real, k))
         A = _as_float_array("A", A, (n_real, k, self.q_obs + 1))
         tension = _as_float_array("tension", tension, (n_real, k))
+        extras = dict(extras or {})
+        if set(extras) != set(self.extra_records):
+            raise ParameterError("extras", sorted(extras), f"values for exactly {sorted(self.extra_records)}")
+        extras = {n: _as_float_array(f"extras[{n!r}]", v, (n_real, k)) for n, v in extras.items()}
         segment = np.asarray(segment)
         if segment.shape != (k,) or (k and not np.issubdtype(segment.dtype, np.integer)):
             raise ParameterError("segment", f"array of shape {segment.shape} and dtype {segment.dtype}",
@@ -653,6 +672,8 @@ class RunWriter:
                 nc.variables["theta"][sl, :] = theta.T
                 nc.variables["A"][sl, :, :] = A.transpose(1, 0, 2)
                 nc.variables["tension"][sl, :] = tension.T
+                for name, values in extras.items():
+                    nc.variables[name][sl, :] = values.T
                 nc.variables["flow_segment"][sl] = segment.astype(np.int32)
                 if self.write_modes:
                     nc.variables["modes"][sl, :, :] = modes.transpose(1, 0, 2)

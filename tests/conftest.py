@@ -16,3 +16,16 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    """A kernel cache of the test module's own (HARMONICVESICLE_CACHE points at it while the module runs)."""
+    d = tmp_path_factory.mktemp("kcache")
+    old = os.environ.get("HARMONICVESICLE_CACHE")
+    os.environ["HARMONICVESICLE_CACHE"] = str(d)
+    yield str(d)
+    if old is None:
+        os.environ.pop("HARMONICVESICLE_CACHE", None)
+    else:
+        os.environ["HARMONICVESICLE_CACHE"] = old

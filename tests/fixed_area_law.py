@@ -260,6 +260,20 @@ def _block_coefficients(X, quad, ci, cc, qi, qc, C, nb):
             C[2, e] += c1 * m
 
 
+@njit(cache=True)
+def accumulate_degree_sums(t, scales, w, deg_of_mode, dsum, sums):
+    """Add sum_m u_lm^2 per degree of the state u = t scales w to sums[:n_deg] and its square to sums[n_deg:]."""
+    n_deg = dsum.shape[0]
+    for d in range(n_deg):
+        dsum[d] = 0.0
+    for i in range(w.shape[0]):
+        ui = t * scales[i] * w[i]
+        dsum[deg_of_mode[i]] += ui * ui
+    for d in range(n_deg):
+        sums[d] += dsum[d]
+        sums[n_deg + d] += dsum[d] * dsum[d]
+
+
 @njit(parallel=True, cache=True)
 def _run_chains(W, LOGP, T, NR, RATIO, SLOPE, scales, quad, ci, cc, qi, qc, delta, beta, eps, XI, LOGU, record,
                 deg_of_mode, n_deg, SUMS, ACC, SAMPLES, thin, sample_offset):
@@ -314,14 +328,7 @@ def _run_chains(W, LOGP, T, NR, RATIO, SLOPE, scales, quad, ci, cc, qi, qc, delt
                     ACC[c] += 1
                 if record:
                     tc = T[c]
-                    for d in range(n_deg):
-                        dsum[d] = 0.0
-                    for i in range(n):
-                        ui = tc * scales[i] * W[c, i]
-                        dsum[deg_of_mode[i]] += ui * ui
-                    for d in range(n_deg):
-                        SUMS[c, d] += dsum[d]
-                        SUMS[c, n_deg + d] += dsum[d] * dsum[d]
+                    accumulate_degree_sums(tc, scales, W[c], deg_of_mode, dsum, SUMS[c])
                     if thin > 0 and (sample_offset + k) % thin == 0:
                         j = (sample_offset + k) // thin
                         if j < SAMPLES.shape[1]:
@@ -459,22 +466,30 @@ def ray_mcmc(problem, *, n_chains: int = 32, n_steps: int = 20000, n_burn: int =
         BATCH[:, done // blen] += SUMS[:, :nd]
         SUMS_ALL += SUMS
         done += k
+    return production_estimate(degs, SUMS_ALL, BATCH, blen, n_steps, ACC, e, max_roots=int(NR.max()),
+                               root_ratio_min=float(RATIO.min()), slope_min=float(SLOPE.min()),
+                               samples=SAMPLES if thin > 0 else None)
+
+
+def production_estimate(degs, SUMS_ALL, BATCH, blen, n_steps, ACC, e, **diagnostics) -> LawEstimate:
+    """The law's estimate from the production sums of independent chains: means, standard errors from
+    the chain means, variance, batch-mean autocorrelation times, and the stationarity z of the second
+    half of the production against the first."""
+    n_chains, nd = SUMS_ALL.shape[0], len(degs)
+    nb = BATCH.shape[1]
     chain_mean = SUMS_ALL[:, :nd] / n_steps
     mean = chain_mean.mean(0)
     se = chain_mean.std(0, ddof=1) / math.sqrt(n_chains)
     var = SUMS_ALL[:, nd:].sum(0) / (n_steps * n_chains) - mean ** 2
     bm = BATCH / blen
     bvar = bm.var(axis=1, ddof=1).mean(0)          # variance of batch means within the chains
-    # stationarity: second half of the production against the first, over the chains
     half = (bm[:, nb // 2:].mean(1) - bm[:, :nb // 2].mean(1))
     with np.errstate(divide="ignore", invalid="ignore"):    # a constant statistic (l = 2 on a sphere): 0/0
         tau = np.where(var > 0, blen * bvar / var, 0.0)
         drift_z = np.nan_to_num(half.mean(0) / (half.std(0, ddof=1) / math.sqrt(n_chains)))
     return LawEstimate(degrees=degs, mean=mean, se=se, var=var, tau=tau, acceptance=float(ACC.sum()) /
                        (n_steps * n_chains), eps=float(e[0]), n_chains=n_chains, n_steps=n_steps,
-                       max_roots=int(NR.max()), root_ratio_min=float(RATIO.min()), slope_min=float(SLOPE.min()),
-                       drift_z=drift_z, chain_means=chain_mean,
-                       samples=SAMPLES if thin > 0 else None)
+                       drift_z=drift_z, chain_means=chain_mean, **diagnostics)
 
 
 def area_polynomial_roots(a2, a3, a4, delta) -> np.ndarray:
