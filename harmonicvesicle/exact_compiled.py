@@ -40,6 +40,14 @@ from numba import njit
 
 from .exact_geometry import VOLUME, ExactGeometry, default_grid
 
+def single_thread_blas():
+    """Context in which the BLAS libraries use one thread (the exact geometry's products are small: a
+    threaded BLAS was measured 3 to 8 times slower on a busy machine; ensembles are parallel already)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 EMPTY_GEOMETRY = (np.zeros((3, 0, 1, 1)), np.zeros((3, 1, 0)), np.zeros((6, 0)), np.zeros((2, 0), dtype=np.int64))
 
 

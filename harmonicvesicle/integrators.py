@@ -61,6 +61,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .exact_compiled import single_thread_blas
 from .rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
 from .spectral import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
                        model_drift, model_gradients, model_project, tension)
@@ -928,6 +929,18 @@ def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
+def _one_blas_thread_if_exact(fn):
+    """Run ``fn(problem, ...)`` with single-threaded BLAS when the problem has exact geometry."""
+    @functools.wraps(fn)
+    def wrapper(problem, *args, **kw):
+        if not problem.exact:
+            return fn(problem, *args, **kw)
+        with single_thread_blas():
+            return fn(problem, *args, **kw)
+    return wrapper
+
+
+@_one_blas_thread_if_exact
 def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float, step: float,
                       record_every: int = 1, flow: FlowProtocol | None = None, seed: int = 0,
                       streams: list | None = None, correction: bool = True, ito_tension: str = "full",
@@ -1140,6 +1153,7 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
     return rec_u, rec_s, status, (steps, nfev)
 
 
+@_one_blas_thread_if_exact
 def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.ndarray, *,
                             flow: FlowProtocol | None = None, rtol: float = 1e-8, atol: float = 1e-12,
                             max_steps: int = 10_000_000, max_deformation: float = DEFAULT_MAX_DEFORMATION,

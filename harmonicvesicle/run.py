@@ -183,6 +183,13 @@ def expansion_errors(plan: RunPlan, u: np.ndarray, sigma: np.ndarray) -> tuple[n
     area A0 differs from F_exact(u) by sigma (A_expanded - A_exact) to first order. E is therefore the error
     of the expanded energy against the exact energy on the same true area, the quantity the ground states
     of the validity map compare (at Delta = 0.05 the area term is almost all of it)."""
+    from .exact_compiled import single_thread_blas
+
+    with single_thread_blas():
+        return _expansion_errors(plan, u, sigma)
+
+
+def _expansion_errors(plan, u, sigma):
     from .exact_compiled import exact_evaluate
     from .spectral import functional
 

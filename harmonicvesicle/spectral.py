@@ -173,9 +173,12 @@ def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int 
 
 def with_exact_geometry(problem: SpectralProblem, grid: tuple | None = None) -> SpectralProblem:
     """The problem with the exact energy, area and constraint (quadrature on ``grid``, default :func:`exact_grid`)."""
-    from .exact_compiled import geometry_tables
+    from .exact_compiled import geometry_tables, single_thread_blas
 
-    nt, nph = grid if grid is not None else exact_grid(problem)
+    if grid is None:
+        with single_thread_blas():
+            grid = exact_grid(problem)
+    nt, nph = grid
     return _replace(problem, geometry=geometry_tables(problem.modes, int(nt), int(nph)))
 
 
