@@ -68,12 +68,14 @@ from harmonicvesicle.spectral import model_drift, problem_from_kernel, sphere_st
 P = problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.0, excess_area=0.64, energy="exact")
 ue = sphere_state(P)
 args_e = (1.0, 1.0, P.strain_coefficient, P.gamma, *P.tables(), P.geometry, *P.flow_tables())
-model_drift(ue, *args_e, out)
-ne = max(20, n // 10)
-t5 = time.perf_counter()
-for _ in range(ne):
+from harmonicvesicle.exact_compiled import single_thread_blas
+with single_thread_blas():                  # as the integrators run it
     model_drift(ue, *args_e, out)
-t6 = time.perf_counter()
+    ne = max(20, n // 10)
+    t5 = time.perf_counter()
+    for _ in range(ne):
+        model_drift(ue, *args_e, out)
+    t6 = time.perf_counter()
 print(json.dumps(dict(first=t1 - t0, load=tl, drift=(t3 - t2) / n, kernel_drift=(t4 - t3) / n,
                       exact_drift=(t6 - t5) / ne, grid=[int(P.geometry[0].shape[1]), int(P.geometry[1].shape[2])])))
 """

@@ -34,7 +34,7 @@ ENERGY_CHOICES = ("auto", "exact", "expanded")
 # q_max of the validity map (ground-state energy within 0.1 kappa, tension within 0.1 |sigma| + 0.5; README,
 # "Where the expansion holds"; studies/results/validity_map/). model.energy = "auto" uses the expansion up to
 # there and exact geometry beyond.
-EXPANSION_TRUSTED_DELTA = {3: 0.3, 4: 0.3}
+EXPANSION_TRUSTED_DELTA = {3: 0.2, 4: 0.3}
 
 
 @dataclass(frozen=True)
