@@ -3,7 +3,7 @@
     python benchmarks/analysis_speed.py [--frames 300] [--size 512] [--pixel-size 0.1] [--noise 0.02]
                                         [--repeat 3] [--workers 1] [--out FILE.md]
 
-A stack of phase-contrast-like frames (harmonicvesicle.render: a vesicle of 10 um radius with a turning
+A stack of phase-contrast-like frames (harmonicvesicle.plots.render: a vesicle of 10 um radius with a turning
 elliptical and triangular deformation, halo, blur, uneven illumination, pixel noise) is written as a
 multi-page TIFF; then the analysis is timed as the command runs it (``--workers`` processes share the detection):
 
@@ -30,8 +30,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from harmonicvesicle.measured import analyse_frames, open_frames, write_measured  # noqa: E402
-from harmonicvesicle.render import RenderSettings, render_contours, write_stack  # noqa: E402
+from harmonicvesicle.measured.frames import analyse_frames, open_frames, write_measured  # noqa: E402
+from harmonicvesicle.plots.render import RenderSettings, render_contours, write_stack  # noqa: E402
 
 
 def make_stack(path, n, size, pixel, noise):

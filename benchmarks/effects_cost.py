@@ -1,6 +1,6 @@
 """What each effect of a scene adds and what it costs (run on demand).
 
-Runs the default scene (harmonicvesicle.scene.default_scene) with one effect changed at a time and
+Runs the default scene (harmonicvesicle.config.scene.default_scene) with one effect changed at a time and
 prints a markdown table: truncation (modes), integrator, wall time of the run (kernel compiled and
 cached beforehand; the first run of a new truncation adds its derivation and compilation, a few
 seconds, once).
@@ -17,8 +17,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from harmonicvesicle.run import RunFailedError, make_plan, run_scene
-from harmonicvesicle.scene import default_scene, with_output
+from harmonicvesicle.runtime.run import RunFailedError, make_plan, run_scene
+from harmonicvesicle.config.scene import default_scene, with_output
 
 
 def variants():

@@ -22,9 +22,9 @@ import numba
 import numpy as np
 
 from codegen.keys import TruncationKey
-from harmonicvesicle.integrators import FlowProtocol, batch_block, max_stable_step, simulate_ensemble
-from harmonicvesicle.run import kernel_for
-from harmonicvesicle.spectral import problem_from_kernel, sphere_state
+from harmonicvesicle.solvers.integrators import FlowProtocol, batch_block, max_stable_step, simulate_ensemble
+from harmonicvesicle.kernels.cache import kernel_for
+from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state
 
 ROOT = Path(__file__).resolve().parents[1]
 

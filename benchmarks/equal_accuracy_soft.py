@@ -160,7 +160,7 @@ def check_soft_expressions(problem, u, K):
     import symengine
     from jitcsde import y
 
-    from harmonicvesicle.spectral import functional, gradients
+    from harmonicvesicle.model.spectral import functional, gradients
 
     P = problem
     u = 1.01 * np.asarray(u, dtype=float)              # off the surface, so that K (A - A0) is not round-off

@@ -42,9 +42,9 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from harmonicvesicle.exact_compiled import (choose_grid, evaluate_on, exact_evaluate,  # noqa: E402
+from harmonicvesicle.model.exact_compiled import (choose_grid, evaluate_on, exact_evaluate,  # noqa: E402
                                             geometry_tables)
-from harmonicvesicle.exact_geometry import ExactGeometry, default_grid  # noqa: E402
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DELTAS = (0.1, 0.64, 1.5, 2.5)
@@ -137,8 +137,8 @@ def best_time(f, seconds=0.02, repeats=25):
 def cubic_problem(q):
     """The generated q_max kernel's SpectralProblem, or the reason it is not available."""
     from codegen.keys import TruncationKey
-    from harmonicvesicle.run import kernel_for
-    from harmonicvesicle.spectral import problem_from_kernel
+    from harmonicvesicle.kernels.cache import kernel_for
+    from harmonicvesicle.model.spectral import problem_from_kernel
 
     t0 = time.perf_counter()
     try:
@@ -149,7 +149,7 @@ def cubic_problem(q):
 
 
 def timings(qs, tol):
-    from harmonicvesicle.spectral import gradients
+    from harmonicvesicle.model.spectral import gradients
 
     rows = []
     for q in qs:

@@ -64,7 +64,7 @@ def bench_trajectories(rtol=1e-8, atol=1e-10, repeats=5):
 
 
 def bench_diagram(n, out_dir: Path, workers: int):
-    from harmonicvesicle.sweep import plot_sweep, run_sweep, sweep_from_dict, write_atomic
+    from harmonicvesicle.sweeps.reduced import plot_sweep, run_sweep, sweep_from_dict, write_atomic
 
     spec = sweep_from_dict({"model": "ltv", "axes": {
         "S": {"start": 0.1, "stop": 1000.0, "num": n, "spacing": "log"},

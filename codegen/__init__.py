@@ -9,10 +9,11 @@ The package is split so that the runtime never needs sympy:
   functions of lambda) for a truncation key;
 * ``keys`` (stdlib only) names kernels by their inputs and the digest of the
   derivation's source files;
-* ``runtime_loader`` (stdlib + numpy) parses and verifies the emitted file (it
-  never imports or executes it); its methods run the one runtime drift,
-  :mod:`harmonicvesicle.spectral`.
+* ``files`` writes an artefact atomically.
 
+codegen is the build stage: it imports nothing of the runtime. The runtime's
+side of the contract (parse and verify a kernel file, never import or execute
+it; call ``emit`` on a cache miss) is :mod:`harmonicvesicle.kernels`.
 Importing this package itself imports nothing heavy.
 """
 

@@ -437,9 +437,9 @@ def write_couplings_cache(path: str, modes: tuple[Mode, ...], table: dict) -> No
     """Write the table atomically (temporary file in the same directory, fsync, os.replace)."""
     directory = os.path.dirname(path)
     os.makedirs(directory, exist_ok=True)
-    from harmonicvesicle.fileio import atomic_write_bytes
+    from .files import write_artefact
 
-    atomic_write_bytes(path, _canonical(_couplings_document(modes, table)))
+    write_artefact(path, _canonical(_couplings_document(modes, table)))
 
 
 def _compute_cubic_couplings(modes: tuple[Mode, ...]) -> dict:

@@ -6,7 +6,7 @@ the mobility per degree and the strain coefficient as exact rational functions
 of the viscosity contrast lambda, and the constants of the area and energy
 series. Loading it (``runtime_loader``) parses JSON, which cannot run code; the
 dynamics that use the data (gradients, functionals, tension, drift) exist once,
-in :mod:`harmonicvesicle.spectral`.
+in :mod:`harmonicvesicle.model.spectral`.
 
 Layout (one JSON object; top-level keys in this order, body keys sorted)::
 
@@ -178,7 +178,7 @@ def emit(key: TruncationKey, out_dir: str | None = None) -> str:
     """Derive, render and write the kernel atomically; returns its path.
 
     An existing file byte-identical to the rendering is reused; any other file at the path (corrupted,
-    tampered, not a kernel at all) is replaced, so ``harmonicvesicle.run.kernel_for`` can regenerate a
+    tampered, not a kernel at all) is replaced, so ``harmonicvesicle.kernels.cache.kernel_for`` can regenerate a
     cached kernel that failed verification by calling this.
     """
     key.validate()
@@ -197,6 +197,6 @@ def emit(key: TruncationKey, out_dir: str | None = None) -> str:
                 return path
     except OSError:
         pass
-    from harmonicvesicle.fileio import atomic_write_bytes
+    from .files import write_artefact
 
-    return str(atomic_write_bytes(path, data))
+    return str(write_artefact(path, data))

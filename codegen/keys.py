@@ -38,7 +38,7 @@ def canonical_sha256(obj) -> str:
 
 # Every codegen module whose content influences the emitted text: ``emit`` and everything it imports
 # from codegen, transitively (tests/test_kernel_cache.py checks the closure with ``ast``). Fixed order.
-DERIVATION_SOURCES = ("__init__.py", "basis.py", "emit.py", "geometry.py", "hydro.py", "hydro2.py", "keys.py",
+DERIVATION_SOURCES = ("__init__.py", "basis.py", "emit.py", "files.py", "geometry.py", "hydro.py", "hydro2.py", "keys.py",
                       "model.py")
 
 # directory the sources are read from (tests point it at an edited copy)

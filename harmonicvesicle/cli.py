@@ -11,12 +11,12 @@ import os
 import sys
 import time
 
-from .errors import ParameterError
-from .regimes import regime_name
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.observe.regimes import regime_name
 
 
 def _cmd_sweep(args) -> int:
-    from . import sweep as sw
+    from harmonicvesicle.sweeps import reduced as sw
 
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers", args.workers, "integer >= 1")
@@ -58,8 +58,8 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_spectral_sweep(args, spec) -> int:
-    from . import spectral_sweep as ss
-    from . import sweep as sw
+    from harmonicvesicle.sweeps import spectral as ss
+    from harmonicvesicle.sweeps import reduced as sw
 
     out = sw.check_writable(args.output, "-o", overwrite=True)       # existing files: run_spectral_sweep decides
     if args.plot:
@@ -92,10 +92,10 @@ def _cmd_spectral_sweep(args, spec) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .run import RunFailedError, run_scene
-    from .scene import default_scene, load_scene, with_output
-    from .sweep import check_writable
-    from .writer import partial_path, state_path
+    from harmonicvesicle.runtime.run import RunFailedError, run_scene
+    from harmonicvesicle.config.scene import default_scene, load_scene, with_output
+    from harmonicvesicle.sweeps.reduced import check_writable
+    from harmonicvesicle.io.writer import partial_path, state_path
 
     if args.resume and args.overwrite:
         raise ParameterError("--resume", None, None, "--resume and --overwrite exclude each other: continue the "
@@ -127,7 +127,7 @@ def _cmd_run(args) -> int:
 def _cmd_report(args) -> int:
     from pathlib import Path
 
-    from .report import write_report
+    from harmonicvesicle.plots.report import write_report
 
     p = Path(args.run_file)
     if not p.exists():
@@ -145,7 +145,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_analyse(args) -> int:
-    from .measured import DetectionSettings, FRAME_STATUS, analyse_input
+    from harmonicvesicle.measured.frames import DetectionSettings, FRAME_STATUS, analyse_input
 
     seed = tuple(args.seed_point) if args.seed_point else None
     settings = DetectionSettings(smoothing_px=args.smoothing, polarity=args.polarity, seed_px=seed)
@@ -177,7 +177,7 @@ def _cmd_compare(args) -> int:
     except ImportError:
         raise ParameterError("compare", None, None,
                              "compare needs matplotlib: pip install 'harmonicvesicle[plot]'") from None
-    from .compare import compare_files
+    from harmonicvesicle.plots.compare import compare_files
 
     files, _ = compare_files(args.run_file, args.measured_file, args.out, run_segment=args.run_segment,
                              measured_segment=args.measured_segment)
@@ -188,7 +188,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from .render import RenderSettings, render_run
+    from harmonicvesicle.plots.render import RenderSettings, render_run
 
     st = RenderSettings(pixel_size_um=args.pixel_size, size_px=args.size, noise=args.noise, blur_px=args.blur,
                         contrast=args.contrast, halo=args.halo, illumination=args.illumination, seed=args.seed)
@@ -328,9 +328,9 @@ def _one_line(e: BaseException) -> str:
 def _user_errors() -> tuple:
     """The errors a user can cause (bad input, busy or damaged files, missing kernels): one line, status 2."""
     from codegen.keys import TruncationError
-    from codegen.runtime_loader import KernelError
+    from harmonicvesicle.kernels.loader import KernelError
 
-    from .writer import WriterError
+    from harmonicvesicle.io.writer import WriterError
 
     return (ParameterError, WriterError, KernelError, TruncationError, OSError)
 

@@ -30,12 +30,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import harmonicvesicle.integrators as integ  # noqa: E402
-import harmonicvesicle.run as run  # noqa: E402
-from harmonicvesicle.observe import (PERIOD_METHODS, PERIOD_REASONS, dominant_frequency,  # noqa: E402
+import harmonicvesicle.solvers.integrators as integ  # noqa: E402
+import harmonicvesicle.runtime.run as run  # noqa: E402
+from harmonicvesicle.observe.section import (PERIOD_METHODS, PERIOD_REASONS, dominant_frequency,  # noqa: E402
                                      summarize_stretch)
-from harmonicvesicle.regimes import REGIME_NAMES  # noqa: E402
-from harmonicvesicle.scene import scene_from_dict  # noqa: E402
+from harmonicvesicle.observe.regimes import REGIME_NAMES  # noqa: E402
+from harmonicvesicle.config.scene import scene_from_dict  # noqa: E402
 
 LAMBDAS = np.linspace(0.8, 2.6, 8)
 
@@ -48,7 +48,7 @@ class Timers:
 
 
 def instrument(timers: Timers):
-    """Wrap make_plan, the steppers, _observe and analyse of harmonicvesicle.run with timers."""
+    """Wrap make_plan, the steppers, _observe and analyse of harmonicvesicle.runtime.run with timers."""
     orig_plan, orig_obs, orig_an = run.make_plan, run._observe, run.analyse
 
     def make_plan(*a, **k):

@@ -46,9 +46,9 @@ sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
-from codegen.runtime_loader import load_kernel  # noqa: E402
-from harmonicvesicle.integrators import max_stable_step  # noqa: E402
-from harmonicvesicle.spectral import problem_from_kernel  # noqa: E402
+from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
+from harmonicvesicle.solvers.integrators import max_stable_step  # noqa: E402
+from harmonicvesicle.model.spectral import problem_from_kernel  # noqa: E402
 
 import fixed_area_law as fal  # noqa: E402
 

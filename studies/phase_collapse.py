@@ -80,7 +80,7 @@ def scan_sweep(flow: str, delta: float, quick: bool) -> dict:
 def ltv_edges(S: float, tol: float = 1e-3) -> dict:
     """LTV at S: dynamical end of TT and first tumbling; the rule's TT and TU edges (bisected)."""
     import rule_vs_rule as rvr
-    from harmonicvesicle.regimes import TT, TU
+    from harmonicvesicle.observe.regimes import TT, TU
 
     grid = list(np.round(np.arange(0.8, 2.61, 0.05), 4))
     dyn, de = rvr.labels_and_edges(lambda L: rvr.reduced_dynamical("ltv", S, L), grid, tol)

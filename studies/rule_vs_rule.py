@@ -5,7 +5,7 @@ Stage: a study on top of the reduced models, the run and the observers (run on d
 Why: the README's finding "the spectral model trembles over a much wider band than LTV" compared the
 experiments' rule on the spectral model's inclination theta(t) with LTV's *dynamical* classes (fixed
 point with psi > 0, fixed point with psi < 0, trembling and tumbling cycles). The rule
-(:func:`harmonicvesicle.observe.regime_from_inclination`: rms > pi/5 TU, else mean > rms TT, else TR,
+(:func:`harmonicvesicle.observe.section.regime_from_inclination`: rms > pi/5 TU, else mean > rms TT, else TR,
 rms the standard deviation about the mean) has no class for a steady state with negative inclination:
 it calls it TR. This study applies the one rule to every model and states, next to it, the dynamical
 class, at Delta = 0.64, lambda = 1 (Lambda1 = 0.2143, Lambda2 = -0.0463 from docs/physics.md section 1).
@@ -26,7 +26,7 @@ What is computed
   :func:`harmonicvesicle.reduced.bifurcation.fixed_point_bifurcations` are listed for reference.
 * The spectral model noise free (scene ``model.noise = false``, ``model.energy = "exact"``, q_max 8 and 4
   at S = 30, q_max 4 at S = 10 too; --quick: q_max 4, S = 30, Lambda = 1.3 only) through
-  :func:`harmonicvesicle.run.run_scene`, i.e. exactly what a run does: its stepper, its default sample
+  :func:`harmonicvesicle.runtime.run.run_scene`, i.e. exactly what a run does: its stepper, its default sample
   interval, its analysis (the rule after ``run.analysis_skip_fraction`` = 4/24 of a 24 tau segment). Its
   dynamical class is read off theta(t): steady (a fixed point) if the standard deviation over the last
   4 tau is below 1e-3 rad or below half that of the 4 tau before (a decaying oscillation: a focus),
@@ -65,12 +65,12 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from harmonicvesicle.observe import regime_from_inclination, winding_period  # noqa: E402
-from harmonicvesicle.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
+from harmonicvesicle.observe.section import regime_from_inclination, winding_period  # noqa: E402
+from harmonicvesicle.config.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
 from harmonicvesicle.reduced import ClassifyOptions, classify, model_parameters, solve  # noqa: E402
 from harmonicvesicle.reduced.bifurcation import HOPF, fixed_point_bifurcations  # noqa: E402
 from harmonicvesicle.reduced.models import polar_to_sphere  # noqa: E402
-from harmonicvesicle.regimes import REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED  # noqa: E402
+from harmonicvesicle.observe.regimes import REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED  # noqa: E402
 
 EXCESS_AREA = 0.64
 VISCOSITY_CONTRAST = 1.0
@@ -223,8 +223,8 @@ def reduced_study(grid, tol, log):
 def spectral_scene(S, Lam, q_max, noise, energy, ensemble, seed, path, tau_total=24.0, skip_tau=4.0):
     """A one-segment scene at (S, Lambda): tau_total tau long, the first skip_tau tau left out of the analysis,
     sampled at the run's default interval."""
-    from harmonicvesicle.run import _tau_s
-    from harmonicvesicle.scene import scene_from_dict
+    from harmonicvesicle.runtime.run import _tau_s
+    from harmonicvesicle.config.scene import scene_from_dict
 
     d = {"vesicle": {"radius_um": 10.0, "excess_area": EXCESS_AREA, "viscosity_contrast": VISCOSITY_CONTRAST,
                      "bending_rigidity_kT": 25.0},
@@ -256,8 +256,8 @@ def spectral_dynamical(theta, dt_tau):
 
 
 def run_spectral(S, Lam, q_max, noise, energy, ensemble, seed, workdir, tau_total=24.0, skip_tau=4.0):
-    from harmonicvesicle.report import load_run
-    from harmonicvesicle.run import RunFailedError, run_scene
+    from harmonicvesicle.plots.report import load_run
+    from harmonicvesicle.runtime.run import RunFailedError, run_scene
 
     path = os.path.join(workdir, f"S{S:g}_L{Lam:g}_q{q_max}_{'noise' if noise else 'free'}.nc")
     sc, tau = spectral_scene(S, Lam, q_max, noise, energy, ensemble, seed, path, tau_total, skip_tau)

@@ -35,10 +35,10 @@ from scipy.optimize import brentq, root
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from codegen.keys import TruncationKey  # noqa: E402
-from harmonicvesicle.integrators import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402
+from harmonicvesicle.solvers.integrators import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402
 from harmonicvesicle.reduced.models import model_parameters  # noqa: E402
-from harmonicvesicle.run import kernel_for  # noqa: E402
-from harmonicvesicle.spectral import model_drift, model_values, problem_from_kernel  # noqa: E402
+from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
+from harmonicvesicle.model.spectral import model_drift, model_values, problem_from_kernel  # noqa: E402
 
 CHI, DELTA = 10.0, 0.43
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "second_order_window")
@@ -106,7 +106,7 @@ class Spectral:
 
 def reduced_window(model, num=801):
     """(Hopf Lambda, first tumbling Lambda) of a reduced model from the project's sweep (same chi, Delta)."""
-    from harmonicvesicle.sweep import run_sweep, sweep_from_dict
+    from harmonicvesicle.sweeps.reduced import run_sweep, sweep_from_dict
     sw = sweep_from_dict({"model": model, "flow": "shear", "fixed": {"chi": CHI, "excess_area": DELTA},
                           "axes": {"Lambda": {"start": 1.20, "stop": 2.00, "num": num}}})
     ds = run_sweep(sw, workers=2)

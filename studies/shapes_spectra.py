@@ -6,7 +6,7 @@ What is computed
 ----------------
 The experiments' example vesicles with lambda = 1 (docs/physics.md section 5, "Example vesicles": excess
 area 0.64, 1.16, 0.71, 1.13), r0 = 10 um, kappa = 25 kT, eta = 10 mPa s, 295 K, simulated with
-:func:`harmonicvesicle.run.run_scene` (q_max 6, odd and out-of-plane modes, thermal noise, ``model.energy =
+:func:`harmonicvesicle.runtime.run.run_scene` (q_max 6, odd and out-of-plane modes, thermal noise, ``model.energy =
 "auto"``, i.e. exact geometry at these excess areas, every other default: the accuracy-chosen step, the
 sample interval tied to the flow, skip fraction 0.2). One scene per vesicle with three flow segments at
 S = 10, chosen from the project's own findings (README "Findings", studies/results/spectral_phase_diagram):
@@ -60,11 +60,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from harmonicvesicle.observe import thermal_spectrum  # noqa: E402
-from harmonicvesicle.parameters import Medium, Vesicle, flow_from_groups, lambda_prefactor  # noqa: E402
-from harmonicvesicle.regimes import REGIME_NAMES, TR, TT, TU  # noqa: E402
-from harmonicvesicle.run import run_scene  # noqa: E402
-from harmonicvesicle.scene import scene_from_dict  # noqa: E402
+from harmonicvesicle.observe.section import thermal_spectrum  # noqa: E402
+from harmonicvesicle.config.parameters import Medium, Vesicle, flow_from_groups, lambda_prefactor  # noqa: E402
+from harmonicvesicle.observe.regimes import REGIME_NAMES, TR, TT, TU  # noqa: E402
+from harmonicvesicle.runtime.run import run_scene  # noqa: E402
+from harmonicvesicle.config.scene import scene_from_dict  # noqa: E402
 
 R0_UM = 10.0
 KAPPA_KT = 25.0

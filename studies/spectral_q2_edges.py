@@ -5,7 +5,7 @@ Stage: a study on top of the spectral sweeps (run on demand, not a test).
 The spectral model at q_max = 2 (flow-plane symmetric modes, leading-order hydrodynamics) is LTV at
 leading order in sqrt(Delta) (README, codegen finding 3); at finite excess area it carries corrections of
 relative order sqrt(Delta). This study locates, by bisection of the noise-free attractor search of
-:mod:`harmonicvesicle.spectral_sweep` (the classification of a ``model = "spectral"`` sweep), the two edges
+:mod:`harmonicvesicle.sweeps.spectral` (the classification of a ``model = "spectral"`` sweep), the two edges
 of the steady states along Lambda at S = 3 and 30: the TT edge (psi of the fixed point changes sign;
 LTV: Lambda = 2/sqrt 3 at every S) and the edge where the steady state gives way to a cycle (TR or TU; LTV:
 the Hopf line or, at small S, the saddle-node line), for excess areas 0.01 to 0.64 (energy "auto": the
@@ -23,8 +23,8 @@ import math
 import time
 
 from harmonicvesicle.reduced import classify, model_parameters
-from harmonicvesicle.regimes import TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED
-from harmonicvesicle.spectral_sweep import _asdict, compute_point, ensure_kernels, spectral_sweep_from_dict
+from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED
+from harmonicvesicle.sweeps.spectral import _asdict, compute_point, ensure_kernels, spectral_sweep_from_dict
 
 
 def spectral_regime(delta, S, lam):

@@ -1,7 +1,7 @@
 """Helpers shared by the sweep-based studies (studies/ingredients.py, studies/phase_collapse.py).
 
-Each study point is a spectral sweep (:mod:`harmonicvesicle.spectral_sweep`) given as a dictionary, run
-through :func:`harmonicvesicle.spectral_sweep.run_spectral_sweep` into a netCDF file. A finished file is
+Each study point is a spectral sweep (:mod:`harmonicvesicle.sweeps.spectral`) given as a dictionary, run
+through :func:`harmonicvesicle.sweeps.spectral.run_spectral_sweep` into a netCDF file. A finished file is
 reused (the study's data are its files; pass ``--overwrite`` to a study to recompute them); an interrupted
 one is resumed from its partial store.
 
@@ -28,7 +28,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from harmonicvesicle.regimes import TT, TU  # noqa: E402
+from harmonicvesicle.observe.regimes import TT, TU  # noqa: E402
 
 TT_J, TR_J, TU_J = 0, 1, 2        # indices of the regime_class dimension (TT, TR, TU)
 
@@ -75,7 +75,7 @@ def run_sweep(d: dict, out: Path, *, overwrite: bool = False, workers: int = 2, 
     """The sweep's dataset: read from ``out`` if it is there (and not ``overwrite``), else computed into it."""
     import xarray as xr
 
-    from harmonicvesicle.spectral_sweep import partial_dir, run_spectral_sweep, spectral_sweep_from_dict
+    from harmonicvesicle.sweeps.spectral import partial_dir, run_spectral_sweep, spectral_sweep_from_dict
 
     out = Path(out)
     if out.exists() and not overwrite:

@@ -11,14 +11,14 @@ What is computed
 
    * ``spectral_noise``: the spectral model, q_max 6 (--quick 4), odd and out-of-plane modes, thermal
      noise, exact geometry (``model.energy = "auto"``), 4 realisations (--quick 2), through
-     :func:`harmonicvesicle.run.run_scene`, sample interval 1 s;
+     :func:`harmonicvesicle.runtime.run.run_scene`, sample interval 1 s;
    * ``spectral_nonoise``: the same scene with ``model.noise = false`` (one deterministic realisation);
    * ``LTV`` and ``DBPVM``: :func:`harmonicvesicle.reduced.solve`, noise free, each segment started from
      the previous segment's end state (the first from Theta = 0.1, psi = pi/4), psi sampled every 1 s
      (time unit tau = S Lambda/(2 omega) = 368 s, the same for every segment at fixed S).
 
    The regime a segment reaches (its *final regime*) is the experiments' rule
-   (:func:`harmonicvesicle.observe.regime_from_inclination`) on theta (psi for the reduced models) over the
+   (:func:`harmonicvesicle.observe.section.regime_from_inclination`) on theta (psi for the reduced models) over the
    segment's second half. Two settling rules, applied alike to every model and realisation, on sliding
    windows of one flow period P = 2 pi/omega of the new flow, started every P/10 from the switch:
 
@@ -73,12 +73,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
-from harmonicvesicle.observe import pi_passage_times, regime_from_inclination, unwrap_inclination  # noqa: E402
-from harmonicvesicle.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
+from harmonicvesicle.observe.section import pi_passage_times, regime_from_inclination, unwrap_inclination  # noqa: E402
+from harmonicvesicle.config.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
 from harmonicvesicle.reduced import classify, model_parameters, solve  # noqa: E402
 from harmonicvesicle.reduced.bifurcation import HOPF, fixed_point_bifurcations  # noqa: E402
 from harmonicvesicle.reduced.models import polar_to_sphere  # noqa: E402
-from harmonicvesicle.regimes import TR, TT, TU, UNDETERMINED  # noqa: E402
+from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED  # noqa: E402
 
 # ------------------------------------------------------------------ the vesicle and the flows
 EXCESS_AREA = 0.64
@@ -211,8 +211,8 @@ def run_spectral(d):
     """run_scene on a scene dict; returns the dataset (loaded) and the wall time."""
     import xarray as xr
 
-    from harmonicvesicle.run import run_scene
-    from harmonicvesicle.scene import scene_from_dict
+    from harmonicvesicle.runtime.run import run_scene
+    from harmonicvesicle.config.scene import scene_from_dict
 
     t0 = time.perf_counter()
     run_scene(scene_from_dict(d), overwrite=True)

@@ -49,11 +49,11 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
 import study_sweeps as ss  # noqa: E402
-from harmonicvesicle.observe import regime_from_inclination  # noqa: E402
-from harmonicvesicle.parameters import Lambda1, Lambda2  # noqa: E402
+from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402
+from harmonicvesicle.config.parameters import Lambda1, Lambda2  # noqa: E402
 from harmonicvesicle.reduced import ClassifyOptions, model_parameters, solve  # noqa: E402
 from harmonicvesicle.reduced.models import polar_to_sphere  # noqa: E402
-from harmonicvesicle.regimes import TR, TT, TU, UNDETERMINED  # noqa: E402
+from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED  # noqa: E402
 
 CHI = 10.0
 # exact geometry for every spectral run: at Delta 0.2 the cubic expansion (the validity map's choice at S of

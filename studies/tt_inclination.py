@@ -42,7 +42,7 @@ def fit(L, th):
 
 
 def ltv_tt(S, Lams):
-    from harmonicvesicle.sweep import run_sweep, sweep_from_dict
+    from harmonicvesicle.sweeps.reduced import run_sweep, sweep_from_dict
     sw = sweep_from_dict({"model": "ltv", "fixed": {"S": S},
                           "axes": {"Lambda": [float(x) for x in Lams]}})
     ds = run_sweep(sw, workers=1)

@@ -76,11 +76,11 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from codegen.keys import TruncationKey  # noqa: E402
-from harmonicvesicle.exact_geometry import ExactGeometry, default_grid  # noqa: E402
-from harmonicvesicle.integrators import FlowProtocol, choose_stepper, integrate_deterministic  # noqa: E402
-from harmonicvesicle.observe import regime_from_inclination, section_observables  # noqa: E402
-from harmonicvesicle.run import kernel_for  # noqa: E402
-from harmonicvesicle.spectral import functional, gradients, problem_from_kernel, sphere_state  # noqa: E402
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid  # noqa: E402
+from harmonicvesicle.solvers.integrators import FlowProtocol, choose_stepper, integrate_deterministic  # noqa: E402
+from harmonicvesicle.observe.section import regime_from_inclination, section_observables  # noqa: E402
+from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
+from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel, sphere_state  # noqa: E402
 
 DELTAS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.64, 1.0, 1.5, 2.0, 2.5)
 QMAX = (2, 4, 6, 8, 10, 12)

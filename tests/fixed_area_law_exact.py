@@ -5,7 +5,7 @@ With ``model.energy = "exact"`` the law at zero flow is
     p(u) du  proportional to  delta(A(u) - A0) exp(-F(u)/kT) du
 
 with A and F the exact area and Helfrich energy of r = r0 (1 + u_00 + sum u_lm Y_lm) at fixed volume
-(harmonicvesicle.exact_compiled; u_00 slaved to the volume), u the real l >= 2 modes. The chain is the
+(harmonicvesicle.model.exact_compiled; u_00 slaved to the volume), u the real l >= 2 modes. The chain is the
 one of ``fixed_area_law.ray_mcmc`` (u = D t w, w on the unit sphere, symmetric random walk on the sphere,
 density of w the delta function integrated over t):
 
@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from fixed_area_law import (LawEstimate, _initial_w, accumulate_degree_sums, default_scales,
                             production_estimate)
-from harmonicvesicle.exact_compiled import exact_evaluate
+from harmonicvesicle.model.exact_compiled import exact_evaluate
 
 
 @njit(cache=True)

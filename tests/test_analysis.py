@@ -16,8 +16,8 @@ import xarray as xr
 from scipy.signal import lfilter
 
 from harmonicvesicle import ParameterError
-from harmonicvesicle import observe as ob
-from harmonicvesicle.regimes import TR, TT, TU, UNDETERMINED
+from harmonicvesicle.observe import section as ob
+from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED
 
 # ------------------------------------------------------------------ synthetic signals
 
@@ -230,7 +230,7 @@ def cache():
 
 
 def _scene(**changes):
-    from harmonicvesicle.scene import scene_from_dict
+    from harmonicvesicle.config.scene import scene_from_dict
 
     d = {k: (dict(v) if isinstance(v, dict) else list(v) if isinstance(v, list) else v) for k, v in SCENE.items()}
     for key, value in changes.items():
@@ -246,7 +246,7 @@ def test_per_segment_steps_equal_those_of_single_segment_scenes(cache):
     """Each segment gets its own step, chosen for its own flow: the steps of a three-segment scene (TT, TR and
     TU flows) are those of the three single-segment scenes with the same flow and sample interval, and the
     recorded step_choice is each one's own."""
-    from harmonicvesicle.run import make_plan
+    from harmonicvesicle.runtime.run import make_plan
 
     flows = [{"duration_s": 100.0, "S": 30.0, "Lambda": L} for L in (0.57, 1.42, 3.0)]
     plan = make_plan(_scene(flow=flows), cache_dir=cache)
@@ -276,9 +276,9 @@ def test_per_realisation_statistics_equal_separate_runs(tmp_path, cache, monkeyp
     """The statistics of realisation e of an ensemble run (regime, theta, periods, spectra, tension,
     intermittency, dwells: every per-realisation variable) equal those of a separate one-realisation run
     fed the same random stream: nothing is pooled across realisations."""
-    import harmonicvesicle.run as run
-    from harmonicvesicle.integrators import realization_streams
-    from harmonicvesicle.scene import with_output
+    import harmonicvesicle.runtime.run as run
+    from harmonicvesicle.solvers.integrators import realization_streams
+    from harmonicvesicle.config.scene import with_output
 
     both = run.run_scene(with_output(_scene(), str(tmp_path / "both.nc")), cache_dir=cache)
     alone = []
@@ -304,7 +304,7 @@ def test_ensemble_summaries_are_per_regime(cache):
     tumbling), the ensemble summaries are means over the realisations of each regime, never pooled: the TT
     mean is the mean of the two TT realisations, the TU entries are the tumbling one's; the fractions of time
     are the mean over all realisations; the file's variables carry units and long names."""
-    from harmonicvesicle.run import analyse, make_plan
+    from harmonicvesicle.runtime.run import analyse, make_plan
 
     sc = _scene(flow=[{"duration_s": 1000.0, "S": 30.0, "Lambda": 3.0}], **{"run.ensemble": 3})
     plan = make_plan(sc, cache_dir=cache)
@@ -345,7 +345,7 @@ def test_default_sample_interval_tied_to_the_flow():
     a fiftieth of the shortest segment, rounded down to a value that divides every duration: 20 s at S = 3
     (1/s = 433 s), 2 s for three 600 s segments at S = 30, and a gcd-based value for incommensurate
     durations; given explicitly it is kept."""
-    from harmonicvesicle.scene import default_sample_interval
+    from harmonicvesicle.config.scene import default_sample_interval
 
     sc = _scene(flow=[{"duration_s": 16000.0, "S": 3.0, "Lambda": 2.5}], run={"ensemble": 1})
     s, w = sc.flow[0].strain_rate_per_s, sc.flow[0].vorticity_per_s

@@ -1,4 +1,4 @@
-"""Tests of the emitted kernels (JSON data files), the loader (whose methods run harmonicvesicle.spectral)
+"""Tests of the emitted kernels (JSON data files), the loader (whose methods run harmonicvesicle.model.spectral)
 and the command line.
 
 Tolerances: comparisons of the compiled kernel with the exact (sympy) drift
@@ -20,7 +20,7 @@ import sympy as sp
 from codegen.emit import emit, render
 from codegen.keys import KERNEL_FORMAT, TruncationKey, canonical_sha256
 from codegen.model import build_model, symbolic_drift
-from codegen.runtime_loader import KernelError, find_kernel, load_kernel
+from harmonicvesicle.kernels.loader import KernelError, find_kernel, load_kernel
 
 from kernel_checks import ETA, KAPPA, R0, assert_drift_conserves_area  # noqa: E402
 
@@ -232,7 +232,7 @@ def test_loader_does_not_import_sympy(outdir):
     """The runtime loader works in a process where sympy cannot be imported."""
     path = emit(TruncationKey(2), outdir)
     code = ("import sys; sys.modules['sympy'] = None\n"
-            "from codegen.runtime_loader import load_kernel\n"
+            "from harmonicvesicle.kernels.loader import load_kernel\n"
             f"k = load_kernel({path!r}); import numpy as np\n"
             "print(k.drift(np.full(5, 0.1), 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)[0])")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=os.getcwd())

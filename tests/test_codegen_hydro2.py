@@ -154,7 +154,7 @@ def test_runtime_drift_equals_symbolic_second_order(tmp_path, q_max):
     """The emitted second-order kernel's drift (spectral.model_drift) equals symbolic_drift of the same model
     to 1e-11 relative at random states, flows and viscosity contrasts."""
     from codegen.emit import emit
-    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.kernels.loader import load_kernel
     key = TruncationKey(q_max, hydrodynamics="second")
     model = build_model(key)
     kernel = load_kernel(emit(key, str(tmp_path)), key)
@@ -204,10 +204,10 @@ def test_clean_drop_second_order_reciprocity_and_rigid_limit():
 def test_second_order_noise_is_refused(tmp_path):
     """Noise with second-order hydrodynamics is refused where a user can ask for it (scene, problem)."""
     from codegen.emit import emit
-    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.kernels.loader import load_kernel
     from harmonicvesicle.errors import ParameterError
-    from harmonicvesicle.scene import scene_from_dict
-    from harmonicvesicle.spectral import problem_from_kernel
+    from harmonicvesicle.config.scene import scene_from_dict
+    from harmonicvesicle.model.spectral import problem_from_kernel
     d = {"vesicle": {"radius_um": 10.0, "excess_area": 0.43, "viscosity_contrast": 1.0, "bending_rigidity_kT": 25.0},
          "medium": {"viscosity_mPa_s": 10.0, "temperature_K": 295.0},
          "flow": [{"duration_s": 10.0, "S": 10.0, "Lambda": 1.0}], "output": {"path": str(tmp_path / "x.nc")}}

@@ -257,7 +257,7 @@ def outdir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def kernel4(outdir):
     from codegen.emit import emit
-    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.kernels.loader import load_kernel
     return load_kernel(emit(TruncationKey(3, energy_order=4), outdir))
 
 
@@ -314,7 +314,7 @@ def _trajectory_difference(Delta, outdir, q_max=2, symmetric_only=True):
     S = 1.5, Lambda = 0.8, lambda = 1, kappa = eta = r0 = 1)."""
     from scipy.integrate import solve_ivp
     from codegen.emit import emit
-    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.kernels.loader import load_kernel
     ks = {o: load_kernel(emit(TruncationKey(q_max, symmetric_only=symmetric_only, energy_order=o), outdir))
           for o in (3, 4)}
     n = len(ks[3].modes)

@@ -97,7 +97,7 @@ def _trajectory_errors(Delta, S_val, Lam_val, lam_val, t_end, outdir):
     import numpy as np
     from scipy.integrate import solve_ivp
     from codegen.emit import emit
-    from codegen.runtime_loader import load_kernel
+    from harmonicvesicle.kernels.loader import load_kernel
     from harmonicvesicle.reduced.models import ltv_polar
     k = load_kernel(emit(TruncationKey(2, symmetric_only=True), outdir))
     e = np.sqrt(Delta)

@@ -1,5 +1,5 @@
-"""The one runtime drift (harmonicvesicle.spectral.drift, used by the integrators and by
-codegen.runtime_loader.Kernel) with an emitted kernel's tables equals the sympy drift of the exact model
+"""The one runtime drift (harmonicvesicle.model.spectral.drift, used by the integrators and by
+harmonicvesicle.kernels.loader.Kernel) with an emitted kernel's tables equals the sympy drift of the exact model
 (codegen.model.symbolic_drift), q_max = 2, 3, 4 with odd modes, energy orders 3 and 4.
 
 Units: spectral's (time t_kappa = eta r0^3/kappa), i.e. symbolic_drift with kappa = eta = r0 = 1.
@@ -22,8 +22,8 @@ import sympy as sp
 from codegen.emit import emit
 from codegen.keys import TruncationKey
 from codegen.model import build_model, symbolic_drift
-from codegen.runtime_loader import load_kernel
-from harmonicvesicle import spectral
+from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.model import spectral
 
 from kernel_checks import ETA, KAPPA, R0  # noqa: E402
 

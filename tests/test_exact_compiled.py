@@ -1,4 +1,4 @@
-"""Tests of harmonicvesicle.exact_compiled: the compiled exact geometry against the numpy reference
+"""Tests of harmonicvesicle.model.exact_compiled: the compiled exact geometry against the numpy reference
 (exact_geometry.ExactGeometry.evaluate, itself tested in test_exact_geometry.py), and the runtime grid rule."""
 
 import math
@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from harmonicvesicle.exact_compiled import (EMPTY_GEOMETRY, choose_grid, evaluate_on, exact_evaluate,
+from harmonicvesicle.model.exact_compiled import (EMPTY_GEOMETRY, choose_grid, evaluate_on, exact_evaluate,
                                             geometry_tables, grid_change)
-from harmonicvesicle.exact_geometry import ExactGeometry, default_grid
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid
 
 
 def all_modes(q):

@@ -1,6 +1,6 @@
 """The exact energy as a model option (``model.energy = "exact"``) and the energy monitor of expanded runs.
 
-References: the numpy quadrature of harmonicvesicle.exact_geometry (independent of the compiled one the
+References: the numpy quadrature of harmonicvesicle.model.exact_geometry (independent of the compiled one the
 integrators use), a direct minimisation of the exact energy on the exact area (BFGS on the area-scaled
 parametrisation, no dynamics, no mobility), central finite differences, and the run stage's own records.
 """
@@ -14,11 +14,12 @@ import xarray as xr
 from scipy.optimize import brentq, minimize
 
 from codegen.keys import TruncationKey
-from harmonicvesicle.exact_geometry import ExactGeometry
-from harmonicvesicle.integrators import ENERGY_EXPANSION_INVALID, integrate_deterministic
-from harmonicvesicle.run import RunFailedError, kernel_for, run_scene
-from harmonicvesicle.scene import load_scene, with_output
-from harmonicvesicle.spectral import (model_area_hessian_times, model_gradients, model_project, model_values,
+from harmonicvesicle.model.exact_geometry import ExactGeometry
+from harmonicvesicle.solvers.integrators import ENERGY_EXPANSION_INVALID, integrate_deterministic
+from harmonicvesicle.kernels.cache import kernel_for
+from harmonicvesicle.runtime.run import RunFailedError, run_scene
+from harmonicvesicle.config.scene import load_scene, with_output
+from harmonicvesicle.model.spectral import (model_area_hessian_times, model_gradients, model_project, model_values,
                                       problem_from_kernel, sphere_state)
 
 DELTA = 0.64

@@ -1,4 +1,4 @@
-"""Tests of harmonicvesicle.exact_geometry: exact area, volume, Helfrich energy and fixed-volume gradients.
+"""Tests of harmonicvesicle.model.exact_geometry: exact area, volume, Helfrich energy and fixed-volume gradients.
 
 References: (i) the sphere; (ii) tests/exact_shapes.py (sympy-differentiated surface, 2H and dA from the
 fundamental forms, not from the radial-graph formula used by exact_geometry; about 1e-13); (iii) central
@@ -14,10 +14,10 @@ import pytest
 from codegen.basis import Mode
 from codegen.emit import emit
 from codegen.keys import TruncationKey
-from codegen.runtime_loader import load_kernel
+from harmonicvesicle.kernels.loader import load_kernel
 from exact_shapes import surface_functions
-from harmonicvesicle.exact_geometry import ExactGeometry, default_grid
-from harmonicvesicle.spectral import functional, gradients, problem_from_kernel, real_harmonics
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid
+from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel, real_harmonics
 
 
 def all_modes(q):

@@ -17,12 +17,12 @@ from scipy.optimize import brentq
 
 from codegen.emit import emit
 from codegen.keys import TruncationKey
-from codegen.runtime_loader import load_kernel
+from harmonicvesicle.kernels.loader import load_kernel
 from fixed_area_law import _initial_w, default_scales
 from fixed_area_law_exact import _log_density_exact, ray_mcmc_exact
-from harmonicvesicle.exact_geometry import ExactGeometry
-from harmonicvesicle.integrators import max_stable_step
-from harmonicvesicle.spectral import problem_from_kernel
+from harmonicvesicle.model.exact_geometry import ExactGeometry
+from harmonicvesicle.solvers.integrators import max_stable_step
+from harmonicvesicle.model.spectral import problem_from_kernel
 from test_fixed_area_law import _law_check, _report
 
 DELTA, KT = 0.64, 0.04

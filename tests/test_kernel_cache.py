@@ -23,7 +23,7 @@ from codegen import basis, keys
 from codegen.basis import Mode, couplings_cache_path, cubic_couplings, mode_table
 from codegen.emit import emit
 from codegen.keys import DERIVATION_SOURCES, TruncationKey, source_digest
-from codegen.runtime_loader import KernelError, find_kernel, load_kernel
+from harmonicvesicle.kernels.loader import KernelError, find_kernel, load_kernel
 
 CODEGEN_DIR = os.path.dirname(os.path.abspath(codegen.__file__))
 REPO = os.path.dirname(CODEGEN_DIR)
@@ -223,10 +223,10 @@ def _tamper_kernel(path, case, marker):
 def test_tampered_kernel_is_rejected_and_regenerated_by_kernel_for(tmp_path, monkeypatch, case, reason):
     """A cached kernel that fails verification (a changed coefficient, a malformed table with a fresh hash,
     a stale version, Python code or a pickle at its path, a truncated file) is refused by find_kernel with
-    a KernelError naming the file and the reason; harmonicvesicle.run.kernel_for then regenerates it:
+    a KernelError naming the file and the reason; harmonicvesicle.kernels.cache.kernel_for then regenerates it:
     emit replaces the bad file by the genuine one (not reused as 'identical'), and nothing in the bad
     file ran (no code executed, nothing unpickled)."""
-    from harmonicvesicle.run import kernel_for
+    from harmonicvesicle.kernels.cache import kernel_for
 
     key = TruncationKey(2)
     d = str(tmp_path / "cache")
@@ -258,7 +258,7 @@ def test_tampered_kernel_is_rejected_and_regenerated_by_kernel_for(tmp_path, mon
 def test_python_kernel_left_in_cache_is_never_run(tmp_path):
     """A .py file in the cache (an old-format kernel under the key's former name, or any module) is never
     imported or run: kernels are only ever read from the key's .json path."""
-    from harmonicvesicle.run import kernel_for
+    from harmonicvesicle.kernels.cache import kernel_for
 
     key = TruncationKey(2)
     d = tmp_path / "cache"
@@ -284,7 +284,7 @@ def test_loading_a_kernel_imports_and_executes_nothing_from_the_cache(tmp_path, 
     import builtins
     import importlib.util
 
-    import harmonicvesicle.spectral  # noqa: F401  (the library's own imports happen before the check)
+    import harmonicvesicle.model.spectral  # noqa: F401  (the library's own imports happen before the check)
 
     d = str(tmp_path / "cache")
     path = emit(TruncationKey(3), d)
@@ -313,7 +313,7 @@ def test_loading_a_kernel_imports_and_executes_nothing_from_the_cache(tmp_path, 
 def test_runtime_loader_has_no_code_loading_calls():
     """The loader's source uses no importlib, exec/eval/compile, pickle/marshal or np.load: a kernel is
     parsed with json only."""
-    tree = ast.parse(open(os.path.join(CODEGEN_DIR, "runtime_loader.py"), encoding="utf-8").read())
+    tree = ast.parse(open(os.path.join(REPO, "harmonicvesicle", "kernels", "loader.py"), encoding="utf-8").read())
     banned_modules = {"importlib", "pickle", "marshal", "shelve", "dill", "runpy", "imp", "zipimport"}
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):

@@ -40,13 +40,13 @@ import xarray as xr
 from scipy.optimize import brentq
 
 from harmonicvesicle.cli import main
-from harmonicvesicle.measured import (DetectionSettings, analyse_frames, contour_length_factor, open_frames,
+from harmonicvesicle.measured.frames import (DetectionSettings, analyse_frames, contour_length_factor, open_frames,
                                       polar_radius, predicted_noise_floor, write_measured)
-from harmonicvesicle.observe import contour_observables
-from harmonicvesicle.render import BACKGROUND_COUNTS, RenderSettings, edge_profile, render_sections, run_sections, \
+from harmonicvesicle.observe.section import contour_observables
+from harmonicvesicle.plots.render import BACKGROUND_COUNTS, RenderSettings, edge_profile, render_sections, run_sections, \
     write_stack
-from harmonicvesicle.run import run_scene
-from harmonicvesicle.scene import load_scene, with_output
+from harmonicvesicle.runtime.run import run_scene
+from harmonicvesicle.config.scene import load_scene, with_output
 
 pytest.importorskip("skimage")
 pytest.importorskip("tifffile")
@@ -253,7 +253,7 @@ def test_contour_noise_floor_reproduced_and_estimated(e2e, noise):
     (within 5 standard errors of its frame mean, the prediction from the known sigma and profile slope,
     and, within 10 %, the analysis's own prediction from the pixel noise and edge slope it measured), and
     the floor estimated from the measured spectrum alone is within 30 % of it, in both segments."""
-    from harmonicvesicle.report import analysis_window
+    from harmonicvesicle.plots.report import analysis_window
 
     lv = e2e["levels"][noise]
     ds = lv["ds"]
@@ -286,7 +286,7 @@ def test_regime_and_segment_statistics_match_the_run(e2e, run_file):
     """The measured file's regime per segment (the experiments' rule) is the run's at every noise level, no
     frame is missing, and the segment's mean theta is the frame mean of the measured theta (the run's
     analysis on the measured records)."""
-    from harmonicvesicle.report import analysis_window
+    from harmonicvesicle.plots.report import analysis_window
 
     run = xr.load_dataset(run_file)
     for noise, lv in e2e["levels"].items():

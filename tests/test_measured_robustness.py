@@ -11,9 +11,9 @@ import pytest
 import xarray as xr
 
 from harmonicvesicle.cli import main
-from harmonicvesicle.measured import (FRAME_STATUS, NO_CONTOUR, NO_POINTS, UNREADABLE, DetectionSettings, analyse_frames,
+from harmonicvesicle.measured.frames import (FRAME_STATUS, NO_CONTOUR, NO_POINTS, UNREADABLE, DetectionSettings, analyse_frames,
                                       detect_contour, open_frames, polar_radius, write_measured)
-from harmonicvesicle.render import RenderSettings, blank_frame, render_contours, write_stack
+from harmonicvesicle.plots.render import RenderSettings, blank_frame, render_contours, write_stack
 
 pytest.importorskip("skimage")
 pytest.importorskip("tifffile")
@@ -171,7 +171,7 @@ def test_contour_files_csv_and_netcdf(tmp_path, capsys):
     assert main(["analyse", str(p), "-o", str(out), "--frame-interval", "0.1"]) == 0
     ds = xr.load_dataset(out)
     assert int(ds["frame_status"].values[0, 2]) == NO_POINTS and np.isnan(ds["theta"].values[0, 2])
-    from harmonicvesicle.observe import contour_observables
+    from harmonicvesicle.observe.section import contour_observables
 
     truth = contour_observables(np.array(secs), 16)
     good = [0, 1, 3, 4, 5]
@@ -302,7 +302,7 @@ def test_y_axis_convention(tmp_path):
     down = write_measured(analyse_frames(open_frames(tif), y_down=True), tmp_path / "down.nc")
     th_up = xr.load_dataset(up)["theta"].values[0, 0]
     th_down = xr.load_dataset(down)["theta"].values[0, 0]
-    from harmonicvesicle.observe import contour_observables
+    from harmonicvesicle.observe.section import contour_observables
 
     truth = contour_observables(_section(0, 2)[None], 16).theta[0]
     assert abs(th_up - truth) < 0.01 and abs(th_down + truth) < 0.01

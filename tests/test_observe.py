@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import brentq
 from scipy.special import sph_harm_y
 
-from harmonicvesicle import observe as ob
+from harmonicvesicle.observe import section as ob
 from harmonicvesicle.reduced import regimes as rg
 
 R0 = 1.0

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harmonicvesicle import Medium, ParameterError, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
-from harmonicvesicle.parameters import (BOLTZMANN_J_PER_K, Lambda1, Lambda2, excess_area_from_reduced_volume,
+from harmonicvesicle.config.parameters import (BOLTZMANN_J_PER_K, Lambda1, Lambda2, excess_area_from_reduced_volume,
                                         reduced_volume_from_excess_area, resolve)
 
 RT = 1e-12  # round trips are a few floating-point operations: relative error ~ 1e-15 each

@@ -13,13 +13,13 @@ import xarray as xr
 
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
-from harmonicvesicle.observe import section_map
-from harmonicvesicle.regimes import REGIME_NAMES
-from harmonicvesicle.report import (analysis_window, check_run_file, contours_figure, load_run,
+from harmonicvesicle.observe.section import section_map
+from harmonicvesicle.observe.regimes import REGIME_NAMES
+from harmonicvesicle.plots.report import (analysis_window, check_run_file, contours_figure, load_run,
                                     mean_square_amplitude, projected_mean_square, spectra_figure, summary_text,
                                     timeline_figure, write_report)
-from harmonicvesicle.run import run_scene
-from harmonicvesicle.scene import load_scene, with_output
+from harmonicvesicle.runtime.run import run_scene
+from harmonicvesicle.config.scene import load_scene, with_output
 
 pytest.importorskip("matplotlib")
 
@@ -110,7 +110,7 @@ def test_report_refuses_a_scene_toml(tmp_path, capsys, runs):
 
 
 def test_report_refuses_a_sweep_file(tmp_path, capsys):
-    from harmonicvesicle.sweep import load_sweep, run_sweep, write_atomic
+    from harmonicvesicle.sweeps.reduced import load_sweep, run_sweep, write_atomic
 
     sw = tmp_path / "sweep.toml"
     sw.write_text(textwrap.dedent(SWEEP))

@@ -16,7 +16,7 @@ import pytest
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
 
 import rule_vs_rule as rvr  # noqa: E402
-from harmonicvesicle.regimes import TR, TT, TT_NEGATIVE_PSI, TU  # noqa: E402
+from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -14,8 +14,8 @@ import xarray as xr
 
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
-from harmonicvesicle.run import RunFailedError, make_plan, run_scene
-from harmonicvesicle.scene import load_scene, with_output
+from harmonicvesicle.runtime.run import RunFailedError, make_plan, run_scene
+from harmonicvesicle.config.scene import load_scene, with_output
 
 SMALL = """
 name = "small"
@@ -311,7 +311,7 @@ def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
     """The stepper is chosen once, in the plan, dispatched through STEPPERS and recorded from there:
     noise free at q_max 8 the file says radau and radau ran (not lawson_dp5); with noise exp_heun (its
     accuracy pilots included)."""
-    import harmonicvesicle.integrators as integ
+    import harmonicvesicle.solvers.integrators as integ
 
     ran = []
     for name, st in list(integ.STEPPERS.items()):

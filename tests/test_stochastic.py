@@ -11,10 +11,10 @@ from scipy.linalg import expm
 
 from codegen.emit import emit
 from codegen.keys import TruncationKey
-from codegen.runtime_loader import load_kernel
-from harmonicvesicle.integrators import (LEFT_SMALL_DEFORMATION, OK, STEPPERS, FlowProtocol, integrate_deterministic,
+from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.solvers.integrators import (LEFT_SMALL_DEFORMATION, OK, STEPPERS, FlowProtocol, integrate_deterministic,
                                          max_stable_step, real_harmonics, simulate_ensemble)
-from harmonicvesicle.spectral import functional, problem_from_kernel, sphere_state
+from harmonicvesicle.model.spectral import functional, problem_from_kernel, sphere_state
 
 
 @pytest.fixture(scope="module")
@@ -432,7 +432,7 @@ def test_deterministic_accuracy(kernels, method):
     1e-12 on the same drift to 1e-6 of the amplitude, and keep the area to 1e-10."""
     from scipy.integrate import solve_ivp
 
-    from harmonicvesicle.spectral import drift
+    from harmonicvesicle.model.spectral import drift
 
     Delta = 0.64
     s = 5.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)

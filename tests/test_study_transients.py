@@ -20,7 +20,7 @@ import pytest
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
 
 import transients as tr  # noqa: E402
-from harmonicvesicle.regimes import TR, TT, TU  # noqa: E402
+from harmonicvesicle.observe.regimes import TR, TT, TU  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Tests of the writer stage (harmonicvesicle.writer): layout, crash safety, resume and atomic finish.
+"""Tests of the writer stage (harmonicvesicle.io.writer): layout, crash safety, resume and atomic finish.
 
 The producer below stands in for the run loop: it appends chunks of
 deterministic data (a random walk of the modes, one PCG64 stream per
@@ -25,7 +25,7 @@ import pytest
 import xarray as xr
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.writer import (AlreadyCompleteError, CorruptPartialFileError, NothingToResumeError,
+from harmonicvesicle.io.writer import (AlreadyCompleteError, CorruptPartialFileError, NothingToResumeError,
                                     OutputBusyError, RunWriter, SceneMismatchError, WriterError, partial_path,
                                     state_path)
 
@@ -107,7 +107,7 @@ def _kill_self():
 
 def inject_crash(point, at_chunk):
     """Make the at_chunk-th append end in SIGKILL at a chosen point inside it."""
-    import harmonicvesicle.writer as w
+    import harmonicvesicle.io.writer as w
 
     calls = {"n": 0}
     original_store = w.RunWriter._store_resume_state

@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
-from .models import dbpvm_B, dbpvm_jacobian_polar
+from harmonicvesicle.reduced.models import dbpvm_B, dbpvm_jacobian_polar
 
 HOPF, SADDLE_NODE = 1, 2
 

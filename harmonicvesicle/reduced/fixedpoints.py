@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .models import dbpvm_jacobian_polar, dbpvm_polar
+from harmonicvesicle.reduced.models import dbpvm_jacobian_polar, dbpvm_polar
 
 GRID = 2001
 EDGE_SUBGRID = 64

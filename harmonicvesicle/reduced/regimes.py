@@ -28,10 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from . import integrate as _int
-from .fixedpoints import FP_PSI, FP_THETA, FP_TRACE, fixed_points, stable_mask
+from harmonicvesicle.reduced import integrate as _int
+from harmonicvesicle.reduced.fixedpoints import FP_PSI, FP_THETA, FP_TRACE, fixed_points, stable_mask
 
-from ..regimes import (REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU,  # noqa: F401
+from harmonicvesicle.observe.regimes import (REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU,  # noqa: F401
                        UNDETERMINED)
 
 # columns of the classification table

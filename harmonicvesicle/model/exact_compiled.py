@@ -38,7 +38,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .exact_geometry import VOLUME, ExactGeometry, default_grid
+from harmonicvesicle.model.exact_geometry import VOLUME, ExactGeometry, default_grid
 
 def single_thread_blas():
     """Context in which the BLAS libraries use one thread (the exact geometry's products are small: a

@@ -28,15 +28,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import ParameterError
-from .progress import progress_bar
-from .regimes import TR, TT, TU, UNDETERMINED, flag_attrs
-from .integrators import (ENERGY_EXPANSION_INVALID, OK, STEPPERS, Status, FlowProtocol, choose_stepper,
+from harmonicvesicle import __version__
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.runtime.progress import progress_bar
+from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED, flag_attrs
+from harmonicvesicle.solvers.integrators import (ENERGY_EXPANSION_INVALID, OK, STEPPERS, Status, FlowProtocol, choose_stepper,
                           max_stable_step, realization_streams, status_message)
-from .scene import Scene
-from .spectral import problem_from_kernel, sphere_state
-from .writer import RunWriter, record_bytes
+from harmonicvesicle.config.scene import Scene
+from harmonicvesicle.kernels.cache import kernel_for
+from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state
+from harmonicvesicle.io.writer import RunWriter, record_bytes
 
 
 class RunFailedError(RuntimeError):
@@ -45,19 +46,6 @@ class RunFailedError(RuntimeError):
     def __init__(self, message: str, path: Path | None = None):
         super().__init__(message)
         self.path = path
-
-
-def kernel_for(key, cache_dir: str | None = None):
-    """The compiled kernel of a truncation key: from the cache, or generated now (needs sympy)."""
-    from codegen.runtime_loader import KernelError, find_kernel
-
-    try:
-        return find_kernel(key, cache_dir)
-    except KernelError:
-        from codegen.emit import emit
-        from codegen.runtime_loader import load_kernel
-
-        return load_kernel(emit(key, cache_dir), key)
 
 
 @dataclass(frozen=True)
@@ -99,8 +87,8 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         if problem.exact:
             monitor_geometry = problem.geometry
         else:
-            from .exact_compiled import geometry_tables
-            from .spectral import exact_grid
+            from harmonicvesicle.model.exact_compiled import geometry_tables
+            from harmonicvesicle.model.spectral import exact_grid
 
             try:
                 grid = exact_grid(problem)
@@ -184,15 +172,15 @@ def expansion_errors(plan: RunPlan, u: np.ndarray, sigma: np.ndarray) -> tuple[n
     area A0 differs from F_exact(u) by sigma (A_expanded - A_exact) to first order. E is therefore the error
     of the expanded energy against the exact energy on the same true area, the quantity the ground states
     of the validity map compare (at Delta = 0.05 the area term is almost all of it)."""
-    from .exact_compiled import single_thread_blas
+    from harmonicvesicle.model.exact_compiled import single_thread_blas
 
     with single_thread_blas():
         return _expansion_errors(plan, u, sigma)
 
 
 def _expansion_errors(plan, u, sigma):
-    from .exact_compiled import exact_evaluate
-    from .spectral import functional
+    from harmonicvesicle.model.exact_compiled import exact_evaluate
+    from harmonicvesicle.model.spectral import functional
 
     P = plan.problem
     tabs = P.tables()
@@ -261,7 +249,7 @@ def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: f
     studies/fixed_area_law.py) is up to 3 % at the odd degrees at the limit and about 1 % at a
     quarter of it. Returns (step, what was measured).
     """
-    from .observe import regime_from_inclination, section_observables
+    from harmonicvesicle.observe.section import regime_from_inclination, section_observables
 
     h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
     h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
@@ -334,7 +322,7 @@ def check_output_size(plan: RunPlan, directory: Path) -> None:
 
 def _observe(plan: RunPlan, u: np.ndarray):
     """theta (n_real, k) and A_q (n_real, k, q_obs + 1) in um of recorded states (NaN where not simulated)."""
-    from .observe import section_observables
+    from harmonicvesicle.observe.section import section_observables
 
     sc = plan.scene
     ok = np.all(np.isfinite(u), axis=-1)
@@ -506,7 +494,7 @@ def _nanmean(x, axis=0):
 def _ensemble_summaries(plan, regime, th_mean, th_rms, period, sig_mean, A_mean, A_fluct, fractions, dwells, nq):
     """Per segment and regime class: means over the realisations in that class (never pooled across
     regimes), their number and the spread of their periods; the fractions and dwells over all."""
-    from .observe import equilibrium_section_spectrum, thermal_spectrum
+    from harmonicvesicle.observe.section import equilibrium_section_spectrum, thermal_spectrum
 
     sc = plan.scene
     n_real, n_seg = regime.shape
@@ -571,7 +559,7 @@ def _mode_summaries(plan, rec, regime, out, per_regime, nq):
     def full(shape, value=np.nan, dtype=float):
         return np.full(shape, value, dtype=dtype)
 
-    from .observe import equatorial_radius, projected_section_spectrum
+    from harmonicvesicle.observe.section import equatorial_radius, projected_section_spectrum
 
     proj_sim = full(rs + (nq,))
     e_proj_sim = full(cs + (nq,))
@@ -619,14 +607,14 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     after ``run.analysis_skip_fraction`` of it; a realisation with a non-finite record in the window
     gets NaN and the undetermined regime): the experiments' regime, the steady-negative-inclination
     flag, theta mean and rms, the period with its spread, method and reason
-    (:func:`harmonicvesicle.observe.stretch_period`), both period estimates, the turns of the axis,
+    (:func:`harmonicvesicle.observe.section.stretch_period`), both period estimates, the turns of the axis,
     mean tension, A_q mean and fluctuation, eps(q) with the realisation's tension, the projected
     spectra; the rule on windows of ``run.regime_window_periods`` flow periods: fractions of time in
     TT, TR, TU, switches, dwell times. Ensemble summaries (dims (segment, regime_class[, q])): means over
     the realisations whose segment regime is that class (never pooled across regimes), their number,
     the spread of their periods; the fractions and dwell times over all realisations.
     """
-    from .observe import (PERIOD_METHODS, PERIOD_REASONS, equilibrium_section_spectrum, summarize_stretch,
+    from harmonicvesicle.observe.section import (PERIOD_METHODS, PERIOD_REASONS, equilibrium_section_spectrum, summarize_stretch,
                           thermal_spectrum)
 
     sc = plan.scene

@@ -1,7 +1,7 @@
 """Simulated movies: the equatorial sections of a run drawn as phase-contrast microscope frames.
 
 Stage: a consumer of a run file (with its modes, ``output.modes = true``). Each record's equatorial
-section r(pi/2, phi) (:func:`harmonicvesicle.observe.equatorial_radius`, the 3D origin at the frame
+section r(pi/2, phi) (:func:`harmonicvesicle.observe.section.equatorial_radius`, the 3D origin at the frame
 centre, x along the columns = the flow direction, y up = against the rows) is drawn as
 
     I(x) = I0 (1 + g x/L) [1 + P(d(x))] + noise,
@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
+from harmonicvesicle.errors import ParameterError
 
 __all__ = ["RenderSettings", "edge_profile", "render_contours", "render_run", "write_stack", "BACKGROUND_COUNTS"]
 
@@ -179,8 +179,8 @@ def run_sections(run_path, realization: int = 0, every: int = 1, max_frames: int
     """(times [s], sections r(pi/2, phi) [um] (n, n_phi), sample interval [s]) of a run file with modes."""
     import xarray as xr
 
-    from .observe import equatorial_radius, uniform_phi
-    from .report import load_run
+    from harmonicvesicle.observe.section import equatorial_radius, uniform_phi
+    from harmonicvesicle.plots.report import load_run
 
     ds = load_run(run_path)
     if not all(v in ds for v in ("modes", "mode_l", "mode_m")):
@@ -237,7 +237,7 @@ def write_stack(frames, path, *, pixel_size_um: float, frame_interval_s: float, 
     """An ImageJ TIFF stack (TYX, uint16) with the pixel size (um) and frame interval (s), written atomically."""
     import tifffile
 
-    from .fileio import atomic_write
+    from harmonicvesicle.io.files import atomic_write
 
     path = Path(path)
     if path.exists() and not overwrite:

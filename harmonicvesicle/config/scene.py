@@ -23,10 +23,10 @@ import os
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
 
-from .errors import ParameterError
-from .parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.config.parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
 
-from ._toml import read_toml
+from harmonicvesicle.config.tomlfile import read_toml
 
 Q_MAX_RANGE = (2, 16)
 ENERGY_CHOICES = ("auto", "exact", "expanded")
@@ -100,7 +100,7 @@ class Scene:
     # ---------------------------------------------------------------- derived
     @property
     def kappa_J(self) -> float:
-        from .parameters import BOLTZMANN_J_PER_K
+        from harmonicvesicle.config.parameters import BOLTZMANN_J_PER_K
 
         return self.vesicle.bending_rigidity_kT * BOLTZMANN_J_PER_K * self.medium.temperature_K
 
@@ -296,7 +296,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
             raise _err(req, None, None, f"missing table [{req}]" if req == "vesicle" else "missing [[flow]] segments")
     ves = d["vesicle"]
     _check_keys(ves, VESICLE_KEYS, "vesicle")
-    from .parameters import BOLTZMANN_J_PER_K, excess_area_from_reduced_volume
+    from harmonicvesicle.config.parameters import BOLTZMANN_J_PER_K, excess_area_from_reduced_volume
 
     med = d.get("medium", {})
     _check_keys(med, MEDIUM_KEYS, "medium")
@@ -359,7 +359,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
             if "Lambda" not in f and ratio is None:
                 raise _err(f"{where}.Lambda", None, None,
                            f"missing field {where}.Lambda (or {where}.omega_over_s): S needs one of them")
-            from .parameters import lambda_prefactor
+            from harmonicvesicle.config.parameters import lambda_prefactor
 
             pre = lambda_prefactor(vesicle.viscosity_contrast) * math.sqrt(vesicle.excess_area)
             if "Lambda" in f:

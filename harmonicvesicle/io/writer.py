@@ -50,8 +50,8 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 
-from .errors import ParameterError
-from .fileio import PathBusyError, PathLock, atomic_write, atomic_write_bytes, fsync_directory
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.io.files import PathBusyError, PathLock, atomic_write, atomic_write_bytes, fsync_directory
 
 __all__ = ["RunWriter", "ResumeState", "WriterError", "NothingToResumeError", "AlreadyCompleteError",
            "CorruptPartialFileError", "SceneMismatchError", "OutputBusyError", "partial_path", "state_path",

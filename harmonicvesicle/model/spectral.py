@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from .exact_compiled import EMPTY_GEOMETRY, exact_evaluate
+from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_evaluate
 
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
@@ -131,10 +131,10 @@ ENERGY_MODELS = ("expanded", "exact")
 
 def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, excess_area: float,
                         energy: str = "expanded", grid: tuple | None = None) -> SpectralProblem:
-    """Bind a loaded kernel (codegen.runtime_loader.Kernel) to a vesicle.
+    """Bind a loaded kernel (harmonicvesicle.kernels.loader.Kernel) to a vesicle.
 
     ``energy``: "expanded" (the kernel's polynomial energy and area) or "exact" (exact geometry by
-    quadrature, :mod:`harmonicvesicle.exact_compiled`, on ``grid`` = (n_theta, n_phi), default
+    quadrature, :mod:`harmonicvesicle.model.exact_compiled`, on ``grid`` = (n_theta, n_phi), default
     :func:`exact_grid` for this excess area)."""
     if energy not in ENERGY_MODELS:
         raise ValueError(f"energy = {energy!r}; allowed: {', '.join(ENERGY_MODELS)}")
@@ -171,8 +171,8 @@ def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int 
     a reference shape of this excess area made rougher than the run's shapes: the prolate l = 2 shape
     plus random higher modes of the thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))),
     on the exact area."""
-    from .exact_compiled import choose_grid
-    from .exact_geometry import ExactGeometry
+    from harmonicvesicle.model.exact_compiled import choose_grid
+    from harmonicvesicle.model.exact_geometry import ExactGeometry
 
     modes = problem.modes
     l = modes[:, 0].astype(float)
@@ -196,7 +196,7 @@ def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int 
 
 def with_exact_geometry(problem: SpectralProblem, grid: tuple | None = None) -> SpectralProblem:
     """The problem with the exact energy, area and constraint (quadrature on ``grid``, default :func:`exact_grid`)."""
-    from .exact_compiled import geometry_tables, single_thread_blas
+    from harmonicvesicle.model.exact_compiled import geometry_tables, single_thread_blas
 
     if grid is None:
         with single_thread_blas():

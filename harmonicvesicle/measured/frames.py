@@ -3,9 +3,9 @@
 Stage: a front end beside the run. It turns a movie of the equatorial section (multi-page TIFF, a
 folder of frames, or another format an installed imageio plugin reads) or a file of contour points
 into the records a run writes (theta(t), A_q(t) about the centroid), analyses them with the run's
-own analysis (:func:`harmonicvesicle.run.analyse`: the experiments' regime rule, mean and
+own analysis (:func:`harmonicvesicle.runtime.run.analyse`: the experiments' regime rule, mean and
 fluctuation spectra, periods, intermittency) and writes a file with the layout of a run
-(:class:`harmonicvesicle.writer.RunWriter`), so that ``harmonicvesicle report`` and every study read it.
+(:class:`harmonicvesicle.io.writer.RunWriter`), so that ``harmonicvesicle report`` and every study read it.
 
 Geometry and conventions
 ------------------------
@@ -72,8 +72,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from . import __version__
-from .errors import ParameterError
+from harmonicvesicle import __version__
+from harmonicvesicle.errors import ParameterError
 
 __all__ = ["DetectionSettings", "FRAME_STATUS", "FrameSource", "open_frames", "detect_contour", "polar_radius",
            "analyse_frames", "analyse_contours", "read_contour_file", "write_measured", "analyse_input",
@@ -1044,11 +1044,11 @@ def _longest_finite_run(ok: np.ndarray) -> slice:
 
 def measured_summary(rec: MeasuredRecords, theta, A, segments, *, skip_fraction=0.0, window_s=None,
                      alpha=0.01, area=None):
-    """The run's analysis (:func:`harmonicvesicle.run.analyse`) of the measured records, with what a
+    """The run's analysis (:func:`harmonicvesicle.runtime.run.analyse`) of the measured records, with what a
     measurement adds: the period from the longest stretch of consecutive finite frames, the noise floor
     (estimated from the spectrum and predicted from the pixel noise), contour snapshots, frame counts."""
-    from .observe import summarize_stretch
-    from .run import REGIME_CLASSES, _window, analyse
+    from harmonicvesicle.observe.section import summarize_stretch
+    from harmonicvesicle.runtime.run import REGIME_CLASSES, _window, analyse
 
     dt = rec.frame_interval_s
     ok = ~rec.missing & np.isfinite(theta) & np.all(np.isfinite(A), axis=1)
@@ -1181,9 +1181,9 @@ def write_measured(rec: MeasuredRecords, out_path, *, q_obs: int = 16, segments_
     replaced only with ``overwrite``, and only once the new one is complete)."""
     import netCDF4
 
-    from .fileio import PathLock, PathBusyError, fsync_directory
-    from .observe import contour_observables
-    from .writer import RunWriter, WriterError
+    from harmonicvesicle.io.files import PathLock, PathBusyError, fsync_directory
+    from harmonicvesicle.observe.section import contour_observables
+    from harmonicvesicle.io.writer import RunWriter, WriterError
 
     out = Path(out_path)
     if not isinstance(q_obs, int) or not 2 <= q_obs < rec.radius.shape[1] // 2:

@@ -9,7 +9,7 @@ by bisection along the grid lines, and the result is written atomically.
 
 Sweep file::
 
-    model = "ltv"            # ltv | kfm | dbpvm (model = "spectral": harmonicvesicle.spectral_sweep)
+    model = "ltv"            # ltv | kfm | dbpvm (model = "spectral": harmonicvesicle.sweeps.spectral)
     flow = "shear"           # optional: simple shear, i.e. omega_over_s = 1
     [fixed]
     chi = 10.0
@@ -38,18 +38,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from . import __version__
-from .errors import ParameterError
-from .fileio import atomic_write
-from .parameters import FIELDS, INPUT_NAMES, resolve
-from .progress import progress_bar
-from .reduced import regimes as _cl
-from .reduced.bifurcation import bifurcation_lines, boundary_by_bisection
-from .reduced.fixedpoints import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
+from harmonicvesicle import __version__
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.io.files import atomic_write
+from harmonicvesicle.config.parameters import FIELDS, INPUT_NAMES, resolve
+from harmonicvesicle.runtime.progress import progress_bar
+from harmonicvesicle.reduced import regimes as _cl
+from harmonicvesicle.reduced.bifurcation import bifurcation_lines, boundary_by_bisection
+from harmonicvesicle.reduced.fixedpoints import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
                                   has_stable)
-from .reduced.models import MODELS, model_parameters, required_parameters
+from harmonicvesicle.reduced.models import MODELS, model_parameters, required_parameters
 
-from ._toml import read_toml
+from harmonicvesicle.config.tomlfile import read_toml
 
 TOP_KEYS = {"model", "flow", "fixed", "axes", "initial", "numerics"}
 MAX_AXES = 2
@@ -193,7 +193,7 @@ def axes_table(d: Mapping[str, Any], fixed: Mapping[str, Any], make_axis) -> tup
 def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
     """Validate a sweep description (the parsed TOML) and resolve every grid point."""
     if d.get("model") == "spectral":        # sweeps over scenes of the spectral model
-        from .spectral_sweep import spectral_sweep_from_dict
+        from harmonicvesicle.sweeps.spectral import spectral_sweep_from_dict
 
         return spectral_sweep_from_dict(d, source=source)
     unknown = set(d) - TOP_KEYS

@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
-from .errors import ParameterError
+from harmonicvesicle.errors import ParameterError
 
 BOLTZMANN_J_PER_K = 1.380649e-23
 

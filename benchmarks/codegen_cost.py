@@ -5,11 +5,11 @@ that in-process caches (lru_cache, imported modules) do not hide costs; the
 on-disk Gaunt cache is disabled for the derivation timing by pointing
 HARMONICVESICLE_CACHE at an empty directory, and numba's cache by pointing
 NUMBA_CACHE_DIR at one ("compile" is then the first call of the
-harmonicvesicle.spectral functions the kernel uses, the same for every kernel).
+harmonicvesicle.model.spectral functions the kernel uses, the same for every kernel).
 "load" is ``load_kernel`` alone: reading, hashing and checking the JSON file and
 building the arrays (the kernel is data: nothing is imported or compiled per kernel).
 
-    python -m codegen.benchmark_table [--q 2 3 4 6 8 10 12] [--energy-order 3|4] [--hydrodynamics leading|second]
+    python -m benchmarks.codegen_cost [--q 2 3 4 6 8 10 12] [--energy-order 3|4] [--hydrodynamics leading|second]
 
 The last columns time the drift with exact geometry (``model.energy = "exact"``: values and gradients by
 quadrature on the run-time grid of a Delta = 0.64 shape) against the tables' drift.
@@ -43,8 +43,8 @@ _RUN = r"""
 import time, json
 t0 = time.perf_counter()
 import numpy as np
-from codegen.runtime_loader import load_kernel
-from harmonicvesicle import spectral
+from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.model import spectral
 tl = time.perf_counter()
 k = load_kernel({path!r})
 tl = time.perf_counter() - tl
@@ -72,11 +72,11 @@ if hy is not None:     # the second-order drift (shape-linear mobility and strai
         spectral.model_drift(u, *args[:-4], spectral.EMPTY_GEOMETRY, *k.flow_tables, hy, out)
     second = (time.perf_counter() - ts) / n
 # the drift with exact geometry (model.energy = "exact") at a Delta = 0.64 shape, on its run-time grid
-from harmonicvesicle.spectral import model_drift, problem_from_kernel, sphere_state
+from harmonicvesicle.model.spectral import model_drift, problem_from_kernel, sphere_state
 P = problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.0, excess_area=0.64, energy="exact")
 ue = sphere_state(P)
 args_e = (1.0, 1.0, P.strain_coefficient, P.gamma, *P.tables(), P.geometry, *P.flow_tables(), P.hydro)
-from harmonicvesicle.exact_compiled import single_thread_blas
+from harmonicvesicle.model.exact_compiled import single_thread_blas
 with single_thread_blas():                  # as the integrators run it
     model_drift(ue, *args_e, out)
     ne = max(20, n // 10)

@@ -1,6 +1,6 @@
 """Integrators for the spectral model, registered by name with their declared orders.
 
-Stage: integrator. Input: a :class:`~harmonicvesicle.spectral.SpectralProblem`
+Stage: integrator. Input: a :class:`~harmonicvesicle.model.spectral.SpectralProblem`
 (tables and numbers; no spherical harmonics), a piecewise-constant flow
 protocol, initial states and random streams. Output: recorded states, tensions
 and a status per realisation.
@@ -61,9 +61,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .exact_compiled import single_thread_blas
-from .rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
-from .spectral import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
+from harmonicvesicle.model.exact_compiled import single_thread_blas
+from harmonicvesicle.solvers.rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
+from harmonicvesicle.model.spectral import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
                        model_drift, model_gradients, model_project, tension)
 
 
@@ -75,7 +75,7 @@ class Status(enum.IntEnum):
     NON_FINITE = 2
     STEP_SIZE_UNDERFLOW = 3
     CONSTRAINT_FAILED = 4
-    ENERGY_EXPANSION_INVALID = 5    # set by the run stage's energy monitor (harmonicvesicle.run), not by a stepper
+    ENERGY_EXPANSION_INVALID = 5    # set by the run stage's energy monitor (harmonicvesicle.runtime.run), not by a stepper
 
 
 OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED, ENERGY_EXPANSION_INVALID = \
@@ -1251,7 +1251,7 @@ def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticit
     Jacobian at the state u (default: the prolate on the constraint; in strong flows pass a
     state of the attractor, whose larger deformation makes the cubic couplings stiffer).
     """
-    from .spectral import sphere_state
+    from harmonicvesicle.model.spectral import sphere_state
 
     l = problem.degrees.astype(float)
     rate = problem.gamma * (l - 1) * (l + 2) * (l * (l + 1) - 6.0)

@@ -73,8 +73,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .errors import ParameterError
-from .regimes import TR, TT, TU, UNDETERMINED
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED
 
 __all__ = [
     "UNDETERMINED", "TT", "TR", "TU",
@@ -152,7 +152,7 @@ def equatorial_harmonics(modes_lm, phi) -> np.ndarray:
 
 def _real_harmonics_grid(modes, theta, phi) -> np.ndarray:
     """Real Y_lm on the tensor grid (theta_i, phi_j), flattened: shape (n_theta * n_phi, n_modes)."""
-    from .spectral import real_harmonics
+    from harmonicvesicle.model.spectral import real_harmonics
 
     T, P = np.meshgrid(theta, phi, indexing="ij")
     return real_harmonics(modes, T.ravel(), P.ravel())

@@ -1,7 +1,7 @@
 """Load an emitted kernel without sympy, verifying it first (stage: kernel, runtime side).
 
 Imports only the standard library and numpy; the kernel's methods call the
-compiled functions of :mod:`harmonicvesicle.spectral` (numba), the one runtime
+compiled functions of :mod:`harmonicvesicle.model.spectral` (numba), the one runtime
 implementation of the drift.
 
 A kernel file is JSON data (layout: :mod:`codegen.emit`). It is *parsed*, never
@@ -24,7 +24,7 @@ coefficients). A file is accepted only if
   coefficients ``"p/q"`` in lowest terms, one mobility per degree of the mode table.
 
 Otherwise :class:`KernelError` is raised, naming the file and the reason;
-``harmonicvesicle.run.kernel_for`` then regenerates the file (``codegen.emit.emit``
+``harmonicvesicle.kernels.cache.kernel_for`` then regenerates the file (``codegen.emit.emit``
 overwrites it), or by hand ``python -m codegen ...``.
 
 The hashes are carried by the file itself: they detect corruption and stale
@@ -45,8 +45,8 @@ from fractions import Fraction
 
 import numpy as np
 
-from . import CODEGEN_VERSION
-from .keys import KERNEL_FORMAT, TruncationKey, canonical_json, canonical_sha256, source_digest
+from codegen import CODEGEN_VERSION
+from codegen.keys import KERNEL_FORMAT, TruncationKey, canonical_json, canonical_sha256, source_digest
 
 __all__ = ["KernelError", "Kernel", "KernelData", "RationalFunction", "verify_kernel_file", "read_kernel_file",
            "load_kernel", "find_kernel", "kernel_path"]
@@ -451,7 +451,7 @@ class Kernel:
 
     ``module`` is the :class:`KernelData` (named so for the callers of the former emitted module:
     ``kernel.module.mobility(lam)``, ``kernel.module.strain_coefficient(lam)``, ``kernel.module.tables()``).
-    The convenience methods take SI inputs and call :mod:`harmonicvesicle.spectral` (time unit
+    The convenience methods take SI inputs and call :mod:`harmonicvesicle.model.spectral` (time unit
     t_kappa = eta r0^3/kappa there): ``drift`` returns du/dt in 1/s, ``tension`` sigma r0^2/kappa,
     ``area`` A/r0^2, ``energy`` F/kappa, ``noise_amplitudes`` sqrt(2 kT Gamma_l/(eta r0^3)) in s^-1/2.
     """
@@ -461,7 +461,7 @@ class Kernel:
     inputs: dict
 
     def __post_init__(self):
-        from harmonicvesicle.spectral import EMPTY_COEF2, EMPTY_INDEX4
+        from harmonicvesicle.model.spectral import EMPTY_COEF2, EMPTY_INDEX4
 
         self.tables = self.module.tables()
         self.modes = self.module.mode_table()
@@ -470,7 +470,7 @@ class Kernel:
         # tables of the area/energy functionals: (quad, cubic_index, cubic_coef) and, for energy
         # order 4, the quartic_index, quartic_coef appended after the flow tables
         self.functional_tables = t[:3] + t[7:]
-        # the same in the order of harmonicvesicle.spectral (quartic tables always present)
+        # the same in the order of harmonicvesicle.model.spectral (quartic tables always present)
         self.spectral_tables = t[:3] + quartic
         self.flow_tables = t[3:7]
         self.area_constant = float(self.module.AREA_CONSTANT)
@@ -511,7 +511,7 @@ class Kernel:
         return got
 
     def _drift(self, u, strain_rate, vorticity, viscosity_contrast, bending_rigidity, viscosity, radius):
-        from harmonicvesicle import spectral
+        from harmonicvesicle.model import spectral
 
         u = self._state(u)
         gamma, c = self._coefficients(viscosity_contrast)
@@ -542,17 +542,17 @@ class Kernel:
         return u
 
     def area(self, u):
-        from harmonicvesicle import spectral
+        from harmonicvesicle.model import spectral
 
         return spectral.functional(self._state(u), *self.spectral_tables, 1, self.area_constant)
 
     def energy(self, u):
-        from harmonicvesicle import spectral
+        from harmonicvesicle.model import spectral
 
         return spectral.functional(self._state(u), *self.spectral_tables, 0, self.energy_constant)
 
     def area_gradient(self, u):
-        from harmonicvesicle import spectral
+        from harmonicvesicle.model import spectral
 
         u = self._state(u)
         ge = np.empty(u.shape[0])

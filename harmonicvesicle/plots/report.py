@@ -46,14 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .fileio import atomic_write, atomic_write_bytes
-from .regimes import REGIME_NAMES
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.io.files import atomic_write, atomic_write_bytes
+from harmonicvesicle.observe.regimes import REGIME_NAMES
 
 SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22"]
 DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where the file does not say
 
-# what a finished run file holds: records and per-segment summary variables (harmonicvesicle.run.analyse)
+# what a finished run file holds: records and per-segment summary variables (harmonicvesicle.runtime.run.analyse)
 RUN_VARIABLES = ("time", "theta", "A", "tension", "segment_start_s", "segment_end_s", "segment_S",
                  "segment_Lambda", "regime", "theta_mean", "theta_rms", "period", "period_spread", "period_method",
                  "period_reason", "tension_mean", "A_mean", "A_fluctuation", "regime_fraction", "regime_switches",
@@ -82,7 +82,7 @@ def _not_netcdf_cause(path: Path, head: bytes) -> str:
     except (OSError, UnicodeDecodeError):
         text = None
     if text is not None:
-        from ._toml import tomllib
+        from harmonicvesicle.config.tomlfile import tomllib
 
         try:
             d = tomllib.loads(text)
@@ -199,7 +199,7 @@ def _skip_fraction(ds) -> float:
 def analysis_window(t: np.ndarray, start_s: float, end_s: float, skip_fraction: float) -> np.ndarray:
     """The records of one segment that its statistics use: after ``skip_fraction`` of it, to its end.
 
-    The same selection as the run's analysis (:func:`harmonicvesicle.run.analyse`).
+    The same selection as the run's analysis (:func:`harmonicvesicle.runtime.run.analyse`).
     """
     skip = start_s + skip_fraction * (end_s - start_s)
     return (t > skip + 1e-9) & (t <= end_s + 1e-9)
@@ -233,13 +233,13 @@ def projected_mean_square(ds) -> np.ndarray | None:
     projected exactly onto the section.
 
     The full second moments <u_i u_j> of the realisation's modes over each analysis window (finite
-    throughout it) mapped with :func:`harmonicvesicle.observe.projected_section_spectrum` (about the
+    throughout it) mapped with :func:`harmonicvesicle.observe.section.projected_section_spectrum` (about the
     centroid: 0 at q = 1). The counterpart of :func:`mean_square_amplitude` computed from the 3D
     state instead of the contours. None when the file has no modes (``output.modes = false``).
     """
     if not all(v in ds for v in ("modes", "mode_l", "mode_m")):
         return None
-    from .observe import projected_section_spectrum
+    from harmonicvesicle.observe.section import projected_section_spectrum
 
     t = np.asarray(ds["time"].values, dtype=float)
     u = np.asarray(ds["modes"].transpose("realization", "time", "mode").values, dtype=float)

@@ -1,7 +1,7 @@
 """Model against experiment: a simulated run and a measured vesicle side by side.
 
 Stage: report. Reads two files in the run layout (``harmonicvesicle run`` and
-``harmonicvesicle analyse``), both checked by :func:`harmonicvesicle.report.load_run`, and writes
+``harmonicvesicle analyse``), both checked by :func:`harmonicvesicle.plots.report.load_run`, and writes
 ``compare.png`` and ``compare.txt``:
 
 * theta(t) over each file's analysis window and the distribution of theta; mean and rms, the regime
@@ -9,7 +9,7 @@ Stage: report. Reads two files in the run layout (``harmonicvesicle run`` and
 * A_q statistics (q = 2..6): mean and fluctuation <(A_q - <A_q>)^2>;
 * spectra: the second moment <A_q^2> of both, the run's thermal prediction eps(q) (with its tension)
   and projected 3D spectrum, and the **contour-noise floor** of the measurement: the level estimated
-  from the measured spectrum alone (``contour_noise_floor``, :func:`harmonicvesicle.measured.estimate_noise_floor`)
+  from the measured spectrum alone (``contour_noise_floor``, :func:`harmonicvesicle.measured.frames.estimate_noise_floor`)
   and, for image input, the level predicted from the measured pixel noise and edge slope
   (``contour_noise_floor_predicted``); the measured spectrum minus the floor, and the q where the
   measurement is above its floor (signal-to-noise > 1).
@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .regimes import REGIME_NAMES
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.observe.regimes import REGIME_NAMES
 
 __all__ = ["compare_files", "comparison", "comparison_text", "comparison_figure", "floor_shape"]
 
@@ -50,7 +50,7 @@ def floor_shape(ds) -> np.ndarray | None:
 
 
 def _window_records(ds, j):
-    from .report import _skip_fraction, analysis_window
+    from harmonicvesicle.plots.report import _skip_fraction, analysis_window
 
     t = ds["time"].values
     sel = analysis_window(t, float(ds["segment_start_s"].values[j]), float(ds["segment_end_s"].values[j]),
@@ -157,7 +157,7 @@ def comparison_text(c: dict) -> str:
 
 
 def comparison_figure(c: dict):
-    from .report import _figure, _positive
+    from harmonicvesicle.plots.report import _figure, _positive
 
     run, meas, q = c["run"], c["measured"], c["q"]
     fig = _figure(figsize=(13, 9))
@@ -230,8 +230,8 @@ def comparison_figure(c: dict):
 def compare_files(run_path, measured_path, out_dir=None, *, run_segment: int = 0, measured_segment: int = 0):
     """``harmonicvesicle compare``: compare.png and compare.txt in ``out_dir`` (default MEASURED_compare next to
     the measured file); returns the files written."""
-    from .fileio import atomic_write, atomic_write_bytes
-    from .report import load_run
+    from harmonicvesicle.io.files import atomic_write, atomic_write_bytes
+    from harmonicvesicle.plots.report import load_run
 
     run_ds = load_run(run_path)
     meas_ds = load_run(measured_path)

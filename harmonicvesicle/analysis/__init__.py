@@ -1,0 +1,1 @@
+"""Analysis stage: per-stretch statistics, spectra, periods, intermittency, summaries."""

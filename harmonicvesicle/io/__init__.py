@@ -1,0 +1,1 @@
+"""I/O stage: crash-safe files, the run writer and reader."""

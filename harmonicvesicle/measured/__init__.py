@@ -1,0 +1,1 @@
+"""Measured vesicles: frames, contours, the same observers and analysis as a run."""

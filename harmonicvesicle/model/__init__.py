@@ -1,0 +1,1 @@
+"""Model stage: the spectral drift, tension and constraint, exact geometry. Imports kernels (tables) only."""

@@ -1,0 +1,1 @@
+"""Figures: run reports, comparisons, renders, phase diagrams."""

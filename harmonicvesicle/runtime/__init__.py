@@ -1,0 +1,1 @@
+"""Runtime stage: the plan (made once from a scene), the one run loop, the monitors."""

@@ -1,0 +1,1 @@
+"""Sweeps: axes, the executor (pool or dask), reduced-model and spectral sweeps."""
