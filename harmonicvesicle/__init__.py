@@ -12,7 +12,7 @@ is the build stage, the top-level :mod:`codegen` package, which imports nothing 
 __version__ = "0.1.0"
 
 from harmonicvesicle.errors import ParameterError  # noqa: E402
-from harmonicvesicle.config.parameters import (DimensionlessGroups, Medium, PlanarFlow, Vesicle,  # noqa: E402
+from harmonicvesicle.config import (DimensionlessGroups, Medium, PlanarFlow, Vesicle,  # noqa: E402
                                                dimensionless_groups, flow_from_groups, resolve)
 
 __all__ = ["ParameterError", "Vesicle", "Medium", "PlanarFlow", "DimensionlessGroups", "dimensionless_groups",

@@ -12,7 +12,7 @@ import sys
 import time
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.observe.regimes import regime_name
+from harmonicvesicle.observe import regime_name
 
 
 def _cmd_sweep(args) -> int:
@@ -92,10 +92,10 @@ def _cmd_spectral_sweep(args, spec) -> int:
 
 
 def _cmd_run(args) -> int:
-    from harmonicvesicle.runtime.run import RunFailedError, run_scene
-    from harmonicvesicle.config.scene import default_scene, load_scene, with_output
-    from harmonicvesicle.sweeps.reduced import check_writable
-    from harmonicvesicle.io.writer import partial_path, state_path
+    from harmonicvesicle.runtime import RunFailedError, run_scene
+    from harmonicvesicle.config import default_scene, load_scene, with_output
+    from harmonicvesicle.sweeps import check_writable
+    from harmonicvesicle.io import partial_path, state_path
 
     if args.resume and args.overwrite:
         raise ParameterError("--resume", None, None, "--resume and --overwrite exclude each other: continue the "
@@ -127,7 +127,7 @@ def _cmd_run(args) -> int:
 def _cmd_report(args) -> int:
     from pathlib import Path
 
-    from harmonicvesicle.plots.report import write_report
+    from harmonicvesicle.plots import write_report
 
     p = Path(args.run_file)
     if not p.exists():
@@ -145,7 +145,7 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_analyse(args) -> int:
-    from harmonicvesicle.measured.frames import DetectionSettings, FRAME_STATUS, analyse_input
+    from harmonicvesicle.measured import DetectionSettings, FRAME_STATUS, analyse_input
 
     seed = tuple(args.seed_point) if args.seed_point else None
     settings = DetectionSettings(smoothing_px=args.smoothing, polarity=args.polarity, seed_px=seed)
@@ -177,7 +177,7 @@ def _cmd_compare(args) -> int:
     except ImportError:
         raise ParameterError("compare", None, None,
                              "compare needs matplotlib: pip install 'harmonicvesicle[plot]'") from None
-    from harmonicvesicle.plots.compare import compare_files
+    from harmonicvesicle.plots import compare_files
 
     files, _ = compare_files(args.run_file, args.measured_file, args.out, run_segment=args.run_segment,
                              measured_segment=args.measured_segment)
@@ -188,7 +188,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_render(args) -> int:
-    from harmonicvesicle.plots.render import RenderSettings, render_run
+    from harmonicvesicle.plots import RenderSettings, render_run
 
     st = RenderSettings(pixel_size_um=args.pixel_size, size_px=args.size, noise=args.noise, blur_px=args.blur,
                         contrast=args.contrast, halo=args.halo, illumination=args.illumination, seed=args.seed)
@@ -328,9 +328,9 @@ def _one_line(e: BaseException) -> str:
 def _user_errors() -> tuple:
     """The errors a user can cause (bad input, busy or damaged files, missing kernels): one line, status 2."""
     from codegen.keys import TruncationError
-    from harmonicvesicle.kernels.loader import KernelError
+    from harmonicvesicle.kernels import KernelError
 
-    from harmonicvesicle.io.writer import WriterError
+    from harmonicvesicle.io import WriterError
 
     return (ParameterError, WriterError, KernelError, TruncationError, OSError)
 

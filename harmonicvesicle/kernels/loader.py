@@ -461,7 +461,7 @@ class Kernel:
     inputs: dict
 
     def __post_init__(self):
-        from harmonicvesicle.model.spectral import EMPTY_COEF2, EMPTY_INDEX4
+        from harmonicvesicle.model import EMPTY_COEF2, EMPTY_INDEX4
 
         self.tables = self.module.tables()
         self.modes = self.module.mode_table()

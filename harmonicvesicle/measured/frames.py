@@ -1047,8 +1047,8 @@ def measured_summary(rec: MeasuredRecords, theta, A, segments, *, skip_fraction=
     """The run's analysis (:func:`harmonicvesicle.runtime.run.analyse`) of the measured records, with what a
     measurement adds: the period from the longest stretch of consecutive finite frames, the noise floor
     (estimated from the spectrum and predicted from the pixel noise), contour snapshots, frame counts."""
-    from harmonicvesicle.observe.section import summarize_stretch
-    from harmonicvesicle.runtime.run import REGIME_CLASSES, _window, analyse
+    from harmonicvesicle.observe import summarize_stretch
+    from harmonicvesicle.runtime import REGIME_CLASSES, _window, analyse
 
     dt = rec.frame_interval_s
     ok = ~rec.missing & np.isfinite(theta) & np.all(np.isfinite(A), axis=1)
@@ -1181,9 +1181,9 @@ def write_measured(rec: MeasuredRecords, out_path, *, q_obs: int = 16, segments_
     replaced only with ``overwrite``, and only once the new one is complete)."""
     import netCDF4
 
-    from harmonicvesicle.io.files import PathLock, PathBusyError, fsync_directory
-    from harmonicvesicle.observe.section import contour_observables
-    from harmonicvesicle.io.writer import RunWriter, WriterError
+    from harmonicvesicle.io import PathLock, PathBusyError, fsync_directory
+    from harmonicvesicle.observe import contour_observables
+    from harmonicvesicle.io import RunWriter, WriterError
 
     out = Path(out_path)
     if not isinstance(q_obs, int) or not 2 <= q_obs < rec.radius.shape[1] // 2:

@@ -152,7 +152,7 @@ def equatorial_harmonics(modes_lm, phi) -> np.ndarray:
 
 def _real_harmonics_grid(modes, theta, phi) -> np.ndarray:
     """Real Y_lm on the tensor grid (theta_i, phi_j), flattened: shape (n_theta * n_phi, n_modes)."""
-    from harmonicvesicle.model.spectral import real_harmonics
+    from harmonicvesicle.model import real_harmonics
 
     T, P = np.meshgrid(theta, phi, indexing="ij")
     return real_harmonics(modes, T.ravel(), P.ravel())

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.observe.regimes import REGIME_NAMES
+from harmonicvesicle.observe import REGIME_NAMES
 
 __all__ = ["compare_files", "comparison", "comparison_text", "comparison_figure", "floor_shape"]
 
@@ -230,7 +230,7 @@ def comparison_figure(c: dict):
 def compare_files(run_path, measured_path, out_dir=None, *, run_segment: int = 0, measured_segment: int = 0):
     """``harmonicvesicle compare``: compare.png and compare.txt in ``out_dir`` (default MEASURED_compare next to
     the measured file); returns the files written."""
-    from harmonicvesicle.io.files import atomic_write, atomic_write_bytes
+    from harmonicvesicle.io import atomic_write, atomic_write_bytes
     from harmonicvesicle.plots.report import load_run
 
     run_ds = load_run(run_path)

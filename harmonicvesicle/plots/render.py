@@ -179,7 +179,7 @@ def run_sections(run_path, realization: int = 0, every: int = 1, max_frames: int
     """(times [s], sections r(pi/2, phi) [um] (n, n_phi), sample interval [s]) of a run file with modes."""
     import xarray as xr
 
-    from harmonicvesicle.observe.section import equatorial_radius, uniform_phi
+    from harmonicvesicle.observe import equatorial_radius, uniform_phi
     from harmonicvesicle.plots.report import load_run
 
     ds = load_run(run_path)
@@ -237,7 +237,7 @@ def write_stack(frames, path, *, pixel_size_um: float, frame_interval_s: float, 
     """An ImageJ TIFF stack (TYX, uint16) with the pixel size (um) and frame interval (s), written atomically."""
     import tifffile
 
-    from harmonicvesicle.io.files import atomic_write
+    from harmonicvesicle.io import atomic_write
 
     path = Path(path)
     if path.exists() and not overwrite:

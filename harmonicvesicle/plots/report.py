@@ -47,8 +47,8 @@ from pathlib import Path
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.io.files import atomic_write, atomic_write_bytes
-from harmonicvesicle.observe.regimes import REGIME_NAMES
+from harmonicvesicle.io import atomic_write, atomic_write_bytes
+from harmonicvesicle.observe import REGIME_NAMES
 
 SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22"]
 DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where the file does not say
@@ -82,7 +82,7 @@ def _not_netcdf_cause(path: Path, head: bytes) -> str:
     except (OSError, UnicodeDecodeError):
         text = None
     if text is not None:
-        from harmonicvesicle.config.tomlfile import tomllib
+        from harmonicvesicle.config import tomllib
 
         try:
             d = tomllib.loads(text)
@@ -239,7 +239,7 @@ def projected_mean_square(ds) -> np.ndarray | None:
     """
     if not all(v in ds for v in ("modes", "mode_l", "mode_m")):
         return None
-    from harmonicvesicle.observe.section import projected_section_spectrum
+    from harmonicvesicle.observe import projected_section_spectrum
 
     t = np.asarray(ds["time"].values, dtype=float)
     u = np.asarray(ds["modes"].transpose("realization", "time", "mode").values, dtype=float)

@@ -31,7 +31,7 @@ from numba import njit, prange
 from harmonicvesicle.reduced import integrate as _int
 from harmonicvesicle.reduced.fixedpoints import FP_PSI, FP_THETA, FP_TRACE, fixed_points, stable_mask
 
-from harmonicvesicle.observe.regimes import (REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU,  # noqa: F401
+from harmonicvesicle.observe import (REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, REGIME_NAMES, TR, TT, TT_NEGATIVE_PSI, TU,  # noqa: F401
                        UNDETERMINED)
 
 # columns of the classification table

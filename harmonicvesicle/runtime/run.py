@@ -31,13 +31,13 @@ import numpy as np
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.runtime.progress import progress_bar
-from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED, flag_attrs
-from harmonicvesicle.solvers.integrators import (ENERGY_EXPANSION_INVALID, OK, STEPPERS, Status, FlowProtocol, choose_stepper,
+from harmonicvesicle.observe import TR, TT, TU, UNDETERMINED, flag_attrs
+from harmonicvesicle.solvers import (ENERGY_EXPANSION_INVALID, OK, STEPPERS, Status, FlowProtocol, choose_stepper,
                           max_stable_step, realization_streams, status_message)
-from harmonicvesicle.config.scene import Scene
-from harmonicvesicle.kernels.cache import kernel_for
-from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state
-from harmonicvesicle.io.writer import RunWriter, record_bytes
+from harmonicvesicle.config import Scene
+from harmonicvesicle.kernels import kernel_for
+from harmonicvesicle.model import problem_from_kernel, sphere_state
+from harmonicvesicle.io import RunWriter, record_bytes
 
 
 class RunFailedError(RuntimeError):
@@ -87,8 +87,8 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         if problem.exact:
             monitor_geometry = problem.geometry
         else:
-            from harmonicvesicle.model.exact_compiled import geometry_tables
-            from harmonicvesicle.model.spectral import exact_grid
+            from harmonicvesicle.model import geometry_tables
+            from harmonicvesicle.model import exact_grid
 
             try:
                 grid = exact_grid(problem)
@@ -172,15 +172,15 @@ def expansion_errors(plan: RunPlan, u: np.ndarray, sigma: np.ndarray) -> tuple[n
     area A0 differs from F_exact(u) by sigma (A_expanded - A_exact) to first order. E is therefore the error
     of the expanded energy against the exact energy on the same true area, the quantity the ground states
     of the validity map compare (at Delta = 0.05 the area term is almost all of it)."""
-    from harmonicvesicle.model.exact_compiled import single_thread_blas
+    from harmonicvesicle.model import single_thread_blas
 
     with single_thread_blas():
         return _expansion_errors(plan, u, sigma)
 
 
 def _expansion_errors(plan, u, sigma):
-    from harmonicvesicle.model.exact_compiled import exact_evaluate
-    from harmonicvesicle.model.spectral import functional
+    from harmonicvesicle.model import exact_evaluate
+    from harmonicvesicle.model import functional
 
     P = plan.problem
     tabs = P.tables()
@@ -249,7 +249,7 @@ def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: f
     studies/fixed_area_law.py) is up to 3 % at the odd degrees at the limit and about 1 % at a
     quarter of it. Returns (step, what was measured).
     """
-    from harmonicvesicle.observe.section import regime_from_inclination, section_observables
+    from harmonicvesicle.observe import regime_from_inclination, section_observables
 
     h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
     h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
@@ -322,7 +322,7 @@ def check_output_size(plan: RunPlan, directory: Path) -> None:
 
 def _observe(plan: RunPlan, u: np.ndarray):
     """theta (n_real, k) and A_q (n_real, k, q_obs + 1) in um of recorded states (NaN where not simulated)."""
-    from harmonicvesicle.observe.section import section_observables
+    from harmonicvesicle.observe import section_observables
 
     sc = plan.scene
     ok = np.all(np.isfinite(u), axis=-1)
@@ -494,7 +494,7 @@ def _nanmean(x, axis=0):
 def _ensemble_summaries(plan, regime, th_mean, th_rms, period, sig_mean, A_mean, A_fluct, fractions, dwells, nq):
     """Per segment and regime class: means over the realisations in that class (never pooled across
     regimes), their number and the spread of their periods; the fractions and dwells over all."""
-    from harmonicvesicle.observe.section import equilibrium_section_spectrum, thermal_spectrum
+    from harmonicvesicle.observe import equilibrium_section_spectrum, thermal_spectrum
 
     sc = plan.scene
     n_real, n_seg = regime.shape
@@ -559,7 +559,7 @@ def _mode_summaries(plan, rec, regime, out, per_regime, nq):
     def full(shape, value=np.nan, dtype=float):
         return np.full(shape, value, dtype=dtype)
 
-    from harmonicvesicle.observe.section import equatorial_radius, projected_section_spectrum
+    from harmonicvesicle.observe import equatorial_radius, projected_section_spectrum
 
     proj_sim = full(rs + (nq,))
     e_proj_sim = full(cs + (nq,))
@@ -614,7 +614,7 @@ def analyse(plan: RunPlan, rec: dict, status: np.ndarray) -> dict:
     the realisations whose segment regime is that class (never pooled across regimes), their number,
     the spread of their periods; the fractions and dwell times over all realisations.
     """
-    from harmonicvesicle.observe.section import (PERIOD_METHODS, PERIOD_REASONS, equilibrium_section_spectrum, summarize_stretch,
+    from harmonicvesicle.observe import (PERIOD_METHODS, PERIOD_REASONS, equilibrium_section_spectrum, summarize_stretch,
                           thermal_spectrum)
 
     sc = plan.scene

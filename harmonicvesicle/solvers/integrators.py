@@ -61,9 +61,9 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model.exact_compiled import single_thread_blas
+from harmonicvesicle.model import single_thread_blas
 from harmonicvesicle.solvers.rk import DP_A as _DP_A, DP_B as _DP_B, DP_BHAT as _DP_BHAT, DP_C as _DP_C, new_step
-from harmonicvesicle.model.spectral import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
+from harmonicvesicle.model import (SpectralProblem, real_harmonics, flow_rates, hessian_diagonal, model_area_hessian_times,
                        model_drift, model_gradients, model_project, tension)
 
 
@@ -1251,7 +1251,7 @@ def max_stable_step(problem: SpectralProblem, strain_rate: float = 0.0, vorticit
     Jacobian at the state u (default: the prolate on the constraint; in strong flows pass a
     state of the attractor, whose larger deformation makes the cubic couplings stiffer).
     """
-    from harmonicvesicle.model.spectral import sphere_state
+    from harmonicvesicle.model import sphere_state
 
     l = problem.degrees.astype(float)
     rate = problem.gamma * (l - 1) * (l + 2) * (l * (l + 1) - 6.0)

@@ -40,16 +40,16 @@ import numpy as np
 
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.io.files import atomic_write
-from harmonicvesicle.config.parameters import FIELDS, INPUT_NAMES, resolve
-from harmonicvesicle.runtime.progress import progress_bar
+from harmonicvesicle.io import atomic_write
+from harmonicvesicle.config import FIELDS, INPUT_NAMES, resolve
+from harmonicvesicle.runtime import progress_bar
 from harmonicvesicle.reduced import regimes as _cl
-from harmonicvesicle.reduced.bifurcation import bifurcation_lines, boundary_by_bisection
-from harmonicvesicle.reduced.fixedpoints import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
+from harmonicvesicle.reduced import bifurcation_lines, boundary_by_bisection
+from harmonicvesicle.reduced import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
                                   has_stable)
-from harmonicvesicle.reduced.models import MODELS, model_parameters, required_parameters
+from harmonicvesicle.reduced import MODELS, model_parameters, required_parameters
 
-from harmonicvesicle.config.tomlfile import read_toml
+from harmonicvesicle.config import read_toml
 
 TOP_KEYS = {"model", "flow", "fixed", "axes", "initial", "numerics"}
 MAX_AXES = 2

@@ -59,9 +59,9 @@ import numpy as np
 
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.config.parameters import FIELDS, INPUT_NAMES, resolve
-from harmonicvesicle.runtime.progress import progress_bar
-from harmonicvesicle.observe.regimes import REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED, regime_name
+from harmonicvesicle.config import FIELDS, INPUT_NAMES, resolve
+from harmonicvesicle.runtime import progress_bar
+from harmonicvesicle.observe import REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED, regime_name
 
 TOP_KEYS = {"model", "flow", "scene", "fixed", "axes", "duration", "initial", "numerics"}
 SCENE_TABLES = ("vesicle", "medium", "model", "run")
@@ -154,7 +154,7 @@ def _asdict(o):
 
 # ------------------------------------------------------------------ parsing
 def _is_scene_field(name: str) -> bool:
-    from harmonicvesicle.config.scene import MEDIUM_KEYS, MODEL_KEYS, RUN_KEYS, VESICLE_KEYS
+    from harmonicvesicle.config import MEDIUM_KEYS, MODEL_KEYS, RUN_KEYS, VESICLE_KEYS
 
     table, _, key = name.partition(".")
     allowed = {"vesicle": VESICLE_KEYS, "medium": MEDIUM_KEYS, "model": MODEL_KEYS, "run": RUN_KEYS}
@@ -299,7 +299,7 @@ def spectral_sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Spectral
     for t in SCENE_TABLES:
         if t in base and not isinstance(base[t], dict):
             raise ParameterError(f"scene.{t}", base[t], "a table")
-    from harmonicvesicle.config.scene import MEDIUM_KEYS, VESICLE_KEYS
+    from harmonicvesicle.config import MEDIUM_KEYS, VESICLE_KEYS
 
     for t, keys in (("vesicle", VESICLE_KEYS), ("medium", MEDIUM_KEYS)):
         for k in base.get(t, {}):
@@ -374,7 +374,7 @@ def _fmt(v) -> str:
 
 def _build_point(sw: SpectralSweep, index: tuple) -> dict:
     """The scene (as a dict) of one grid point and its resolved groups; errors name the sweep's field."""
-    from harmonicvesicle.config.scene import SAMPLES_PER_FLOW_TIME, scene_from_dict
+    from harmonicvesicle.config import SAMPLES_PER_FLOW_TIME, scene_from_dict
 
     where = _where(sw, index)
     settings = dict(sw.fixed)
@@ -475,7 +475,7 @@ def _resolve_point(inputs: dict, src: dict, where: str) -> dict:
 
 
 def load_spectral_sweep(path) -> SpectralSweep:
-    from harmonicvesicle.config.tomlfile import read_toml
+    from harmonicvesicle.config import read_toml
 
     d, text = read_toml(path, "sweep file")
     return spectral_sweep_from_dict(d, source=text)
@@ -483,7 +483,7 @@ def load_spectral_sweep(path) -> SpectralSweep:
 
 def point_scene(sw: SpectralSweep, k: int):
     """The :class:`~harmonicvesicle.config.scene.Scene` of point k (flat C index); run.seed is the base seed + k."""
-    from harmonicvesicle.config.scene import scene_from_dict
+    from harmonicvesicle.config import scene_from_dict
 
     d = json.loads(json.dumps(sw.points[k]["scene"]))
     d["run"]["seed"] = int(d["run"].get("seed", 0)) + k
@@ -501,7 +501,7 @@ def _l2_indices(modes) -> tuple:
 
 def _state_from_angles(P, Theta: float, psi: float) -> np.ndarray:
     """The l = 2 shape of the reduced models' mapping (docs/physics.md section 2) on the area constraint."""
-    from harmonicvesicle.model.spectral import onto_area
+    from harmonicvesicle.model import onto_area
 
     u = np.zeros(P.n_modes)
     i22, i2m2, i20 = _l2_indices(P.modes)
@@ -524,12 +524,12 @@ def compute_point(task: dict) -> dict:
     fault = task.get("fault")
     if fault:
         _inject_fault(fault)
-    from harmonicvesicle.config.scene import scene_from_dict
+    from harmonicvesicle.config import scene_from_dict
 
     d = json.loads(json.dumps(task["point"]["scene"]))
     d["run"]["seed"] = int(d["run"].get("seed", 0)) + int(task["k"])
     scene = scene_from_dict(d)
-    from harmonicvesicle.runtime.run import make_plan
+    from harmonicvesicle.runtime import make_plan
 
     plan = make_plan(scene)
     if scene.model.noise:
@@ -554,10 +554,10 @@ def _inject_fault(fault: dict):
 
 def _noisy_point(plan) -> dict:
     """The ensemble of one point, run as harmonicvesicle run runs a one-segment scene; the analysis reduced."""
-    from harmonicvesicle.solvers.integrators import OK, STEPPERS, realization_streams
-    from harmonicvesicle.observe.section import section_observables
-    from harmonicvesicle.runtime.run import REGIME_CLASSES, analyse, apply_energy_monitor, expansion_errors
-    from harmonicvesicle.model.spectral import sphere_state
+    from harmonicvesicle.solvers import OK, STEPPERS, realization_streams
+    from harmonicvesicle.observe import section_observables
+    from harmonicvesicle.runtime import REGIME_CLASSES, analyse, apply_energy_monitor, expansion_errors
+    from harmonicvesicle.model import sphere_state
 
     sc = plan.scene
     P = plan.problem
@@ -660,15 +660,15 @@ def _noisy_point(plan) -> dict:
 
 
 def _tau_of(plan) -> float:
-    from harmonicvesicle.runtime.run import _tau_s
+    from harmonicvesicle.runtime import _tau_s
 
     return _tau_s(plan.scene)
 
 
 def _search_point(plan, opts: SearchOptions, groups: dict) -> dict:
     """The noise-free attractor search of one point (see the module docstring)."""
-    from harmonicvesicle.solvers.integrators import OK, STEPPERS, integrate_deterministic
-    from harmonicvesicle.observe.section import regime_from_inclination, section_observables
+    from harmonicvesicle.solvers import OK, STEPPERS, integrate_deterministic
+    from harmonicvesicle.observe import regime_from_inclination, section_observables
 
     sc = plan.scene
     P = plan.problem
@@ -913,7 +913,7 @@ class PointStore:
         return self.dir.exists()
 
     def create(self):
-        from harmonicvesicle.io.files import atomic_write_bytes
+        from harmonicvesicle.io import atomic_write_bytes
 
         self.dir.mkdir()
         atomic_write_bytes(self.dir / "sweep.json", json.dumps(self.identity(), indent=1).encode())
@@ -941,7 +941,7 @@ class PointStore:
     def save(self, k: int, rec: dict):
         import io
 
-        from harmonicvesicle.io.files import atomic_write_bytes
+        from harmonicvesicle.io import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez(buf, **{n: np.asarray(v) for n, v in rec.items()})
@@ -1128,7 +1128,7 @@ def _again(pool, pending, by_k, attempts, k, retries, report, errors):
 
 def ensure_kernels(sw: SpectralSweep):
     """Every truncation the sweep needs, generated once (here, before any worker starts)."""
-    from harmonicvesicle.kernels.cache import kernel_for
+    from harmonicvesicle.kernels import kernel_for
 
     keys = {}
     for k in range(len(sw.points)):
@@ -1147,7 +1147,7 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
 
     Returns the finished dataset, or None when ``stop_after_points`` stopped it (the store is kept).
     ``faults``: {k: {"marker": path[, "kind": "raise"]}} makes the first attempt of point k fail (tests)."""
-    from harmonicvesicle.io.files import PathLock, PathBusyError
+    from harmonicvesicle.io import PathLock, PathBusyError
     from harmonicvesicle.sweeps.reduced import check_writable
 
     out = Path(out)
@@ -1240,7 +1240,7 @@ def assemble(sw: SpectralSweep, recs: Mapping[int, dict], compute_time_s: float 
     """The sweep's dataset from the per-point records (the same records give the same dataset)."""
     import xarray as xr
 
-    from harmonicvesicle.runtime.run import REGIME_CLASSES
+    from harmonicvesicle.runtime import REGIME_CLASSES
 
     shape = sw.shape
     dims = tuple(a.name for a in sw.axes)
@@ -1407,7 +1407,7 @@ def plot_spectral_sweep(ds, path, *, dividers: bool = False):
     from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgb
     from matplotlib.patches import Patch
 
-    from harmonicvesicle.io.files import atomic_write
+    from harmonicvesicle.io import atomic_write
 
     axes = json.loads(ds.attrs["axes"])
     noise = bool(int(ds.attrs.get("noise", 1)))
