@@ -62,30 +62,12 @@ from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.config import FIELDS, INPUT_NAMES, resolve
 from harmonicvesicle.runtime import progress_bar
 from harmonicvesicle.observe import REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED, regime_name
-
-TOP_KEYS = {"model", "flow", "scene", "fixed", "axes", "duration", "initial", "numerics"}
-SCENE_TABLES = ("vesicle", "medium", "model", "run")
-MAX_AXES = 2
-MAX_POINTS = 1_000_000
-Q_REPORT = (2, 3, 4, 5)               # the contour harmonics A_q a point reports
-DEFAULT_DURATION = {"flow_periods": 20.0}
-DURATION_UNITS = {"flow_periods": "flow periods 2 pi/omega (2 pi/s without vorticity)",
-                  "tau": "tau = S Lambda/(2 omega)", "strain_times": "strain times 1/s"}
-DEFAULT_RADIUS_UM = 10.0
-# the defaults of the scene format, applied in this order where the inputs leave a quantity open
-OPEN_DEFAULTS = (("temperature_K", 295.0), ("viscosity_contrast", 1.0), ("bending_rigidity_kT", 25.0),
-                 ("viscosity_mPa_s", 1.1), ("radius_um", DEFAULT_RADIUS_UM))
-VESICLE_INPUTS = ("radius_um", "excess_area", "reduced_volume", "viscosity_contrast", "bending_rigidity_kT",
-                  "bending_rigidity_J")
-MEDIUM_INPUTS = ("viscosity_mPa_s", "temperature_K")
-FLOW_INPUTS = ("S", "Lambda", "chi", "omega_over_s", "strain_rate_per_s", "vorticity_per_s", "shear_rate_per_s")
-INTEGER_FIELDS = {"model.q_max", "model.energy_order", "run.ensemble", "run.seed", "run.chunk_samples"}
-SEARCH_SAMPLES_PER_FLOW_TIME = 40     # samples of the noise-free search per min(1/s, 2 pi/omega)
-REFINE_SAMPLES = 32                   # re-integrated samples across a Poincare return
-DEFAULT_RETRIES = 2
-STATUS_FLAGS = {"flag_values": np.array([0, 1, 2, 3, 4], dtype=np.int8),
-                "flag_meanings": "fixed_point limit_cycle time_limit step_limit failed"}
-ST_FIXED_POINT, ST_CYCLE, ST_TIME_LIMIT, ST_STEP_LIMIT, ST_FAILED = range(5)
+from harmonicvesicle.sweeps.noisy_point import _noisy_point, _tau_of
+from harmonicvesicle.sweeps.spectral_spec import (DEFAULT_DURATION, DEFAULT_RADIUS_UM, DEFAULT_RETRIES, DURATION_UNITS,
+                                                  FLOW_INPUTS, INTEGER_FIELDS, MAX_AXES, MAX_POINTS, MEDIUM_INPUTS,
+                                                  OPEN_DEFAULTS, Q_REPORT, REFINE_SAMPLES, SCENE_TABLES,
+                                                  SEARCH_SAMPLES_PER_FLOW_TIME, ST_CYCLE, ST_FAILED, ST_FIXED_POINT,
+                                                  ST_STEP_LIMIT, ST_TIME_LIMIT, STATUS_FLAGS, TOP_KEYS, VESICLE_INPUTS)
 
 
 @dataclass(frozen=True)
@@ -550,119 +532,6 @@ def _inject_fault(fault: dict):
     if fault.get("kind") == "raise":
         raise RuntimeError("injected failure (test)")
     os._exit(3)
-
-
-def _noisy_point(plan) -> dict:
-    """The ensemble of one point, run as harmonicvesicle run runs a one-segment scene; the analysis reduced."""
-    from harmonicvesicle.solvers import OK, STEPPERS, realization_streams
-    from harmonicvesicle.observe import section_observables
-    from harmonicvesicle.runtime import REGIME_CLASSES, analyse, apply_energy_monitor, expansion_errors
-    from harmonicvesicle.model import sphere_state
-
-    sc = plan.scene
-    P = plan.problem
-    n_real = plan.n_realizations
-    stepper = STEPPERS[plan.stepper]
-    U = np.repeat(sphere_state(P)[None], n_real, axis=0)
-    streams = realization_streams(sc.run.seed, n_real)
-    status = np.zeros((n_real, 3))
-    dt = plan.sample_dt
-    nq = sc.output.q_obs + 1
-    theta = np.full((n_real, plan.n_samples), np.nan)
-    A = np.full((n_real, plan.n_samples, nq), np.nan)
-    tension = np.full((n_real, plan.n_samples), np.nan)
-    extras = {"energy_expansion_error": np.full((n_real, plan.n_samples), np.nan),
-              "area_expansion_error": np.full((n_real, plan.n_samples), np.nan)}
-    t_s = np.full(plan.n_samples, np.nan)
-    done = 0
-    warned = set()
-    steps = 0
-    while done < plan.n_samples:
-        k = min(sc.run.chunk_samples, plan.n_samples - done)
-        t0 = done * dt
-        r = stepper.advance(P, U, t0=t0, record_dt=dt, n_records=k, flow=plan.flow, streams=streams, status=status,
-                            max_deformation=sc.run.max_deformation, step=plan.steps[0])
-        for e in range(n_real):
-            if r.status[e, 0] != OK and status[e, 0] == OK:
-                status[e] = r.status[e]
-        de, da = expansion_errors(plan, r.u, r.sigma)
-        apply_energy_monitor(plan, r, t0, status, de, warned)
-        da[~np.isfinite(de)] = np.nan
-        ok = np.all(np.isfinite(r.u), axis=-1)
-        for e in range(n_real):
-            if np.any(ok[e]):
-                obs = section_observables(P.modes, r.u[e, ok[e]], sc.vesicle.radius_um, sc.output.q_obs)
-                theta[e, done:done + k][ok[e]] = obs.theta
-                A[e, done:done + k][ok[e]] = obs.amplitudes
-        tension[:, done:done + k] = r.sigma
-        t_s[done:done + k] = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s      # as the run computes them
-        extras["energy_expansion_error"][:, done:done + k] = de
-        extras["area_expansion_error"][:, done:done + k] = da
-        if r.n_steps is not None:
-            steps += int(np.sum(r.n_steps))
-        done += k
-        if np.all(status[:, 0] != OK):
-            break
-    if done < plan.n_samples:        # every realisation stopped: the rest of the records stay NaN, as in a run
-        t_s[done:] = dt * (np.arange(done, plan.n_samples) + 1) * plan.t_kappa_s
-    rec = {"time": t_s, "theta": theta, "A": A, "tension": tension, **extras}
-    out = analyse(plan, rec, status)
-    v = {k: np.asarray(x[1]) for k, x in out.items()}
-    regime = v["regime"][:, 0].astype(int)
-    n_cls = len(REGIME_CLASSES)
-    counts = np.array([np.sum(regime == c) for c in REGIME_CLASSES], dtype=float)
-    time_frac = v["ensemble_regime_fraction"][0]
-    if counts.sum() > 0:
-        best = counts.max()
-        tied = [j for j in range(n_cls) if counts[j] == best]
-        if len(tied) > 1:      # a tie of realisations goes to the class with more of the time, else undetermined
-            tf = [time_frac[j] if np.isfinite(time_frac[j]) else -1.0 for j in tied]
-            top = [tied[i] for i in range(len(tied)) if tf[i] == max(tf)]
-            most = REGIME_CLASSES[top[0]] if len(top) == 1 else UNDETERMINED
-        else:
-            most = REGIME_CLASSES[tied[0]]
-    else:
-        most = UNDETERMINED
-    jm = REGIME_CLASSES.index(most) if most in REGIME_CLASSES else None
-    tau_s = _tau_of(plan)
-    period_s = float(v["ensemble_period"][0, jm]) if jm is not None else math.nan
-    qsel = list(Q_REPORT)
-    with np.errstate(invalid="ignore"):
-        A_mean = np.nanmean(v["A_mean"][:, 0, qsel], axis=0) if np.any(np.isfinite(v["A_mean"][:, 0, 2])) else \
-            np.full(len(qsel), np.nan)
-    good = np.isfinite(v["theta_mean"][:, 0])
-    ng = int(good.sum())
-    th_m = v["theta_mean"][good, 0]
-    th_r = v["theta_rms"][good, 0]
-    return {
-        "regime": np.int8(most),
-        "realization_fraction": (counts / n_real).astype(float),
-        "undetermined_fraction": np.float64(np.sum(regime == UNDETERMINED) / n_real),
-        "time_fraction": np.asarray(time_frac, dtype=float),
-        "negative_inclination_fraction": np.float64(np.nanmean(v["negative_inclination_fraction"][:, 0])
-                                                    if ng else math.nan),
-        "steady_negative_fraction": np.float64(np.sum(v["steady_negative_inclination"][:, 0]) / n_real),
-        "theta_mean": np.float64(th_m.mean() if ng else math.nan),
-        "theta_rms": np.float64(th_r.mean() if ng else math.nan),
-        "theta_mean_spread": np.float64(th_m.std(ddof=1) if ng > 1 else math.nan),
-        "A_mean": np.asarray(A_mean, dtype=float),
-        "period": np.float64(period_s / tau_s),
-        "period_s": np.float64(period_s),
-        "period_spread_s": np.float64(v["ensemble_period_std"][0, jm]) if jm is not None else np.float64(math.nan),
-        "period_count": np.int32(v["ensemble_period_count"][0, jm]) if jm is not None else np.int32(0),
-        "regime_switches": np.float64(np.mean(v["regime_switches"][good, 0]) if ng else math.nan),
-        "n_realizations": np.int32(n_real),
-        "n_stopped": np.int32(np.sum(status[:, 0] != OK)),
-        "step_s": np.float64(plan.steps[0] * plan.t_kappa_s),
-        "n_steps": np.int64(steps),
-        "realization_regime": regime.astype(np.int8),
-    }
-
-
-def _tau_of(plan) -> float:
-    from harmonicvesicle.runtime import _tau_s
-
-    return _tau_s(plan.scene)
 
 
 def _search_point(plan, opts: SearchOptions, groups: dict) -> dict:
