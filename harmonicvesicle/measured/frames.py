@@ -66,52 +66,24 @@ import math
 import os
 import re
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise_floor, predicted_noise_floor
+from harmonicvesicle.measured.records import MeasuredRecords
+from harmonicvesicle.measured.settings import (FRAME_OK, FRAME_STATUS, IMAGE_SUFFIXES, MAX_RADIUS_UM, MIN_RADIUS_UM,
+                                               NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE,
+                                               DetectionSettings)
+from harmonicvesicle.measured.summary import measured_summary
 
 __all__ = ["DetectionSettings", "FRAME_STATUS", "FrameSource", "open_frames", "detect_contour", "polar_radius",
            "analyse_frames", "analyse_contours", "read_contour_file", "write_measured", "analyse_input",
-           "estimate_noise_floor", "predicted_noise_floor", "MeasuredRecords", "IMAGE_SUFFIXES"]
-
-FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS = 0, 1, 2, 3, 4, 5
-FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
-                UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points"}
-IMAGE_SUFFIXES = (".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".gif")
-MIN_RADIUS_UM, MAX_RADIUS_UM = 0.5, 500.0      # plausible equivalent radii of a (giant) vesicle
-NOISE_FLOOR_Q_MIN = 6                          # the floor is fitted to <A_q^2> at q >= this
-
-
-# ------------------------------------------------------------------ settings
-@dataclass(frozen=True)
-class DetectionSettings:
-    """How the vesicle's contour is found in a frame (see the module docstring)."""
-
-    smoothing_px: float = 1.0          # Gaussian smoothing of the flat field before the level cut
-    polarity: str = "auto"             # "dark" interior, "bright" interior, or "auto"
-    seed_px: tuple | None = None       # (column, row) of a point inside the vesicle; None: the central rule
-    central_fraction: float = 1.0 / 3.0
-    min_radius_px: float = 4.0         # smaller regions are not vesicles
-    block: int = 8                     # block size of the background and of the candidate search
-    n_phi: int = 256                   # samples of the radius about the centroid
-    refine: bool = True                # Newton refinement of the marching-squares vertices
-
-    def __post_init__(self):
-        if not (math.isfinite(self.smoothing_px) and 0.5 <= self.smoothing_px <= 10):
-            raise ParameterError("--smoothing", self.smoothing_px, "0.5 .. 10 pixels")
-        if self.polarity not in ("auto", "dark", "bright"):
-            raise ParameterError("--polarity", self.polarity, "auto, dark or bright")
-        if not 0 < self.central_fraction <= 1:
-            raise ParameterError("central_fraction", self.central_fraction, "(0, 1]")
-        if int(self.n_phi) < 64 or int(self.n_phi) & (int(self.n_phi) - 1):
-            raise ParameterError("n_phi", self.n_phi, "a power of two >= 64")
-        if int(self.block) < 2:
-            raise ParameterError("block", self.block, "an integer >= 2")
+           "estimate_noise_floor", "predicted_noise_floor", "contour_length_factor", "MeasuredRecords",
+           "IMAGE_SUFFIXES"]
 
 
 # ------------------------------------------------------------------ frame sources
@@ -616,31 +588,6 @@ def polar_radius(xy: np.ndarray, n_phi: int):
     return rad, np.array([xc, yc])
 
 
-# ------------------------------------------------------------------ records
-@dataclass
-class MeasuredRecords:
-    """The records of a measurement: per frame time [s], status (FRAME_STATUS), the radius about the centroid
-    [um] at n_phi angles (NaN rows where missing), the centroid [um] in frame axes, the area [um^2]; and what
-    the detection measured (contrast, edge slope, pixel noise) with the settings that produced them."""
-
-    time: np.ndarray
-    status: np.ndarray
-    radius: np.ndarray
-    centroid: np.ndarray
-    source: str
-    pixel_size_um: float | None
-    frame_interval_s: float
-    kind: str                                   # "frames" or "contours"
-    settings: dict = field(default_factory=dict)
-    contrast: np.ndarray | None = None
-    slope: np.ndarray | None = None
-    noise: np.ndarray | None = None
-    notes: list = field(default_factory=list)
-
-    @property
-    def missing(self) -> np.ndarray:
-        return self.status != FRAME_OK
-
 
 def _check_positive(name, value, what):
     if value is None:
@@ -934,78 +881,6 @@ def analyse_contours(path, *, pixel_size_um=None, frame_interval_s=None, n_phi: 
                            {"n_phi": n_phi, "coordinates": unit})
 
 
-# ------------------------------------------------------------------ the noise floor
-def contour_length_factor(radius, pixel_size_um: float) -> float:
-    """I = (closed integral of ds / rho^2) [1/px] of contours sampled as radius rho(phi_j) [um] about their
-    centroid (rows: frames; the mean over the finite rows): 2 pi/R for a circle of radius R px, larger for a
-    deformed one (the noise of a longer contour, seen from the centroid)."""
-    rho = np.atleast_2d(np.asarray(radius, dtype=float)) / pixel_size_um
-    rho = rho[np.all(np.isfinite(rho), axis=1)]
-    if rho.shape[0] == 0:
-        return math.nan
-    m = rho.shape[1]
-    k = np.fft.rfftfreq(m, 1.0 / m)
-    d = np.fft.irfft(1j * k * np.fft.rfft(rho, axis=1), m, axis=1)
-    return float(np.mean(np.sum(np.sqrt(rho ** 2 + d ** 2) / rho ** 2, axis=1) * (2 * np.pi / m)))
-
-
-def predicted_noise_floor(q, *, pixel_noise, edge_slope, smoothing_px, radius_px, pixel_size_um,
-                          length_factor=None):
-    """V_q [um^2] (module docstring): the variance of the two-sided r_q that white pixel noise of standard
-    deviation ``pixel_noise`` (flat-field units) gives a contour cut at an edge of slope ``edge_slope`` (per
-    px) after Gaussian smoothing of ``smoothing_px``, for a contour of mean radius ``radius_px``:
-
-        V_q = p^2 sigma^2 I / (8 pi^(5/2) s g^2) exp(-(q s/R)^2),   I = closed integral of ds/rho^2
-
-    (:func:`contour_length_factor`; I = 2 pi/R for a circle, the default). The noise moves the contour by
-    dn/g along its normal, correlated as exp(-ds^2/(4 s^2)) along it; r_q = (1/2 pi) closed integral of
-    dr e^{-i q phi} dphi with dr dphi = dn ds/rho."""
-    q = np.asarray(q, dtype=float)
-    s, R = float(smoothing_px), float(radius_px)
-    I = 2 * math.pi / R if length_factor is None else float(length_factor)
-    return (pixel_size_um ** 2 * pixel_noise ** 2 * I / (8 * math.pi ** 2.5 * s * edge_slope ** 2)
-            * np.exp(-(q * s / R) ** 2))
-
-
-TAIL_EXPONENTS = np.arange(3.0, 10.01, 0.5)      # the tail a q^-beta: beta = 3 (thermal, projected) or steeper
-
-
-def estimate_noise_floor(q, mean_square, *, shape=None, q_min: int | None = None):
-    """The contour-noise floor from a measured spectrum alone: ``<A_q^2>`` = a q^-beta + b w(q) fitted at
-    q >= q_min (default: the upper half of the measured q, at least NOISE_FLOOR_Q_MIN), w the floor's shape
-    (exp(-(q s/R)^2), flat if None). a, b >= 0 by non-negative least squares on relative residuals, beta
-    the best of 3 .. 10: the thermal tail of the section spectrum falls as q^-3 at large q
-    (observe.projected_section_spectrum), faster where the optics or a truncated model cut it; a noise
-    floor does not fall. Returns (b [um^2, the floor at q = 0 of its shape], its standard error, a, beta)."""
-    from scipy.optimize import nnls
-
-    q = np.asarray(q, dtype=float)
-    y = np.asarray(mean_square, dtype=float)
-    w = np.ones_like(q) if shape is None else np.asarray(shape, dtype=float)
-    if q_min is None:
-        q_min = max(NOISE_FLOOR_Q_MIN, int(np.nanmax(q)) // 2)
-    sel = (q >= q_min) & np.isfinite(y) & (y > 0)
-    if sel.sum() < 4:
-        return math.nan, math.nan, math.nan, math.nan
-    best = None
-    for beta in TAIL_EXPONENTS:
-        Amat = np.stack([(q[sel] / q_min) ** -beta, w[sel]], axis=1) / y[sel, None]
-        coef, rn = nnls(Amat, np.ones(sel.sum()))
-        if best is None or rn < best[0] - 1e-12:
-            best = (rn, beta, coef, Amat)
-    rn, beta, coef, Amat = best
-    a, b = float(coef[0]) * q_min ** beta, float(coef[1])
-    dof = max(1, sel.sum() - 3)
-    s2 = rn ** 2 / dof
-    try:
-        cols = Amat if coef[0] > 0 else Amat[:, 1:]
-        cov = s2 * np.linalg.inv(cols.T @ cols)
-        err = float(math.sqrt(max(cov[-1, -1], 0.0)))
-    except np.linalg.LinAlgError:
-        err = math.nan
-    return b, err, a, float(beta)
-
-
 # ------------------------------------------------------------------ analysis and the file
 def _segments(t: np.ndarray, dt: float, boundaries) -> list[dict]:
     """Segments (start, end] covering the records: the whole recording, or cut at the given times."""
@@ -1028,150 +903,6 @@ EXTRA_RECORDS = (
     ("centroid_x", "um", "x of the contour's area centroid in the frame (flow direction)", "from the frame's origin"),
     ("centroid_y", "um", "y of the contour's area centroid in the frame", "from the frame's origin"),
 )
-
-
-def _longest_finite_run(ok: np.ndarray) -> slice:
-    best, start, best_len = slice(0, 0), None, 0
-    for i, v in enumerate(list(ok) + [False]):
-        if v and start is None:
-            start = i
-        elif not v and start is not None:
-            if i - start > best_len:
-                best, best_len = slice(start, i), i - start
-            start = None
-    return best
-
-
-def measured_summary(rec: MeasuredRecords, theta, A, segments, *, skip_fraction=0.0, window_s=None,
-                     alpha=0.01, area=None):
-    """The run's analysis (:func:`harmonicvesicle.runtime.run.analyse`) of the measured records, with what a
-    measurement adds: the period from the longest stretch of consecutive finite frames, the noise floor
-    (estimated from the spectrum and predicted from the pixel noise), contour snapshots, frame counts."""
-    from harmonicvesicle.observe import summarize_stretch
-    from harmonicvesicle.runtime import REGIME_CLASSES, _window, analyse
-
-    dt = rec.frame_interval_s
-    ok = ~rec.missing & np.isfinite(theta) & np.all(np.isfinite(A), axis=1)
-    win = float(window_s) if window_s is not None else math.nan
-    scene = SimpleNamespace(
-        run=SimpleNamespace(sample_interval_s=dt, analysis_skip_fraction=skip_fraction, period_significance=alpha,
-                            regime_window_periods=1.0),
-        vesicle=SimpleNamespace(bending_rigidity_kT=math.nan, radius_um=math.nan),
-        model=SimpleNamespace(noise=False), flow_period_s=lambda j: win)
-    plan = SimpleNamespace(scene=scene, segments=segments, problem=None)
-    t = rec.time
-    records = {"time": t[ok], "theta": theta[None, ok], "A": A[None, ok], "tension": np.full((1, ok.sum()), np.nan)}
-    out = analyse(plan, records, np.zeros((1, 3)))
-    nq = A.shape[1]
-    q = np.arange(nq)
-    n_seg = len(segments)
-    period_frames = np.zeros((1, n_seg), dtype=np.int32)
-    frames_total = np.zeros((1, n_seg), dtype=np.int32)
-    frames_missing = np.zeros((1, n_seg), dtype=np.int32)
-    floor = np.full((1, n_seg), np.nan)
-    floor_err = np.full((1, n_seg), np.nan)
-    floor_pred = np.full((1, n_seg, nq), np.nan)
-    pix_noise = np.full((1, n_seg), np.nan)
-    edge_slope = np.full((1, n_seg), np.nan)
-    msq = np.full((1, n_seg, nq), np.nan)
-    mean_r = np.full((1, n_seg), np.nan)
-    s_px = float(rec.settings.get("smoothing_px", math.nan)) if rec.kind == "frames" else math.nan
-    for j, g in enumerate(segments):
-        sel = _window(t, g, skip_fraction)
-        frames_total[0, j] = int(sel.sum())
-        frames_missing[0, j] = int((sel & ~ok).sum())
-        good = sel & ok
-        if good.sum() < 4:
-            continue
-        msq[0, j] = np.mean(A[good] ** 2, axis=0)
-        mean_r[0, j] = float(np.mean(A[good, 0]))
-        R_px = mean_r[0, j] / rec.pixel_size_um if rec.pixel_size_um else math.nan
-        shape = np.exp(-(q * s_px / R_px) ** 2) if math.isfinite(s_px) and math.isfinite(R_px) else None
-        b, e, _, _ = estimate_noise_floor(q, msq[0, j], shape=shape)
-        floor[0, j], floor_err[0, j] = b, e
-        if rec.kind == "frames":
-            nz = rec.noise[sel & np.isfinite(rec.noise)]
-            sl = rec.slope[good & np.isfinite(rec.slope)]
-            if nz.size and sl.size:
-                pix_noise[0, j], edge_slope[0, j] = float(np.median(nz)), float(np.mean(sl))
-                floor_pred[0, j] = predicted_noise_floor(
-                    q, pixel_noise=pix_noise[0, j], edge_slope=edge_slope[0, j], smoothing_px=s_px, radius_px=R_px,
-                    pixel_size_um=rec.pixel_size_um,
-                    length_factor=contour_length_factor(rec.radius[good], rec.pixel_size_um))
-        if frames_missing[0, j]:
-            # the period needs uniform sampling: the longest stretch of consecutive finite frames
-            idx = np.nonzero(sel)[0]
-            run = _longest_finite_run(ok[idx])
-            stretch = idx[run]
-            period_frames[0, j] = stretch.size
-            fields = ("period", "period_spread", "period_method", "period_reason", "period_winding",
-                      "period_spectral", "period_p_value", "axis_turns")
-            if stretch.size >= 4:
-                s = summarize_stretch(theta[stretch], A[stretch], dt, alpha=alpha)
-                vals = (s.period, s.period_spread, s.period_method, s.period_reason, s.period_winding,
-                        s.period_spectral, s.period_p_value, s.axis_turns)
-            else:
-                vals = (math.nan, math.nan, 0, 4, math.nan, math.nan, math.nan, math.nan)
-            for name, v in zip(fields, vals):
-                out[name][1][0, j] = v
-            k = [int(c) for c in REGIME_CLASSES].index(int(out["regime"][1][0, j])) \
-                if int(out["regime"][1][0, j]) in REGIME_CLASSES else None
-            out["ensemble_period"][1][j] = math.nan
-            out["ensemble_period_count"][1][j] = 0
-            if k is not None and math.isfinite(vals[0]):
-                out["ensemble_period"][1][j, k] = vals[0]
-                out["ensemble_period_count"][1][j, k] = 1
-        else:
-            period_frames[0, j] = int(good.sum())
-    out["period_frames"] = (("realization", "segment"), period_frames, {
-        "long_name": "frames behind the period: the longest stretch of consecutive finite frames of the analysis "
-                     "window (the period needs uniform sampling; the other statistics use every finite frame)",
-        "units": "1"})
-    out["frame_count"] = (("realization", "segment"), frames_total, {
-        "long_name": "frames in the analysis window", "units": "1"})
-    out["missing_frame_count"] = (("realization", "segment"), frames_missing, {
-        "long_name": "frames of the analysis window without an accepted contour (left out of its statistics)",
-        "units": "1"})
-    out["mean_square_amplitude"] = (("realization", "segment", "q"), msq, {
-        "long_name": "<A_q^2> = <|r_q|^2> over the finite frames of the analysis window (contour noise included)",
-        "units": "um2"})
-    out["contour_noise_floor"] = (("realization", "segment"), floor, {
-        "long_name": "contour-noise floor V_0 estimated from the spectrum alone: <A_q^2> = a q^-beta + V_0 "
-                     f"exp(-(q s/R)^2) fitted at q >= max({NOISE_FLOOR_Q_MIN}, q_obs/2) (s the smoothing, R the mean radius in px; "
-                     "flat for contour files)", "units": "um2"})
-    out["contour_noise_floor_error"] = (("realization", "segment"), floor_err, {
-        "long_name": "standard error of contour_noise_floor (from the fit's residuals)", "units": "um2"})
-    out["contour_noise_floor_predicted"] = (("realization", "segment", "q"), floor_pred, {
-        "long_name": "contour-noise floor V_q predicted from the pixel noise and the edge slope, p^2 sigma^2 I / "
-                     "(8 pi^2.5 s g^2) exp(-(q s/R)^2), I the integral of ds/rho^2 along the contour (NaN for "
-                     "contour files)", "units": "um2"})
-    out["pixel_noise"] = (("realization", "segment"), pix_noise, {
-        "long_name": "standard deviation of the pixel noise in units of the local background (robust, from "
-                     "neighbour differences outside the objects)", "units": "1"})
-    out["edge_slope"] = (("realization", "segment"), edge_slope, {
-        "long_name": "mean slope of the smoothed flat field across the contour", "units": "px-1"})
-    # contour snapshots (as a run's, about the centroid here)
-    m = 128
-    n_snap = 4
-    snaps = np.full((n_seg, n_snap, m), np.nan)
-    snap_t = np.full((n_seg, n_snap), np.nan)
-    step = rec.radius.shape[1] // m
-    for j, g in enumerate(segments):
-        for k, frac in enumerate((0.25, 0.5, 0.75, 1.0)):
-            tk = g["start_s"] + frac * (g["end_s"] - g["start_s"])
-            inside = np.nonzero(ok & (t > g["start_s"]) & (t <= g["end_s"] + 1e-9))[0]
-            if inside.size:
-                i = int(inside[np.argmin(np.abs(t[inside] - tk))])
-                snaps[j, k] = rec.radius[i, ::step][:m]
-                snap_t[j, k] = t[i]
-    out["contour_radius"] = (("segment", "snapshot", "phi"), snaps, {
-        "long_name": "measured contour radius about its centroid at 1/4, 1/2, 3/4 and the end of each segment",
-        "units": "um"})
-    out["contour_phi"] = (("phi",), 2 * np.pi * np.arange(m) / m, {"long_name": "azimuth of the contour samples",
-                                                                 "units": "rad"})
-    out["contour_time"] = (("segment", "snapshot"), snap_t, {"long_name": "time of the contour snapshot",
-                                                             "units": "s"})
-    return out
 
 
 def write_measured(rec: MeasuredRecords, out_path, *, q_obs: int = 16, segments_at=None, skip_fraction: float = 0.0,

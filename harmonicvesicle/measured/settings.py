@@ -1,0 +1,47 @@
+"""Measured vesicles: the detection settings and the frame status codes.
+
+Stage: measured (a front end beside the run). Owns :class:`DetectionSettings` (how the vesicle's contour is
+found in a frame, checked when made), the status codes of a frame (``FRAME_STATUS``: why a frame has no
+accepted contour), the image suffixes a folder of frames is read by, and the plausible radii of a vesicle.
+Imports errors only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from harmonicvesicle.errors import ParameterError
+
+FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS = 0, 1, 2, 3, 4, 5
+FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
+                UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points"}
+IMAGE_SUFFIXES = (".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".gif")
+MIN_RADIUS_UM, MAX_RADIUS_UM = 0.5, 500.0      # plausible equivalent radii of a (giant) vesicle
+
+
+# ------------------------------------------------------------------ settings
+@dataclass(frozen=True)
+class DetectionSettings:
+    """How the vesicle's contour is found in a frame (see the module docstring)."""
+
+    smoothing_px: float = 1.0          # Gaussian smoothing of the flat field before the level cut
+    polarity: str = "auto"             # "dark" interior, "bright" interior, or "auto"
+    seed_px: tuple | None = None       # (column, row) of a point inside the vesicle; None: the central rule
+    central_fraction: float = 1.0 / 3.0
+    min_radius_px: float = 4.0         # smaller regions are not vesicles
+    block: int = 8                     # block size of the background and of the candidate search
+    n_phi: int = 256                   # samples of the radius about the centroid
+    refine: bool = True                # Newton refinement of the marching-squares vertices
+
+    def __post_init__(self):
+        if not (math.isfinite(self.smoothing_px) and 0.5 <= self.smoothing_px <= 10):
+            raise ParameterError("--smoothing", self.smoothing_px, "0.5 .. 10 pixels")
+        if self.polarity not in ("auto", "dark", "bright"):
+            raise ParameterError("--polarity", self.polarity, "auto, dark or bright")
+        if not 0 < self.central_fraction <= 1:
+            raise ParameterError("central_fraction", self.central_fraction, "(0, 1]")
+        if int(self.n_phi) < 64 or int(self.n_phi) & (int(self.n_phi) - 1):
+            raise ParameterError("n_phi", self.n_phi, "a power of two >= 64")
+        if int(self.block) < 2:
+            raise ParameterError("block", self.block, "an integer >= 2")
