@@ -107,6 +107,7 @@ def _kill_self():
 
 def inject_crash(point, at_chunk):
     """Make the at_chunk-th append end in SIGKILL at a chosen point inside it."""
+    import harmonicvesicle.io.resume as resume_state
     import harmonicvesicle.io.writer as w
 
     calls = {"n": 0}
@@ -121,7 +122,7 @@ def inject_crash(point, at_chunk):
             return original_store(self, *args)
         w.RunWriter._store_resume_state = store
     elif point == "torn_state":           # half of the new resume state reaches the disk (temporary name)
-        original_write = w.atomic_write_bytes
+        original_write = resume_state.atomic_write_bytes      # the resume state's writes
 
         def write(path, data, fsync=True):
             if Path(path).name.endswith(w.STATE_SUFFIX) and calls["n"] == at_chunk:
@@ -135,7 +136,7 @@ def inject_crash(point, at_chunk):
         def store(self, *args):
             calls["n"] += 1
             return original_store(self, *args)
-        w.atomic_write_bytes = write
+        resume_state.atomic_write_bytes = write
         w.RunWriter._store_resume_state = store
     elif point == "mid_records":          # theta written and the record count synced, A not written
         class KillOnWrite:
