@@ -158,6 +158,15 @@ class Scene:
     def duration_s(self) -> float:
         return float(sum(s.duration_s for s in self.flow))
 
+    @property
+    def tau_s(self) -> float:
+        """tau = S Lambda/(2 omega) = 7 sqrt(pi) (23 lambda + 32) eta r0^3/(72 sqrt(10) kappa sqrt(Delta)), in s:
+        the time unit of the leading-order equations, the same in every flow (``config.parameters`` gives it
+        as S Lambda/(2 omega) of a flow)."""
+        lam = self.vesicle.viscosity_contrast
+        return 7 * math.sqrt(math.pi) * (23 * lam + 32) * self.t_kappa_s / (72 * math.sqrt(10) *
+                                                                             math.sqrt(self.vesicle.excess_area))
+
     def flow_period_s(self, i: int) -> float:
         """The flow period of segment i: 2 pi/omega (one turn of the imposed rotation); 2 pi/s without
         vorticity; inf without any flow."""

@@ -1,0 +1,184 @@
+"""The one run loop: advance -> monitor -> observe -> hand the chunk to its consumers.
+
+Stage: runtime. Serves ``harmonicvesicle run``, every point of a noisy spectral sweep and the
+studies. The loop reads only the plan; what is done with the records is up to the consumers it is
+given (:class:`RecordBuffer` keeps them in memory for the analysis, the run's writer appends them to
+the crash-safe file, a progress bar counts them). A chunk never crosses a change of the flow. The
+energy monitor runs before the observers, so a record it stops is NaN in every observable.
+May import model, solvers, observe and the runtime's monitors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Iterable
+
+import numpy as np
+
+from harmonicvesicle.model import sphere_state
+from harmonicvesicle.observe import section_observables
+from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, apply_energy_monitor, expansion_errors
+from harmonicvesicle.solvers import OK, STEPPERS, realization_streams
+
+
+@dataclass
+class LoopState:
+    """What the loop continues from: the ensemble's states, random streams, status rows, records made."""
+
+    u: np.ndarray                  # (n_real, n_modes) state at record ``done``
+    streams: list                  # one numpy Generator per realisation
+    status: np.ndarray             # (n_real, 3): code, time, value (solvers.Status)
+    done: int = 0                  # records made
+    n_steps: int = 0               # steps taken by the adaptive steppers (0 for fixed steps)
+    warned: set = field(default_factory=set)
+
+    @classmethod
+    def fresh(cls, plan) -> "LoopState":
+        """The start of a run: every realisation the sphere on the area, streams from the plan's seed."""
+        n_real = plan.n_realizations
+        return cls(np.repeat(sphere_state(plan.problem)[None], n_real, axis=0),
+                   realization_streams(plan.seed, n_real), np.zeros((n_real, 3)))
+
+    @property
+    def all_stopped(self) -> bool:
+        return bool(np.all(self.status[:, 0] != OK))
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """The records of one chunk, as every consumer receives them (dims (realization, time, ...))."""
+
+    start: int                     # index of the first record
+    time_s: np.ndarray             # (k,)
+    theta: np.ndarray              # (n_real, k)
+    amplitudes: np.ndarray         # (n_real, k, q_obs + 1), um
+    tension: np.ndarray            # (n_real, k)
+    segment: np.ndarray            # (k,) flow segment of each record
+    modes: np.ndarray              # (n_real, k, n_modes)
+    extras: dict                   # EXTRA_RECORDS: name -> (n_real, k)
+    messages: tuple                # the monitors' notices of this chunk
+
+    @property
+    def size(self) -> int:
+        return self.time_s.shape[0]
+
+
+def observe_records(plan, u: np.ndarray):
+    """theta (n_real, k) and A_q (n_real, k, q_obs + 1) in um of recorded states (NaN where not simulated)."""
+    ok = np.all(np.isfinite(u), axis=-1)
+    theta = np.full(u.shape[:2], np.nan)
+    amps = np.full(u.shape[:2] + (plan.q_obs + 1,), np.nan)
+    for e in range(u.shape[0]):      # one realisation at a time: its records do not depend on the ensemble size
+        if np.any(ok[e]):
+            obs = section_observables(plan.problem.modes, u[e, ok[e]], plan.radius_um, plan.q_obs)
+            theta[e, ok[e]] = obs.theta
+            amps[e, ok[e]] = obs.amplitudes
+    return theta, amps
+
+
+def segment_index(plan, t_s: np.ndarray) -> np.ndarray:
+    """The flow segment of each record time."""
+    starts = np.array([g["start_s"] for g in plan.segments])
+    return (np.searchsorted(starts, t_s - 1e-9 * plan.sample_interval_s, side="right") - 1).astype(np.int32)
+
+
+def advance_chunk(plan, state: LoopState, k: int, step: float) -> Chunk:
+    """Advance the ensemble by k records at ``step``, run the energy monitor, observe; updates ``state``."""
+    dt = plan.sample_dt
+    t0 = state.done * dt
+    r = STEPPERS[plan.stepper].advance(plan.problem, state.u, t0=t0, record_dt=dt, n_records=k, flow=plan.flow,
+                                       streams=state.streams, status=state.status,
+                                       max_deformation=plan.max_deformation, step=step)
+    for e in range(plan.n_realizations):
+        if r.status[e, 0] != OK and state.status[e, 0] == OK:
+            state.status[e] = r.status[e]
+    de, da = expansion_errors(plan.problem, plan.monitor, r.u, r.sigma)
+    messages = apply_energy_monitor(plan.monitor, r, t0, dt, plan.max_deformation, state.status, de, state.warned)
+    da[~np.isfinite(de)] = np.nan
+    theta, amps = observe_records(plan, r.u)
+    t_s = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s
+    if r.n_steps is not None:
+        state.n_steps += int(np.sum(r.n_steps))
+    chunk = Chunk(state.done, t_s, theta, amps, r.sigma, segment_index(plan, t_s), r.u,
+                  {"energy_expansion_error": de, "area_expansion_error": da}, tuple(messages))
+    state.done += k
+    return chunk
+
+
+def run_loop(plan, state: LoopState, consumers: Iterable[Callable[[Chunk, LoopState], None]], *,
+             stop_after_chunks: int | None = None) -> bool:
+    """Advance from ``state`` to the plan's end (or until every realisation stopped), handing each chunk
+    to every consumer in order. Returns False when it stopped after ``stop_after_chunks`` chunks with
+    records left to make (an interruption on purpose, for tests), True otherwise."""
+    consumers = list(consumers)
+    ends = plan.segment_ends()
+    chunks = 0
+    while state.done < plan.n_samples:
+        seg = next(j for j, e in enumerate(ends) if e > state.done)
+        k = min(plan.chunk_samples, ends[seg] - state.done)      # a chunk never crosses a change of the flow
+        chunk = advance_chunk(plan, state, k, plan.steps[seg])
+        for consume in consumers:
+            consume(chunk, state)
+        chunks += 1
+        if state.all_stopped:
+            break
+        if stop_after_chunks is not None and chunks >= stop_after_chunks and state.done < plan.n_samples:
+            return False
+    return True
+
+
+class RecordBuffer:
+    """The records of a run in memory, filled chunk by chunk: what the analysis reads.
+
+    ``keep_modes`` keeps the mode amplitudes (the analysis' simulated spectrum and contour snapshots).
+    Records not made (a run whose realisations all stopped) stay NaN.
+    """
+
+    def __init__(self, plan, *, keep_modes: bool):
+        n, n_real = plan.n_samples, plan.n_realizations
+        self.plan = plan
+        self.time_s = np.full(n, np.nan)
+        self.theta = np.full((n_real, n), np.nan)
+        self.amplitudes = np.full((n_real, n, plan.q_obs + 1), np.nan)
+        self.tension = np.full((n_real, n), np.nan)
+        self.extras = {name: np.full((n_real, n), np.nan) for name, *_ in EXTRA_RECORDS}
+        self.modes = np.full((n_real, n, plan.problem.n_modes), np.nan) if keep_modes else None
+        self.done = 0
+
+    def __call__(self, chunk: Chunk, state: LoopState | None = None) -> None:
+        s = slice(chunk.start, chunk.start + chunk.size)
+        self.time_s[s] = chunk.time_s
+        self.theta[:, s] = chunk.theta
+        self.amplitudes[:, s] = chunk.amplitudes
+        self.tension[:, s] = chunk.tension
+        for name in self.extras:
+            self.extras[name][:, s] = chunk.extras[name]
+        if self.modes is not None:
+            self.modes[:, s] = chunk.modes
+        self.done = max(self.done, s.stop)
+
+    def load(self, rec: dict) -> None:
+        """Fill the buffer with the records a resumed run made before (as :func:`records` returns them)."""
+        n = rec["time"].shape[0]
+        self.time_s[:n] = rec["time"]
+        self.theta[:, :n], self.amplitudes[:, :n], self.tension[:, :n] = rec["theta"], rec["A"], rec["tension"]
+        for name in self.extras:
+            if name in rec:
+                self.extras[name][:, :n] = rec[name]
+        if self.modes is not None:
+            self.modes[:, :n] = rec["u"]
+        self.done = n
+
+    def records(self, *, made_only: bool) -> dict:
+        """The records as the analysis takes them: ``made_only`` the records made (as the run's file holds
+        them), else every record of the plan, the times of those not made filled in and their values NaN."""
+        n = self.done if made_only else self.plan.n_samples
+        t = self.time_s[:n].copy()
+        if not made_only and self.done < n:
+            p = self.plan
+            t[self.done:] = p.sample_dt * (np.arange(self.done, n) + 1) * p.t_kappa_s
+        out = {"time": t, "theta": self.theta[:, :n], "A": self.amplitudes[:, :n], "tension": self.tension[:, :n],
+               **{name: v[:, :n] for name, v in self.extras.items()}}
+        if self.modes is not None:
+            out["u"] = self.modes[:, :n]
+        return out

@@ -1,0 +1,205 @@
+"""The run plan: everything a run does, decided once from the scene.
+
+Stage: runtime. :func:`make_plan` is the only function of the run that reads a scene; the loop,
+the monitors, the writer and the analysis read the :class:`RunPlan` (and the analysis only its
+:class:`~harmonicvesicle.analysis.AnalysisSpec`). Decided here: the truncation key and kernel, the
+bound model, the stepper (from the solvers' registry) and its step per flow segment (chosen by
+accuracy, :mod:`harmonicvesicle.runtime.step_choice`), sampling and chunks, the energy monitor,
+the output schema and its size. May import config, kernels, model, solvers, analysis, io.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+from harmonicvesicle import __version__
+from harmonicvesicle.analysis import AnalysisSpec
+from harmonicvesicle.config import Scene
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.io import record_bytes
+from harmonicvesicle.kernels import kernel_for
+from harmonicvesicle.model import geometry_tables, problem_from_kernel
+from harmonicvesicle.model.spectral import exact_grid
+from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor
+from harmonicvesicle.runtime.step_choice import accuracy_step
+from harmonicvesicle.solvers import STEPPERS, FlowProtocol, Status, choose_stepper
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Everything a run does, decided once from the scene; every later stage reads this, not the scene."""
+
+    key: object                 # the truncation key (codegen.keys.TruncationKey)
+    kernel: object
+    problem: object             # model.SpectralProblem bound to the vesicle
+    flow: FlowProtocol          # in units of 1/t_kappa, times in t_kappa
+    stepper: str                # a name in solvers.STEPPERS
+    steps: tuple                # per flow segment, t_kappa (NaN for the adaptive steppers: they choose their own)
+    step_choice: tuple          # per flow segment: how its step was chosen (pilot measurements)
+    sample_dt: float            # t_kappa between records
+    sample_interval_s: float    # the same in s
+    n_samples: int
+    chunk_samples: int          # records per chunk (a chunk never crosses a change of the flow)
+    n_realizations: int
+    seed: int
+    max_deformation: float      # validity bound on max |r/r0 - 1|
+    t_kappa_s: float
+    tau_s: float
+    radius_um: float
+    excess_area: float
+    noise: bool
+    segments: tuple             # per flow segment: start_s, end_s, rates, S, Lambda (NaN without strain), label
+    monitor: EnergyMonitor
+    analysis: AnalysisSpec
+    output_path: Path
+    q_obs: int
+    keep_modes: bool            # the final file keeps the mode amplitudes
+    max_size_gb: float
+    attrs: dict                 # global attributes of the output file
+    bytes_partial: int          # size of the record file while running
+    bytes_final: int            # upper bound of the final file (uncompressed)
+
+    @property
+    def bytes_total(self) -> int:
+        return self.bytes_partial + self.bytes_final
+
+    def segment_ends(self) -> list:
+        """The record index at which each flow segment ends."""
+        return [int(round(g["end_s"] / self.sample_interval_s)) for g in self.segments]
+
+
+def _bind_model(scene: Scene, kernel):
+    """The problem bound to the vesicle and the exact-geometry tables of its energy monitor."""
+    try:
+        problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
+                                      thermal=scene.thermal, excess_area=scene.vesicle.excess_area,
+                                      energy=scene.energy_model)
+        if problem.exact:
+            return problem, problem.geometry
+        try:
+            grid = exact_grid(problem)
+        except ValueError:         # the monitor of a run far beyond its validity: the default rule
+            grid = None            # (the exact values of shapes that are not radial graphs are NaN)
+        return problem, geometry_tables(problem.modes, *(grid or (None, None)))
+    except ValueError as exc:
+        raise ParameterError("vesicle.excess_area", scene.vesicle.excess_area, None,
+                             f"vesicle.excess_area = {scene.vesicle.excess_area:g}: {exc}; the shape is beyond a "
+                             "radial graph r(theta, phi) of this model") from None
+
+
+def _choose_steps(scene: Scene, problem, flow: FlowProtocol, stepper: str, dt: float):
+    """Per flow segment the step (t_kappa) and how it was chosen."""
+    tk = scene.t_kappa_s
+    if not STEPPERS[stepper].stochastic:
+        return tuple(math.nan for _ in scene.flow), tuple({"rule": "adaptive"} for _ in scene.flow)
+    if scene.run.step_s is not None:
+        return tuple(scene.run.step_s / tk for _ in scene.flow), tuple({"rule": "run.step_s"} for _ in scene.flow)
+    pilots = {}             # one pilot per distinct flow (a protocol may return to an earlier flow)
+    for s, w in zip(flow.strain_rate, flow.vorticity):
+        if (s, w) not in pilots:
+            pilots[s, w] = accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
+                                         tol_theta=scene.run.step_tolerance_rad,
+                                         tol_relative=scene.run.step_tolerance_relative)
+    picked = [pilots[s, w] for s, w in zip(flow.strain_rate, flow.vorticity)]
+    return tuple(p[0] for p in picked), tuple(p[1] for p in picked)
+
+
+def _analysis_spec(scene: Scene, problem, segments: tuple) -> AnalysisSpec:
+    return AnalysisSpec(
+        segments=segments, sample_interval_s=scene.run.sample_interval_s,
+        skip_fraction=scene.run.analysis_skip_fraction, period_significance=scene.run.period_significance,
+        window_s=tuple(scene.run.regime_window_periods * scene.flow_period_s(j) for j in range(len(segments))),
+        window_periods=scene.run.regime_window_periods, thermal=scene.model.noise,
+        kT_over_kappa=1.0 / scene.vesicle.bending_rigidity_kT, radius_um=scene.vesicle.radius_um,
+        modes=problem.modes, status_codes=tuple((int(c), c.name.lower()) for c in Status))
+
+
+def _file_attrs(scene: Scene, kernel, problem, stepper, steps, choice, segments, monitor_geometry) -> dict:
+    tk = scene.t_kappa_s
+    grid = f"{monitor_geometry[0].shape[1]} x {monitor_geometry[1].shape[2]}"
+    return {
+        "title": f"harmonicvesicle run: {scene.name or Path(scene.output.path).stem}",
+        "scene": scene_json_without_path(scene),
+        "harmonicvesicle_version": __version__,
+        "kernel": os.path.basename(kernel.path),
+        "kernel_inputs": json.dumps(kernel.inputs, sort_keys=True),
+        "integrator": stepper,
+        "integrator_description": STEPPERS[stepper].description,
+        "step_s": json.dumps([h * tk if math.isfinite(h) else "adaptive" for h in steps]),
+        "step_choice": json.dumps(choice),
+        "t_kappa_s": tk,
+        "tau_s": scene.tau_s,
+        "segment_labels": json.dumps([g["label"] for g in segments]),
+        "n_modes": problem.n_modes,
+        "energy_model": (f"exact geometry (quadrature on a {grid} Gauss-Legendre x Fourier grid)" if problem.exact
+                         else f"expanded to order {scene.model.energy_order} in the modes"),
+        "energy_monitor": (f"exact geometry on a {grid} grid; bound {scene.run.max_energy_error_kT:g} kT, action "
+                           f"{scene.run.energy_error_action if not problem.exact else 'none (exact energy)'}"),
+        "source": "harmonicvesicle run",
+    }
+
+
+def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> RunPlan:
+    """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes."""
+    key = truncation or scene.truncation()
+    kernel = kernel_for(key, cache_dir)
+    problem, monitor_geometry = _bind_model(scene, kernel)
+    tk = scene.t_kappa_s
+    flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
+                                 [s.strain_rate_per_s * tk for s in scene.flow],
+                                 [s.vorticity_per_s * tk for s in scene.flow])
+    dt = scene.run.sample_interval_s / tk
+    stepper = choose_stepper(scene.model.noise, scene.model.q_max)
+    steps, choice = _choose_steps(scene, problem, flow, stepper, dt)
+    n_real = scene.run.ensemble if scene.model.noise else 1
+    n_samples = int(round(scene.duration_s / scene.run.sample_interval_s))
+    segs = tuple(scene.segment_groups())
+    monitor = EnergyMonitor(geometry=monitor_geometry, kappa_kT=scene.vesicle.bending_rigidity_kT,
+                            bound_kT=scene.run.max_energy_error_kT,
+                            action="none" if problem.exact else scene.run.energy_error_action)
+    n_modes, q_obs = problem.n_modes, scene.output.q_obs
+    n_extra = len(EXTRA_RECORDS)
+    return RunPlan(
+        key=key, kernel=kernel, problem=problem, flow=flow, stepper=stepper, steps=steps, step_choice=choice,
+        sample_dt=dt, sample_interval_s=scene.run.sample_interval_s, n_samples=n_samples,
+        chunk_samples=scene.run.chunk_samples, n_realizations=n_real, seed=scene.run.seed,
+        max_deformation=scene.run.max_deformation, t_kappa_s=tk, tau_s=scene.tau_s,
+        radius_um=scene.vesicle.radius_um, excess_area=scene.vesicle.excess_area, noise=scene.model.noise,
+        segments=segs, monitor=monitor, analysis=_analysis_spec(scene, problem, segs),
+        output_path=Path(scene.output.path), q_obs=q_obs, keep_modes=scene.output.modes,
+        max_size_gb=scene.output.max_size_gb,
+        attrs=_file_attrs(scene, kernel, problem, stepper, steps, choice, segs, monitor_geometry),
+        bytes_partial=n_samples * record_bytes(n_real, q_obs, n_modes, True, n_extra),
+        bytes_final=n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes, n_extra))
+
+
+def scene_json_without_path(scene: Scene) -> str:
+    """The scene as stored in the file: everything but the output path (a file does not name itself, and a
+    run resumed from another working directory is the same run)."""
+    d = json.loads(scene.to_json())
+    d.get("output", {}).pop("path", None)
+    return json.dumps(d, sort_keys=True)
+
+
+def check_output_size(plan: RunPlan, directory: Path) -> None:
+    """Refuse, before anything starts, a run whose files would exceed output.max_size_gb or the free space."""
+    gb = 1e9
+    need = plan.bytes_total
+    what = (f"about {need / gb:.3g} GB ({plan.bytes_partial / gb:.3g} GB of records while running, up to "
+            f"{plan.bytes_final / gb:.3g} GB final; {plan.n_samples} samples x {plan.n_realizations} realisation(s))")
+    advice = "shorten the run, raise run.sample_interval_s, or lower run.ensemble or output.q_obs"
+    limit = plan.max_size_gb
+    if need > limit * gb:
+        raise ParameterError("output.max_size_gb", limit, None,
+                             f"the run would write {what}, more than output.max_size_gb = {limit:g}; {advice} "
+                             "(or raise output.max_size_gb)")
+    free = shutil.disk_usage(directory).free
+    if need > free:
+        raise ParameterError("output.path", str(plan.output_path), None,
+                             f"the run would write {what}, but only {free / gb:.3g} GB are free in {directory}; "
+                             f"{advice}")

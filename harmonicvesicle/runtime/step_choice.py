@@ -1,0 +1,73 @@
+"""The step of a flow segment, chosen by accuracy: the pilot runs of the plan.
+
+Stage: runtime (called by :func:`harmonicvesicle.runtime.plan.make_plan` only). May import model,
+solvers and observe.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from harmonicvesicle.model import sphere_state
+from harmonicvesicle.observe import regime_from_inclination, section_observables
+from harmonicvesicle.solvers import STEPPERS, FlowProtocol, max_stable_step
+
+
+def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
+                  tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10):
+    """The step of a segment chosen by accuracy, not by stability alone (times in t_kappa).
+
+    Start from the largest stable step (``max_stable_step`` at the segment's flow, fitted into the
+    sample interval) and halve it until halving once more moves the noise-free observables of a pilot
+    run by less than the tolerances: the mean and the rms of theta by less than ``tol_theta`` [rad],
+    the mean of every contour harmonic A_q, 2 <= q <= q_obs, by less than ``tol_relative`` times the
+    mean A_2, and the experiments' regime not at all, over the second half of the pilot (the first
+    half is the transient from the initial shape). The pilot is
+    the deterministic part of the scheme the run uses, from the run's initial state, over 20 strain
+    times 1/s (at least 40 samples). Without flow a quarter of the stability limit is taken: there is
+    nothing to resolve but the equilibrium law, whose O(h) bias (measured against an exact reference,
+    studies/fixed_area_law.py) is up to 3 % at the odd degrees at the limit and about 1 % at a
+    quarter of it. Returns (step, what was measured).
+    """
+    h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
+    h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
+    if strain_rate == 0.0 and vorticity == 0.0:
+        # nothing to resolve but the equilibrium law, whose O(h) bias at the stability limit is up to
+        # 3 % at the odd degrees and falls below ~1 % at a quarter of it (studies/fixed_area_law.py)
+        return h / 4, {"rule": "a quarter of the stability limit (no flow: the fixed-area law's O(h) bias)",
+                       "stable_step": h}
+    quiet = problem.with_thermal(0.0)
+    n_rec = max(40, math.ceil(20.0 / max(strain_rate, 1e-12) / record_dt))
+    flow = FlowProtocol.constant(strain_rate, vorticity)
+    u0 = sphere_state(quiet)[None]
+
+    def pilot(step):
+        every = int(round(record_dt / step))
+        r = STEPPERS[stepper].advance(quiet, u0.copy(), t0=0.0, record_dt=record_dt, n_records=n_rec, flow=flow,
+                                      streams=[np.random.default_rng(0)], status=np.zeros((1, 3)),
+                                      max_deformation=0.8, step=record_dt / every)
+        if not r.ok:
+            return None
+        obs = section_observables(quiet.modes, r.u[0, n_rec // 2:], 1.0, q_obs)
+        return obs.theta, obs.amplitudes
+
+    coarse = pilot(h)
+    measured = {"rule": f"halving moves mean and rms theta by < {tol_theta:g} rad, mean A_q by < "
+                        f"{tol_relative:g} <A_2> and not the regime (noise-free pilot, {n_rec} samples)",
+                "stable_step": h}
+    for _ in range(max_halvings):
+        fine = pilot(h / 2)
+        if coarse is not None and fine is not None:
+            d_theta = max(abs(float(np.mean(coarse[0]) - np.mean(fine[0]))),
+                          abs(float(np.std(coarse[0]) - np.std(fine[0]))))
+            d_amp = float(np.max(np.abs(coarse[1][:, 2:].mean(axis=0) - fine[1][:, 2:].mean(axis=0)))
+                          / np.mean(fine[1][:, 2]))
+            same = regime_from_inclination(coarse[0]) == regime_from_inclination(fine[0])
+            if d_theta <= tol_theta and d_amp <= tol_relative and same:
+                return h, {**measured, "halvings": round(math.log2(measured["stable_step"] / h)),
+                           "theta_change_rad": d_theta, "amplitude_change": d_amp}
+        h /= 2
+        coarse = fine
+    return h, {**measured, "halvings": max_halvings, "note": "tolerance not reached"}
