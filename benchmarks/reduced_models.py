@@ -64,7 +64,8 @@ def bench_trajectories(rtol=1e-8, atol=1e-10, repeats=5):
 
 
 def bench_diagram(n, out_dir: Path, workers: int):
-    from harmonicvesicle.sweeps.reduced import plot_sweep, run_sweep, sweep_from_dict, write_atomic
+    from harmonicvesicle.plots import plot_sweep
+    from harmonicvesicle.sweeps import run_sweep, sweep_from_dict, write_atomic
 
     spec = sweep_from_dict({"model": "ltv", "axes": {
         "S": {"start": 0.1, "stop": 1000.0, "num": n, "spacing": "log"},

@@ -46,7 +46,7 @@ def sweep_dict(points: int, q_max: int = 4, ensemble: int = 2, lambdas=None, flo
 
 
 def throughput(points: int, workers: list, scheduler: str | None, ensemble: int = 2, flow_periods: float = 5.0):
-    from harmonicvesicle.sweeps.spectral import ensure_kernels, run_spectral_sweep, spectral_sweep_from_dict
+    from harmonicvesicle.sweeps import ensure_kernels, run_spectral_sweep, spectral_sweep_from_dict
 
     sw = spectral_sweep_from_dict(sweep_dict(points, ensemble=ensemble, flow_periods=flow_periods))
     ensure_kernels(sw)
@@ -65,8 +65,8 @@ def throughput(points: int, workers: list, scheduler: str | None, ensemble: int 
 
 def point_cost(q_values, ensembles):
     from harmonicvesicle.runtime.run import make_plan
-    from harmonicvesicle.sweeps.spectral import (_asdict, compute_point, ensure_kernels, point_scene,
-                                                spectral_sweep_from_dict)
+    from harmonicvesicle.sweeps import compute_point, ensure_kernels, point_scene, spectral_sweep_from_dict
+    from harmonicvesicle.sweeps.spectral_spec import _asdict
 
     rows = []
     cases = [(q, 2) for q in q_values] + [(4, n) for n in ensembles if n != 2]

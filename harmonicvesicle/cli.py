@@ -16,7 +16,7 @@ from harmonicvesicle.observe import regime_name
 
 
 def _cmd_sweep(args) -> int:
-    from harmonicvesicle.sweeps import reduced as sw
+    from harmonicvesicle import sweeps as sw
 
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers", args.workers, "integer >= 1")
@@ -52,14 +52,16 @@ def _cmd_sweep(args) -> int:
     print(f"wrote {out} in {elapsed:.1f} s; regimes: "
           + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     if args.plot:
-        sw.plot_sweep(ds, args.plot, empirical=args.empirical_plot)
+        from harmonicvesicle.plots import plot_sweep
+
+        plot_sweep(ds, args.plot, empirical=args.empirical_plot)
         print(f"wrote {args.plot}")
     return 0
 
 
 def _cmd_spectral_sweep(args, spec) -> int:
-    from harmonicvesicle.sweeps import spectral as ss
-    from harmonicvesicle.sweeps import reduced as sw
+    from harmonicvesicle import sweeps as ss
+    from harmonicvesicle import sweeps as sw
 
     out = sw.check_writable(args.output, "-o", overwrite=True)       # existing files: run_spectral_sweep decides
     if args.plot:
@@ -82,7 +84,9 @@ def _cmd_spectral_sweep(args, spec) -> int:
     failed = int(ds["point_failed"].values.sum())
     print(f"wrote {out} in {elapsed:.1f} s; regimes: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     if args.plot:
-        ss.plot_spectral_sweep(ds, args.plot, dividers=args.dividers)
+        from harmonicvesicle.plots import plot_spectral_sweep
+
+        plot_spectral_sweep(ds, args.plot, dividers=args.dividers)
         print(f"wrote {args.plot}")
     if failed:
         print(f"harmonicvesicle sweep: failed: {failed} point(s) failed after every retry (point_failed, "

@@ -24,7 +24,8 @@ import time
 
 from harmonicvesicle.reduced import classify, model_parameters
 from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED
-from harmonicvesicle.sweeps.spectral import _asdict, compute_point, ensure_kernels, spectral_sweep_from_dict
+from harmonicvesicle.sweeps import compute_point, ensure_kernels, spectral_sweep_from_dict
+from harmonicvesicle.sweeps.spectral_spec import _asdict
 
 
 def spectral_regime(delta, S, lam):

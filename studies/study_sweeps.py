@@ -75,7 +75,7 @@ def run_sweep(d: dict, out: Path, *, overwrite: bool = False, workers: int = 2, 
     """The sweep's dataset: read from ``out`` if it is there (and not ``overwrite``), else computed into it."""
     import xarray as xr
 
-    from harmonicvesicle.sweeps.spectral import partial_dir, run_spectral_sweep, spectral_sweep_from_dict
+    from harmonicvesicle.sweeps import partial_dir, run_spectral_sweep, spectral_sweep_from_dict
 
     out = Path(out)
     if out.exists() and not overwrite:

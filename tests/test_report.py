@@ -110,7 +110,7 @@ def test_report_refuses_a_scene_toml(tmp_path, capsys, runs):
 
 
 def test_report_refuses_a_sweep_file(tmp_path, capsys):
-    from harmonicvesicle.sweeps.reduced import load_sweep, run_sweep, write_atomic
+    from harmonicvesicle.sweeps import load_sweep, run_sweep, write_atomic
 
     sw = tmp_path / "sweep.toml"
     sw.write_text(textwrap.dedent(SWEEP))

@@ -16,8 +16,8 @@ import xarray as xr
 from harmonicvesicle.cli import main
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.observe.regimes import TT, TT_NEGATIVE_PSI, TU
-from harmonicvesicle.sweeps.spectral import (assemble, partial_dir, plot_spectral_sweep, run_spectral_sweep,
-                                            spectral_sweep_from_dict)
+from harmonicvesicle.plots import plot_spectral_sweep
+from harmonicvesicle.sweeps import assemble, partial_dir, run_spectral_sweep, spectral_sweep_from_dict
 from harmonicvesicle.sweeps.reduced import load_sweep, run_sweep, sweep_from_dict
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -193,7 +193,7 @@ def test_noisy_point_is_the_run_of_its_scene(noisy_pool, tmp_path):
     from dataclasses import replace
 
     from harmonicvesicle.runtime.run import run_scene
-    from harmonicvesicle.sweeps.spectral import point_scene
+    from harmonicvesicle.sweeps import point_scene
 
     sw, pool, _ = noisy_pool
     for k in range(len(sw.points)):
@@ -432,7 +432,7 @@ def test_headline_sweep_file_is_valid():
     """The headline diagram's sweep file: 12 x 16 points, q_max 6, excess area 0.64, exact geometry, noise."""
     sw = load_sweep(os.path.join(ROOT, "studies", "spectral_phase_diagram.toml"))
     assert sw.shape == (12, 16) and sw.noise
-    from harmonicvesicle.sweeps.spectral import point_scene
+    from harmonicvesicle.sweeps import point_scene
 
     sc = point_scene(sw, 0)
     assert sc.model.q_max == 6 and sc.vesicle.excess_area == 0.64 and sc.energy_model == "exact"

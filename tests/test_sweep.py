@@ -12,7 +12,7 @@ import xarray as xr
 from harmonicvesicle import ParameterError
 from harmonicvesicle.cli import main
 from harmonicvesicle.reduced.regimes import TT, TU, classify
-from harmonicvesicle.sweeps.reduced import load_sweep, run_sweep, sweep_from_dict, write_atomic
+from harmonicvesicle.sweeps import load_sweep, run_sweep, sweep_from_dict, write_atomic
 
 ISSUE_EXAMPLE = """
 model = "kfm"
@@ -275,7 +275,7 @@ def test_good_numerics_are_typed_and_every_option_is_checked():
     from dataclasses import fields
 
     from harmonicvesicle.reduced.regimes import ClassifyOptions
-    from harmonicvesicle.sweeps.reduced import NUMERICS, _check_numeric
+    from harmonicvesicle.sweeps.common import NUMERICS, check_numeric as _check_numeric
 
     spec = sweep_from_dict({"model": "ltv", "fixed": {"S": 3.0}, "axes": {"Lambda": [0.6, 2.2]},
                             "numerics": {"max_steps": 100_000, "n_samples": 64, "rtol": 1e-7, "t_max_factor": 400,
@@ -325,7 +325,7 @@ def test_unreachable_scheduler_is_a_one_line_parameter_error():
 
 # ------------------------------------------------------------------ -o and --overwrite
 def test_check_writable_refuses_an_existing_output_unless_overwrite(tmp_path):
-    from harmonicvesicle.sweeps.reduced import check_writable
+    from harmonicvesicle.sweeps import check_writable
 
     out = tmp_path / "out.nc"
     assert check_writable(out, "-o", overwrite=False) == out        # a new file is fine either way

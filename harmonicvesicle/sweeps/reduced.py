@@ -1,11 +1,16 @@
 """Parameter sweeps of the reduced models: a grid of one or two axes -> netCDF (+ phase diagram).
 
-Stage: studies front end. A sweep file (TOML) names the model, the fixed
+Stage: sweeps (studies front end). A sweep file (TOML) names the model, the fixed
 parameters and the axes; every grid point is resolved to the model's
 dimensionless parameters before anything is computed (so bad input fails
 first and writes nothing), the points are classified in parallel (a local
-process pool, or a dask.distributed cluster), the TT boundaries are located
-by bisection along the grid lines, and the result is written atomically.
+process pool, or a dask.distributed cluster: :func:`harmonicvesicle.runtime.run_tasks`),
+the TT boundaries are located by bisection along the grid lines, and the result is
+written atomically. The axes, the [numerics] checks and the output checks are
+:mod:`harmonicvesicle.sweeps.common`'s; the phase diagram is
+:func:`harmonicvesicle.plots.plot_sweep`. May import: numpy, xarray (lazily), the
+sweeps' common module and the spectral sweep file's parser (``model = "spectral"``), and
+config, errors, reduced, runtime through their packages.
 
 Sweep file::
 
@@ -31,39 +36,27 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, fields, replace
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.io import atomic_write
 from harmonicvesicle.config import FIELDS, INPUT_NAMES, resolve
-from harmonicvesicle.runtime import progress_bar
+from harmonicvesicle.runtime import SCHEDULER_TIMEOUT_S, run_tasks
 from harmonicvesicle.reduced import regimes as _cl
 from harmonicvesicle.reduced import bifurcation_lines, boundary_by_bisection
 from harmonicvesicle.reduced import (FP_CLASS_NAMES, FP_CLASS_NEGATIVE_PSI, FP_CLASS_THETA_NEGATIVE, FP_CLASS_TT,
                                   has_stable)
 from harmonicvesicle.reduced import MODELS, model_parameters, required_parameters
+from harmonicvesicle.sweeps.common import Axis, axes_table, axis_from_spec, check_numeric
+from harmonicvesicle.sweeps.spectral_parse import spectral_sweep_from_dict
 
 from harmonicvesicle.config import read_toml
 
 TOP_KEYS = {"model", "flow", "fixed", "axes", "initial", "numerics"}
-MAX_AXES = 2
 MAX_POINTS = 4_000_000
-
-
-@dataclass(frozen=True)
-class Axis:
-    name: str
-    values: np.ndarray
-    log: bool = False
-
-    def __post_init__(self):
-        object.__setattr__(self, "values", np.asarray(self.values, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -94,107 +87,9 @@ class Sweep:
 
 
 # ------------------------------------------------------------------ parsing
-def range_axis_count(where: str, spec: Mapping[str, Any]) -> int:
-    """The keys of a range axis {start, stop, num[, spacing]} checked; returns num."""
-    unknown = set(spec) - {"start", "stop", "num", "spacing"}
-    if unknown:
-        raise ParameterError(f"{where}.{sorted(unknown)[0]}", None, None,
-                             f"unknown key(s) {sorted(unknown)} in {where}; allowed: start, stop, num, spacing")
-    for k in ("start", "stop", "num"):
-        if k not in spec:
-            raise ParameterError(f"{where}.{k}", None, None, f"{where} needs start, stop and num; {k} is missing")
-    num = spec["num"]
-    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-        raise ParameterError(f"{where}.num", num, "integer >= 1",
-                             f"{where}.num = {num!r} must be an integer >= 1 (an empty axis computes nothing)")
-    return num
-
-
-def _axis_from_spec(name: str, spec: Any) -> Axis:
-    where = f"axes.{name}"
-    if name not in FIELDS or FIELDS[name].derived_only:
-        raise ParameterError(where, name, None,
-                             f"unknown axis parameter {name!r}; allowed: {', '.join(INPUT_NAMES)}")
-    if isinstance(spec, (list, tuple)):
-        if len(spec) == 0:
-            raise ParameterError(where, spec, "a non-empty list", f"{where} is empty; give at least one value")
-        vals = [FIELDS[name].check(v, origin=where) for v in spec]
-        return Axis(name, np.array(vals), log=False)
-    if isinstance(spec, dict):
-        num = range_axis_count(where, spec)
-        start = FIELDS[name].check(spec["start"], origin=f"{where}.start")
-        stop = FIELDS[name].check(spec["stop"], origin=f"{where}.stop")
-        spacing = spec.get("spacing", "linear")
-        if spacing not in ("linear", "log"):
-            raise ParameterError(f"{where}.spacing", spacing, "'linear' or 'log'")
-        if spacing == "log":
-            if start <= 0 or stop <= 0:
-                raise ParameterError(f"{where}.start", start, "> 0 for log spacing")
-            vals = np.geomspace(start, stop, num)
-        else:
-            vals = np.linspace(start, stop, num)
-        return Axis(name, vals, log=spacing == "log")
-    raise ParameterError(where, spec, None,
-                         f"{where} must be a list of values or a table {{start, stop, num[, spacing]}}")
-
-
-# [numerics]: kind ("int" or "float"), lower bound, lower bound open?, upper bound, upper bound open?, and
-# the allowed range as the error message states it. Every field of ClassifyOptions but the initial state.
-# The bounds keep the compiled attractor search finite: outside them it divides by zero (n_meas_periods
-# ~ 1e-300, atol ~ 1e300, counts truncated to 0) or never ends (rtol ~ 1e-300).
-NUMERICS = {
-    "rtol": ("float", 1e-15, False, 0.5, False, "a number in [1e-15, 0.5]"),
-    "atol": ("float", 0.0, True, 1.0, False, "a number in (0, 1] (the state is a unit vector)"),
-    "t_max_factor": ("float", 0.0, True, None, False, "a finite number > 0"),
-    "max_steps": ("int", 1, False, 10 ** 12, False, "an integer >= 1"),
-    "fp_tol": ("float", 0.0, True, 2.0, False, "a number in (0, 2] (a distance on the unit sphere)"),
-    "cycle_tol": ("float", 0.0, True, None, False, "a finite number > 0"),
-    "min_cycle_length": ("float", 0.0, True, None, False, "a finite number > 0"),
-    "n_meas_periods": ("float", 1e-3, False, 1e4, False, "a number in [0.001, 10000]"),
-    "n_samples": ("int", 2, False, 10 ** 7, False, "an integer >= 2"),
-}
-
-
-def _check_numeric(name: str, v: Any):
-    """The value of numerics.<name> with its type and range checked (int for counts, float otherwise)."""
-    where = f"numerics.{name}"
-    if name not in NUMERICS:
-        raise ParameterError(where, v, None, f"unknown key {where}; allowed: {', '.join(sorted(NUMERICS))}")
-    kind, lo, lo_open, hi, hi_open, allowed = NUMERICS[name]
-    if kind == "int":
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ParameterError(where, v, allowed)
-        if hi is not None and v > hi:
-            raise ParameterError(where, v, f"an integer in [{lo}, {hi}]")
-        return int(v)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or (v <= lo if lo_open else v < lo) or (hi is not None and (v >= hi if hi_open else v > hi)):
-        raise ParameterError(where, v, allowed)
-    return float(v)
-
-
-def axes_table(d: Mapping[str, Any], fixed: Mapping[str, Any], make_axis) -> tuple:
-    """The [axes] table of a sweep file as Axis objects (1 to MAX_AXES axes, none of them also fixed)."""
-    axes_raw = d.get("axes")
-    if not isinstance(axes_raw, dict) or not axes_raw:
-        raise ParameterError("axes", axes_raw, f"1 to {MAX_AXES} axes",
-                             "the sweep needs an [axes] table with one or two axes")
-    if len(axes_raw) > MAX_AXES:
-        raise ParameterError("axes", list(axes_raw), f"1 to {MAX_AXES} axes",
-                             f"{len(axes_raw)} axes given ({', '.join(axes_raw)}); a sweep has 1 or 2")
-    axes = tuple(make_axis(k, v) for k, v in axes_raw.items())
-    for a in axes:
-        if a.name in fixed:
-            raise ParameterError(f"axes.{a.name}", None, None,
-                                 f"contradictory parameters: {a.name} is both fixed and an axis")
-    return axes
-
-
 def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
     """Validate a sweep description (the parsed TOML) and resolve every grid point."""
     if d.get("model") == "spectral":        # sweeps over scenes of the spectral model
-        from harmonicvesicle.sweeps.spectral import spectral_sweep_from_dict
-
         return spectral_sweep_from_dict(d, source=source)
     unknown = set(d) - TOP_KEYS
     if unknown:
@@ -221,7 +116,7 @@ def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
                                  f"contradictory parameters: flow = 'shear' has omega_over_s = 1, "
                                  f"but fixed.omega_over_s = {fixed['omega_over_s']:g}")
         fixed["omega_over_s"] = 1.0
-    axes = axes_table(d, fixed, _axis_from_spec)
+    axes = axes_table(d, fixed, axis_from_spec)
     n_points = int(np.prod([a.values.size for a in axes]))
     if n_points > MAX_POINTS:
         raise ParameterError("axes", n_points, f"<= {MAX_POINTS} grid points")
@@ -244,7 +139,7 @@ def sweep_from_dict(d: Mapping[str, Any], source: str = "") -> Sweep:
     if not isinstance(num, dict):
         raise ParameterError("numerics", num, "a table of setting = value (see the sweep file format)")
     if num:
-        opts = replace(opts, **{k: _check_numeric(k, v) for k, v in num.items()})
+        opts = replace(opts, **{k: check_numeric(k, v) for k, v in num.items()})
     sw = Sweep(model=model, fixed=fixed, axes=axes, options=opts, flow=flow, source=source)
     model_parameter_grid(sw)  # resolves every point: fails here, before any computing
     return sw
@@ -280,58 +175,10 @@ def model_parameter_grid(sw: Sweep) -> tuple[np.ndarray, dict[str, np.ndarray]]:
             derived[k][index] = v
     return P, derived
 
-
 # ------------------------------------------------------------------ parallel work
-def _init_worker():
-    import numba
-
-    numba.set_num_threads(1)
-
-
 def _work(args):
     P_chunk, opts = args
     return _cl.classify_batch(P_chunk, opts)
-
-
-def _chunks(P_flat: np.ndarray, n: int):
-    n = max(1, min(n, P_flat.shape[0]))
-    return np.array_split(P_flat, n)
-
-
-SCHEDULER_TIMEOUT_S = 10.0
-
-
-def _one_line(e: BaseException) -> str:
-    text = " ".join(str(e).split())
-    return text or type(e).__name__
-
-
-def _connect(scheduler: str, timeout: float):
-    """A dask.distributed Client of the scheduler at ``scheduler``, or a one-line ParameterError."""
-    try:
-        from distributed import Client
-    except ImportError:
-        raise ParameterError("--scheduler", scheduler, None,
-                             "a scheduler address needs dask.distributed: pip install 'harmonicvesicle[distributed]'") \
-            from None
-    try:        # a malformed address is told apart before a Client is made (a failed Client lingers)
-        from distributed.comm import get_address_host_port, parse_address
-        from distributed.comm.registry import get_backend
-
-        scheme, _ = parse_address(scheduler)
-        get_backend(scheme)
-        if scheme in ("tcp", "tls", "ws", "wss"):
-            get_address_host_port(scheduler)
-    except Exception as e:
-        raise ParameterError("--scheduler", scheduler, None,
-                             f"--scheduler {scheduler}: not a dask.distributed scheduler address ({_one_line(e)}); "
-                             f"allowed: e.g. tcp://host:8786") from None
-    try:
-        return Client(scheduler, timeout=timeout, set_as_default=False)
-    except Exception as e:      # refused, timed out, unresolvable host
-        raise ParameterError("--scheduler", scheduler, None,
-                             f"--scheduler {scheduler}: cannot connect to a dask.distributed scheduler there "
-                             f"within {timeout:g} s ({_one_line(e)})") from None
 
 
 def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int | None = None,
@@ -348,35 +195,13 @@ def classify_grid(P_flat: np.ndarray, opts: _cl.ClassifyOptions, *, workers: int
     n_chunks = 8 * workers
     chunks_idx = [order[i::n_chunks] for i in range(min(n_chunks, len(order)))]
     tasks = [(P_flat[idx], opts) for idx in chunks_idx]
-    results: list[np.ndarray]
-    client = _connect(scheduler, scheduler_timeout) if scheduler else None    # fails before any work
-    bar = progress_bar(progress, len(tasks), "chunk", "sweep")
-    if client is not None:
-        with client:
-            futures = client.map(_work, tasks, pure=False)
-            results = []
-            for f in futures:
-                results.append(f.result())
-                if bar:
-                    bar.update()
-    elif workers == 1:
-        results = []
-        for t in tasks:
-            results.append(_work(t))
-            if bar:
-                bar.update()
-    else:
-        import multiprocessing as mp
+    results: list = [None] * len(tasks)
 
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as ex:
-            results = []
-            for r in ex.map(_work, tasks):
-                results.append(r)
-                if bar:
-                    bar.update()
-    if bar:
-        bar.close()
+    def keep(i, r, _msg):
+        results[i] = r
+
+    run_tasks(_work, tasks, keep, workers=workers, scheduler=scheduler, raise_errors=True, progress=progress,
+              unit="chunk", desc="sweep", scheduler_timeout=scheduler_timeout)
     out = np.empty((P_flat.shape[0], _cl.N_COLUMNS))
     for idx, r in zip(chunks_idx, results):
         out[idx] = r
@@ -437,6 +262,80 @@ def _constant_coefficients(sw: Sweep, P: np.ndarray) -> bool:
 
 
 # ------------------------------------------------------------------ run & write
+def _grid_variables(dims: tuple, table: np.ndarray, P: np.ndarray, derived: dict) -> dict:
+    """The data variables on the grid: the classification table's columns and the model parameters."""
+    flag_attrs = {"flag_values": _cl.REGIME_FLAG_VALUES, "flag_meanings": _cl.REGIME_FLAG_MEANINGS}
+    col = lambda c: table[..., c]
+    data = {
+        "regime": (dims, col(_cl.C_REGIME).astype(np.int8),
+                   {"long_name": "regime of the attractor reached from the initial state "
+                                 "(fixed points solved, cycles told apart by winding of psi)",
+                    "units": "1", **flag_attrs}),
+        "regime_empirical": (dims, col(_cl.C_REGIME_EMP).astype(np.int8),
+                             {"long_name": "regime by the experiments' rule on psi(t): rms > pi/5 TU, "
+                                           "else mean > rms TT, else TR", "units": "1", **flag_attrs}),
+        "psi_mean": (dims, col(_cl.C_PSI_MEAN), {"long_name": "mean inclination psi on the attractor",
+                                                 "units": "rad"}),
+        "psi_rms": (dims, col(_cl.C_PSI_RMS), {"long_name": "rms deviation of psi from its mean on the attractor",
+                                               "units": "rad"}),
+        "Theta_mean": (dims, col(_cl.C_THETA_MEAN), {"long_name": "mean shape angle Theta on the attractor",
+                                                     "units": "rad"}),
+        "period": (dims, col(_cl.C_PERIOD), {"long_name": "oscillation period as in the experiments: TR the "
+                                                          "cycle's period, TU one full revolution (psi through "
+                                                          "2 pi); NaN at fixed points; in units of tau",
+                                             "units": "1"}),
+        "cycle_period": (dims, col(_cl.C_CYCLE_PERIOD), {"long_name": "time after which the state repeats "
+                                                                      "(NaN at fixed points), in units of tau",
+                                                         "units": "1"}),
+        "winding": (dims, col(_cl.C_WINDING), {"long_name": "turns of the longitude 2 psi per period",
+                                               "units": "1"}),
+        "status": (dims, col(_cl.C_STATUS).astype(np.int8),
+                   {"long_name": "how the attractor search ended", "units": "1",
+                    "flag_values": np.array([0, 1, 2, 3, 4], dtype=np.int8),
+                    "flag_meanings": "fixed_point limit_cycle time_limit step_limit failed"}),
+        "t_end": (dims, col(_cl.C_T_END), {"long_name": "integration time used, in units of tau",
+                                           "units": "1"}),
+        "n_steps": (dims, col(_cl.C_STEPS).astype(np.int64), {"long_name": "accepted integration steps",
+                                                              "units": "1"}),
+        "n_stable_psi_positive": (dims, col(_cl.C_N_STABLE_POS).astype(np.int8),
+                                  {"long_name": "number of stable fixed points with psi > 0", "units": "1"}),
+        "n_stable_psi_negative": (dims, col(_cl.C_N_STABLE_NEG).astype(np.int8),
+                                  {"long_name": "number of stable fixed points with psi <= 0", "units": "1"}),
+        "S": (dims, P[..., 0], {"long_name": FIELDS["S"].long_name, "units": "1"}),
+        "Lambda": (dims, P[..., 1], {"long_name": FIELDS["Lambda"].long_name, "units": "1"}),
+        "a1": (dims, P[..., 2], {"long_name": "sqrt(Delta) Lambda1", "units": "1"}),
+        "a2": (dims, P[..., 3], {"long_name": "sqrt(Delta) Lambda2", "units": "1"}),
+    }
+    if "tau_s" in derived and np.all(np.isfinite(derived["tau_s"])):
+        data["period_s"] = (dims, col(_cl.C_PERIOD) * derived["tau_s"],
+                            {"long_name": "oscillation period (as `period`) in seconds, tau = S Lambda/(2 omega)",
+                             "units": "s"})
+    return data
+
+
+def _add_boundaries(data: dict, sw: Sweep, bounds: dict, P: np.ndarray):
+    """The boundaries of existence (bisection) and, with constant coefficients, the bifurcation lines."""
+    for key, pts in bounds.items():
+        dim = f"boundary_{key}"
+        cls = {v: k for k, v in FP_CLASS_KEYS.items()}[key]
+        for j, a in enumerate(sw.axes):
+            data[f"{dim}_{a.name}"] = (dim, pts[:, j],
+                                       {"long_name": f"{a.name} on the boundary of existence of a "
+                                                     f"{FP_CLASS_NAMES[cls]} (bisection, rtol 1e-12)",
+                                        "units": FIELDS[a.name].unit})
+    if _constant_coefficients(sw, P):
+        iS = [a.name for a in sw.axes].index("S")
+        Sv = sw.axes[iS].values
+        S_fine = np.geomspace(Sv.min(), Sv.max(), 4 * Sv.size) if sw.axes[iS].log else \
+            np.linspace(Sv.min(), Sv.max(), 4 * Sv.size)
+        lines = bifurcation_lines(S_fine, P.reshape(-1, 4)[0, 2], P.reshape(-1, 4)[0, 3])
+        for kind, (Ss, Ls) in lines.items():
+            dim = f"{kind}_line"
+            what = "Hopf line (trace = 0)" if kind == "hopf" else "saddle-node line (det = 0)"
+            data[f"{dim}_S"] = (dim, Ss, {"long_name": f"S on the {what}", "units": "1"})
+            data[f"{dim}_Lambda"] = (dim, Ls, {"long_name": f"Lambda on the {what}", "units": "1"})
+
+
 def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = None,
               progress: bool = False, scheduler_timeout: float = SCHEDULER_TIMEOUT_S):
     """Compute the sweep; returns an xarray.Dataset.
@@ -460,70 +359,10 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
         f = FIELDS[a.name]
         coords[a.name] = (a.name, a.values, {"units": f.unit, "long_name": f.long_name,
                                              "spacing": "log" if a.log else "linear"})
-    flag_attrs = {"flag_values": _cl.REGIME_FLAG_VALUES, "flag_meanings": _cl.REGIME_FLAG_MEANINGS}
-    col = lambda c: table[..., c]
-    data = {
-        "regime": (dims, col(_cl.C_REGIME).astype(np.int8),
-                   {"long_name": "regime of the attractor reached from the initial state "
-                                 "(fixed points solved, cycles told apart by winding of psi)",
-                    "units": "1", **flag_attrs}),
-        "regime_empirical": (dims, col(_cl.C_REGIME_EMP).astype(np.int8),
-                             {"long_name": "regime by the experiments' rule on psi(t): rms > pi/5 TU, "
-                                           "else mean > rms TT, else TR", "units": "1", **flag_attrs}),
-        "psi_mean": (dims, col(_cl.C_PSI_MEAN), {"long_name": "mean inclination psi on the attractor",
-                                                 "units": "rad"}),
-        "psi_rms": (dims, col(_cl.C_PSI_RMS), {"long_name": "rms deviation of psi from its mean on the attractor",
-                                               "units": "rad"}),
-        "Theta_mean": (dims, col(_cl.C_THETA_MEAN), {"long_name": "mean shape angle Theta on the attractor",
-                                                     "units": "rad"}),
-        "period": (dims, col(_cl.C_PERIOD), {"long_name": "oscillation period as in the experiments: TR the "
-                                                          "cycle's period, TU one full revolution (psi through "
-                                                          "2 pi); NaN at fixed points", "units": "tau"}),
-        "cycle_period": (dims, col(_cl.C_CYCLE_PERIOD), {"long_name": "time after which the state repeats "
-                                                                      "(NaN at fixed points)", "units": "tau"}),
-        "winding": (dims, col(_cl.C_WINDING), {"long_name": "turns of the longitude 2 psi per period",
-                                               "units": "1"}),
-        "status": (dims, col(_cl.C_STATUS).astype(np.int8),
-                   {"long_name": "how the attractor search ended", "units": "1",
-                    "flag_values": np.array([0, 1, 2, 3, 4], dtype=np.int8),
-                    "flag_meanings": "fixed_point limit_cycle time_limit step_limit failed"}),
-        "t_end": (dims, col(_cl.C_T_END), {"long_name": "integration time used", "units": "tau"}),
-        "n_steps": (dims, col(_cl.C_STEPS).astype(np.int64), {"long_name": "accepted integration steps",
-                                                              "units": "1"}),
-        "n_stable_psi_positive": (dims, col(_cl.C_N_STABLE_POS).astype(np.int8),
-                                  {"long_name": "number of stable fixed points with psi > 0", "units": "1"}),
-        "n_stable_psi_negative": (dims, col(_cl.C_N_STABLE_NEG).astype(np.int8),
-                                  {"long_name": "number of stable fixed points with psi <= 0", "units": "1"}),
-        "S": (dims, P[..., 0], {"long_name": FIELDS["S"].long_name, "units": "1"}),
-        "Lambda": (dims, P[..., 1], {"long_name": FIELDS["Lambda"].long_name, "units": "1"}),
-        "a1": (dims, P[..., 2], {"long_name": "sqrt(Delta) Lambda1", "units": "1"}),
-        "a2": (dims, P[..., 3], {"long_name": "sqrt(Delta) Lambda2", "units": "1"}),
-    }
-    if "tau_s" in derived and np.all(np.isfinite(derived["tau_s"])):
-        data["period_s"] = (dims, col(_cl.C_PERIOD) * derived["tau_s"],
-                            {"long_name": "oscillation period (as `period`) in seconds, tau = S Lambda/(2 omega)",
-                             "units": "s"})
+    data = _grid_variables(dims, table, P, derived)
     for a in sw.axes:          # an axis is a coordinate, not a data variable
         data.pop(a.name, None)
-    for key, pts in bounds.items():
-        dim = f"boundary_{key}"
-        cls = {v: k for k, v in FP_CLASS_KEYS.items()}[key]
-        for j, a in enumerate(sw.axes):
-            data[f"{dim}_{a.name}"] = (dim, pts[:, j],
-                                       {"long_name": f"{a.name} on the boundary of existence of a "
-                                                     f"{FP_CLASS_NAMES[cls]} (bisection, rtol 1e-12)",
-                                        "units": FIELDS[a.name].unit})
-    if _constant_coefficients(sw, P):
-        iS = [a.name for a in sw.axes].index("S")
-        Sv = sw.axes[iS].values
-        S_fine = np.geomspace(Sv.min(), Sv.max(), 4 * Sv.size) if sw.axes[iS].log else \
-            np.linspace(Sv.min(), Sv.max(), 4 * Sv.size)
-        lines = bifurcation_lines(S_fine, P.reshape(-1, 4)[0, 2], P.reshape(-1, 4)[0, 3])
-        for kind, (Ss, Ls) in lines.items():
-            dim = f"{kind}_line"
-            what = "Hopf line (trace = 0)" if kind == "hopf" else "saddle-node line (det = 0)"
-            data[f"{dim}_S"] = (dim, Ss, {"long_name": f"S on the {what}", "units": "1"})
-            data[f"{dim}_Lambda"] = (dim, Ls, {"long_name": f"Lambda on the {what}", "units": "1"})
+    _add_boundaries(data, sw, bounds, P)
     attrs = {
         "title": f"harmonicvesicle sweep of the {sw.model.upper()} model",
         "model": sw.model,
@@ -539,111 +378,3 @@ def run_sweep(sw: Sweep, *, workers: int | None = None, scheduler: str | None = 
         "history": f"harmonicvesicle sweep ({time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime())})",
     }
     return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
-def check_writable(path: str | os.PathLike, field_name: str = "-o", *, overwrite: bool = True) -> Path:
-    """Fail early (before computing) when the output cannot be written.
-
-    ``overwrite=False`` also refuses an existing file ("PATH exists; pass --overwrite to replace it"),
-    as ``harmonicvesicle run`` does; the default (True) accepts it, for the callers that replace
-    their output atomically anyway.
-    """
-    path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise ParameterError(field_name, str(path), None, f"output directory {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise ParameterError(field_name, str(path), None, f"output directory {parent} is not writable")
-    if path.exists() and path.is_dir():
-        raise ParameterError(field_name, str(path), None, f"output path {path} is a directory")
-    if not overwrite and (path.exists() or path.is_symlink()):
-        raise ParameterError(field_name, str(path), None, f"{path} exists; pass --overwrite to replace it")
-    return path
-
-
-def write_atomic(ds, path: str | os.PathLike) -> Path:
-    """Write a dataset to netCDF through a temporary file in the same directory, then rename."""
-    path = check_writable(path)
-    return atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
-
-
-# ------------------------------------------------------------------ plot
-REGIME_COLORS = {-1: "#bbbbbb", 0: "#4477aa", 1: "#ee7733", 2: "#228833", 3: "#aa3377"}
-
-
-def plot_sweep(ds, path: str | os.PathLike, *, empirical: bool = False):
-    """Phase diagram (2 axes) or regime/psi profile (1 axis) with the computed boundaries."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import BoundaryNorm, ListedColormap
-
-    axes = json.loads(ds.attrs["axes"])
-    var = "regime_empirical" if empirical else "regime"
-    codes = [-1, 0, 1, 2, 3]
-    names = _cl.REGIME_FLAG_MEANINGS.split()
-    cmap = ListedColormap([REGIME_COLORS[c] for c in codes])
-    norm = BoundaryNorm(np.arange(-1.5, 4.5, 1.0), cmap.N)
-    fig, ax = plt.subplots(figsize=(10, 5.5))
-    markers = {"tt": ("k", "TT boundary (stable psi>0, Theta>0 fixed point)"),
-               "negative_psi": ("m", "boundary of stable psi<0 fixed points"),
-               "theta_negative": ("c", "boundary of stable psi>0, Theta<0 fixed points")}
-    if len(axes) == 2:
-        x, y = axes
-        X = ds[x].values
-        Y = ds[y].values
-        Z = ds[var].transpose(y, x).values
-        ax.pcolormesh(X, Y, Z, cmap=cmap, norm=norm, shading="nearest")
-        if ds[x].attrs.get("spacing") == "log":
-            ax.set_xscale("log")
-        if ds[y].attrs.get("spacing") == "log":
-            ax.set_yscale("log")
-        for kind, (c, label) in markers.items():
-            kx, ky = f"boundary_{kind}_{x}", f"boundary_{kind}_{y}"
-            if kx in ds and ds[kx].size:
-                ax.plot(ds[kx].values, ds[ky].values, ".", color=c, ms=1.5, label=label)
-        for kind, style, label in (("hopf", "w-", "Hopf line (trace = 0)"),
-                                   ("saddle_node", "y-", "saddle-node line (det = 0)")):
-            if f"{kind}_line_S" in ds and ds[f"{kind}_line_S"].size:
-                Ss, Ls = ds[f"{kind}_line_S"].values, ds[f"{kind}_line_Lambda"].values
-                sel = (Ls >= Y.min()) & (Ls <= Y.max()) if y == "Lambda" else (Ls >= X.min()) & (Ls <= X.max())
-                px, py = (Ss, Ls) if x == "S" else (Ls, Ss)
-                ax.plot(px[sel], py[sel], style[0] + ".", ms=1.0, label=label)
-        ax.set_xlabel(f"{x} [{ds[x].attrs['units']}]")
-        ax.set_ylabel(f"{y} [{ds[y].attrs['units']}]")
-    else:
-        x = axes[0]
-        X = ds[x].values
-        R = ds[var].values
-        ax.plot(X, ds["psi_mean"].values, "k-", lw=1, label="mean psi")
-        ax.fill_between(X, ds["psi_mean"] - ds["psi_rms"], ds["psi_mean"] + ds["psi_rms"], color="k", alpha=0.15,
-                        label="mean +- rms")
-        for i in range(X.size):
-            lo = X[i] if i == 0 else 0.5 * (X[i - 1] + X[i])
-            hi = X[i] if i == X.size - 1 else 0.5 * (X[i] + X[i + 1])
-            ax.axvspan(lo, hi, color=REGIME_COLORS[int(R[i])], alpha=0.35, lw=0)
-        for kind, (c, label) in markers.items():
-            kx = f"boundary_{kind}_{x}"
-            if kx in ds:
-                for v in ds[kx].values:
-                    ax.axvline(v, color=c, lw=1)
-        if ds[x].attrs.get("spacing") == "log":
-            ax.set_xscale("log")
-        ax.set_xlabel(f"{x} [{ds[x].attrs['units']}]")
-        ax.set_ylabel("psi [rad]")
-    from matplotlib.patches import Patch
-
-    handles = [Patch(color=REGIME_COLORS[c], label=n) for c, n in zip(codes, names)]
-    h2, l2 = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + h2, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), markerscale=6)
-    fixed = json.loads(ds.attrs["fixed_parameters"])
-    ax.set_title(f"{ds.attrs['model'].upper()} ({'empirical rule' if empirical else 'dynamical'}); "
-                 + ", ".join(f"{k} = {v:g}" for k, v in fixed.items()), fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=130, format=path.suffix[1:] or "png"))
-    finally:
-        plt.close(fig)
-    return path

@@ -1,8 +1,16 @@
-"""The constants of a spectral sweep: the sweep file's tables, the reported harmonics, the record's status flags.
+"""The spectral sweep's definitions: the constants of the sweep file and of a point's record, the search
+options, the axes and the validated sweep (:class:`SpectralSweep`, with its identity).
 
-Stage: sweeps (the sweep spec). May import: numpy only (every sweeps module may import this one)."""
+Stage: sweeps (the sweep spec). May import: numpy and the standard library only (every module of the
+spectral sweep may import this one)."""
 
 from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -29,3 +37,67 @@ DEFAULT_RETRIES = 2
 STATUS_FLAGS = {"flag_values": np.array([0, 1, 2, 3, 4], dtype=np.int8),
                 "flag_meanings": "fixed_point limit_cycle time_limit step_limit failed"}
 ST_FIXED_POINT, ST_CYCLE, ST_TIME_LIMIT, ST_STEP_LIMIT, ST_FAILED = range(5)
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """The noise-free attractor search (times in tau; names and meaning as the reduced models' ClassifyOptions).
+
+    ``cycle_tol`` is looser than the reduced models' 1e-6: the returns are located on re-integrated samples
+    (quadratic interpolation, about 1e-7 of the state), not on the integrator's dense output."""
+
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    t_max_factor: float = 500.0      # time limit = t_max_factor / min(S, 1) tau
+    max_steps: int = 3_000_000
+    fp_tol: float = 1e-5             # stationarity: the scaled state moves less than this over a chunk
+    cycle_tol: float = 1e-5          # Poincare-return mismatch (with extrapolation) that counts as a cycle
+    min_cycle_length: float = 1e-3   # path length per period below which a "cycle" is a spiral into a focus
+    n_meas_periods: float = 2.0
+    n_samples: int = 512
+    Theta0: float = 0.1
+    psi0: float = math.pi / 4
+
+
+NUMERIC_KEYS = ("rtol", "atol", "t_max_factor", "max_steps", "fp_tol", "cycle_tol", "min_cycle_length",
+                "n_meas_periods", "n_samples")
+
+
+@dataclass(frozen=True)
+class Axis:
+    name: str
+    values: np.ndarray
+    log: bool = False
+
+
+@dataclass(frozen=True)
+class SpectralSweep:
+    """A validated spectral sweep: every point's scene (as a dict) and what it resolved to."""
+
+    fixed: Mapping[str, Any]
+    axes: tuple
+    base: Mapping[str, Any]                 # the [scene] table
+    flow: str
+    duration: Mapping[str, float]
+    search: SearchOptions
+    points: tuple                           # per point (C order): dict(scene=..., groups=..., where=...)
+    noise: bool
+    source: str = ""
+    model: str = "spectral"
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(a.values.size for a in self.axes)
+
+    @property
+    def identity(self) -> str:
+        """sha256 of what determines the results (the points' scenes and the search options)."""
+        h = hashlib.sha256()
+        h.update(json.dumps({"points": [p["scene"] for p in self.points], "axes": [a.name for a in self.axes],
+                             "search": _asdict(self.search) if not self.noise else None},
+                            sort_keys=True, default=float).encode())
+        return h.hexdigest()
+
+
+def _asdict(o):
+    return {f.name: getattr(o, f.name) for f in fields(o)}
