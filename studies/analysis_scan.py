@@ -30,10 +30,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import harmonicvesicle.solvers.integrators as integ  # noqa: E402
+import harmonicvesicle.solvers.registry as integ  # noqa: E402
+import harmonicvesicle.runtime.loop as loop  # noqa: E402
 import harmonicvesicle.runtime.run as run  # noqa: E402
-from harmonicvesicle.observe.section import (PERIOD_METHODS, PERIOD_REASONS, dominant_frequency,  # noqa: E402
-                                     summarize_stretch)
+from harmonicvesicle.analysis import PERIOD_METHODS, PERIOD_REASONS, summarize_stretch  # noqa: E402
+from harmonicvesicle.analysis.legacy_burg import dominant_frequency  # noqa: E402  (the old rule, needs statsmodels)
 from harmonicvesicle.observe.regimes import REGIME_NAMES  # noqa: E402
 from harmonicvesicle.config.scene import scene_from_dict  # noqa: E402
 
@@ -48,8 +49,9 @@ class Timers:
 
 
 def instrument(timers: Timers):
-    """Wrap make_plan, the steppers, _observe and analyse of harmonicvesicle.runtime.run with timers."""
-    orig_plan, orig_obs, orig_an = run.make_plan, run._observe, run.analyse
+    """Wrap make_plan, the steppers, the loop's observers and the analysis of harmonicvesicle.runtime.run with
+    timers."""
+    orig_plan, orig_obs, orig_an = run.make_plan, loop.observe_records, run.analyse
 
     def make_plan(*a, **k):
         timers.in_plan = True
@@ -74,7 +76,7 @@ def instrument(timers: Timers):
         finally:
             timers.t["analyse"] += time.perf_counter() - t0
 
-    run.make_plan, run._observe, run.analyse = make_plan, observe, analyse
+    run.make_plan, loop.observe_records, run.analyse = make_plan, observe, analyse
     for name, st in list(integ.STEPPERS.items()):
         def advance(*a, _st=st, **k):
             t0 = time.perf_counter()

@@ -65,7 +65,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from harmonicvesicle.observe.section import regime_from_inclination, winding_period  # noqa: E402
+from harmonicvesicle.analysis.periods import winding_period  # noqa: E402
+from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402
 from harmonicvesicle.config.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
 from harmonicvesicle.reduced import ClassifyOptions, classify, model_parameters, solve  # noqa: E402
 from harmonicvesicle.reduced.bifurcation import HOPF, fixed_point_bifurcations  # noqa: E402
@@ -223,7 +224,6 @@ def reduced_study(grid, tol, log):
 def spectral_scene(S, Lam, q_max, noise, energy, ensemble, seed, path, tau_total=24.0, skip_tau=4.0):
     """A one-segment scene at (S, Lambda): tau_total tau long, the first skip_tau tau left out of the analysis,
     sampled at the run's default interval."""
-    from harmonicvesicle.runtime.run import _tau_s
     from harmonicvesicle.config.scene import scene_from_dict
 
     d = {"vesicle": {"radius_um": 10.0, "excess_area": EXCESS_AREA, "viscosity_contrast": VISCOSITY_CONTRAST,
@@ -235,7 +235,7 @@ def spectral_scene(S, Lam, q_max, noise, energy, ensemble, seed, path, tau_total
     if not noise:
         d["model"]["out_of_plane"] = False
     sc = scene_from_dict(d)
-    tau = _tau_s(sc)
+    tau = sc.tau_s
     d["flow"][0]["duration_s"] = tau_total * tau
     dt = scene_from_dict(d).run.sample_interval_s         # the default for this duration and flow
     d["flow"][0]["duration_s"] = round(tau_total * tau / dt) * dt

@@ -16,6 +16,8 @@ import xarray as xr
 from scipy.signal import lfilter
 
 from harmonicvesicle import ParameterError
+from harmonicvesicle import analysis as an
+from harmonicvesicle.analysis import legacy_burg as lb
 from harmonicvesicle.observe import section as ob
 from harmonicvesicle.observe.regimes import TR, TT, TU, UNDETERMINED
 
@@ -53,19 +55,19 @@ def test_tumbling_period_recovered_from_the_winding_in_red_noise():
         rng = np.random.default_rng(seed)
         theta, a2 = _tumbling(4000, dt, T, rng, sense=sense)
         assert ob.regime_from_inclination(theta) == TU
-        w = ob.winding_period(theta, dt)
+        w = an.winding_period(theta, dt)
         assert w.direction == sense and w.reason == "measured" and abs(w.turns - 100) < 1
         assert w.revolutions == int(w.turns // 2)
         assert abs(w.period / T - 1) < 0.01
         assert 0 < w.spread < 0.1 * T
-        sp = ob.stretch_period(theta, a2, dt, TU)
+        sp = an.stretch_period(theta, a2, dt, TU)
         assert sp.period == w.period and sp.method == 1 and sp.reason == 0 and sp.spread == w.spread
         assert abs(sp.spectral / T - 1) < 0.02 and sp.spectral_method in (2, 3) and sp.p_value < 1e-6
-        burg = 2 / ob.dominant_frequency(a2, dt)
+        burg = 2 / lb.dominant_frequency(a2, dt)
         assert abs(burg / T - 1) > 0.5, burg                # what the old rule reported
     rng = np.random.default_rng(3)
     theta, a2 = _tumbling(4000, dt, T, rng)
-    pk = ob.spectral_peak(a2, dt)
+    pk = an.spectral_peak(a2, dt)
     assert pk.significant and abs(2 / pk.frequency / T - 1) < 0.02
 
 
@@ -79,10 +81,10 @@ def test_trembling_period_recovered_in_red_noise():
     theta = 0.05 + 0.3 * np.sin(ph) + _ar1(n, 0.97, 0.1, rng)
     a2 = 1.0 + 0.1 * np.cos(ph) + _ar1(n, 0.99, 0.15, rng)
     assert ob.regime_from_inclination(theta) == TR
-    sp = ob.stretch_period(theta, a2, dt, TR)
+    sp = an.stretch_period(theta, a2, dt, TR)
     assert sp.reason == 0 and sp.method in (2, 3) and abs(sp.period / T - 1) < 0.02
     assert math.isnan(sp.spread)
-    s = ob.summarize_stretch(theta, np.stack([np.ones(n), np.zeros(n), a2], axis=1), dt)
+    s = an.summarize_stretch(theta, np.stack([np.ones(n), np.zeros(n), a2], axis=1), dt)
     assert s.period == sp.period and not s.steady_negative
 
 
@@ -94,22 +96,22 @@ def test_no_peak_gives_nan_with_a_reason():
     theta = 0.05 + _ar1(n, 0.97, 0.2, rng)
     a2 = 1.0 + _ar1(n, 0.99, 0.2, rng)
     assert ob.regime_from_inclination(theta) == TR
-    sp = ob.stretch_period(theta, a2, 1.0, TR)
-    assert math.isnan(sp.period) and ob.PERIOD_REASONS[sp.reason] == "no_significant_peak" and sp.method == 0
+    sp = an.stretch_period(theta, a2, 1.0, TR)
+    assert math.isnan(sp.period) and an.PERIOD_REASONS[sp.reason] == "no_significant_peak" and sp.method == 0
     assert math.isnan(sp.spectral) and sp.p_value >= 0.01
-    pk = ob.spectral_peak(a2, 1.0)
+    pk = an.spectral_peak(a2, 1.0)
     assert not pk.significant and math.isnan(pk.frequency) and pk.reason == "no_significant_peak"
     assert math.isfinite(pk.peak_frequency) and math.isfinite(pk.ratio)
-    assert ob.PERIOD_REASONS[ob.stretch_period(0.4 + 0.01 * theta, a2, 1.0, TT).reason] == "steady"
-    assert ob.spectral_peak(np.sin(np.arange(20.0)), 1.0).reason == "too_short"
-    assert ob.spectral_peak(np.full(500, 0.3), 1.0).reason == "flat"
+    assert an.PERIOD_REASONS[an.stretch_period(0.4 + 0.01 * theta, a2, 1.0, TT).reason] == "steady"
+    assert an.spectral_peak(np.sin(np.arange(20.0)), 1.0).reason == "too_short"
+    assert an.spectral_peak(np.full(500, 0.3), 1.0).reason == "flat"
     bad = a2.copy()
     bad[7] = np.nan
-    assert ob.spectral_peak(bad, 1.0).reason == "not_finite"
-    assert ob.PERIOD_REASONS[ob.stretch_period(bad, bad, 1.0, TR).reason] == "not_finite"
-    w = ob.winding_period(0.4 + 0.01 * theta, 1.0)
+    assert an.spectral_peak(bad, 1.0).reason == "not_finite"
+    assert an.PERIOD_REASONS[an.stretch_period(bad, bad, 1.0, TR).reason] == "not_finite"
+    w = an.winding_period(0.4 + 0.01 * theta, 1.0)
     assert math.isnan(w.period) and w.reason == "too_few_revolutions"
-    assert math.isnan(ob.oscillation_period(a2, 1.0, TR))
+    assert math.isnan(an.oscillation_period(a2, 1.0, TR))
 
 
 @pytest.mark.parametrize("kind", ["white", "red", "red+white"])
@@ -122,7 +124,7 @@ def test_peak_test_false_alarm_rate_on_surrogates(kind):
         x = {"white": lambda: rng.standard_normal(1000),
              "red": lambda: _ar1(1000, 0.95, 1.0, rng),
              "red+white": lambda: _ar1(1000, 0.9, 1.0, rng) + 0.7 * rng.standard_normal(1000)}[kind]()
-        ps.append(ob.spectral_peak(x, 1.0, alpha=0.05).p_value)
+        ps.append(an.spectral_peak(x, 1.0, alpha=0.05).p_value)
     ps = np.array(ps)
     assert np.mean(ps < 0.05) <= 0.10 and np.mean(ps < 0.01) <= 0.04, (np.mean(ps < 0.05), np.mean(ps < 0.01))
 
@@ -155,7 +157,7 @@ def test_switching_signal_dwell_times_recovered(other):
     dt = 2.0
     pattern = [(other, 300), (TU, 200), (other, 500), (TU, 100), (other, 400)]
     theta = _switching(pattern, dt, rng)
-    iw = ob.intermittency(theta, dt, 100 * dt)
+    iw = an.intermittency(theta, dt, 100 * dt)
     expect = np.concatenate([[r] * (m // 100) for r, m in pattern])
     assert iw.window == 200.0 and iw.labels.tolist() == expect.tolist()
     assert iw.dwell_regime.tolist() == [r for r, _ in pattern]
@@ -172,7 +174,7 @@ def test_switching_signal_off_the_window_grid():
     rng = np.random.default_rng(22)
     pattern = [(TR, 330), (TU, 270), (TR, 530), (TU, 230), (TR, 440)]
     theta = _switching(pattern, 1.0, rng)
-    iw = ob.intermittency(theta, 1.0, 100.0)
+    iw = an.intermittency(theta, 1.0, 100.0)
     assert iw.dwell_regime.tolist() == [r for r, _ in pattern] and iw.n_switches == 4
     assert np.all(np.abs(iw.dwell_time - np.array([m for _, m in pattern])) <= 100.0 + 1e-9)
     assert abs(np.sum(iw.dwell_time) - theta.size) < 1e-9            # the windows tile the stretch
@@ -182,14 +184,14 @@ def test_windows_tile_the_stretch_and_flag_negative_tilts():
     """regime_windows tiles the stretch with windows whose lengths differ by at most one sample; a steady
     negative tilt is TR by the rule and flagged; non-finite windows are undetermined."""
     th = np.concatenate([np.full(250, -0.3), np.full(260, 0.3)]) + 0.01 * np.random.default_rng(0).standard_normal(510)
-    lab, neg, bounds = ob.regime_windows(th, 100)
+    lab, neg, bounds = an.regime_windows(th, 100)
     assert bounds[0] == 0 and bounds[-1] == 510 and lab.size == 5 and np.ptp(np.diff(bounds)) <= 1
     assert lab.tolist()[:2] == [TR, TR] and neg.tolist()[:2] == [True, True] and lab[-1] == TT and not neg[-1]
     th[420] = np.nan
-    lab, _, _ = ob.regime_windows(th, 100)
+    lab, _, _ = an.regime_windows(th, 100)
     assert lab[-1] == UNDETERMINED
     with pytest.raises(ParameterError, match="window_samples"):
-        ob.regime_windows(th, 1)
+        an.regime_windows(th, 1)
 
 
 def test_steady_negative_inclination_is_flagged():
@@ -201,12 +203,12 @@ def test_steady_negative_inclination_is_flagged():
     A = np.ones((n, 4))
     A[:, 2] = 1.0 + _ar1(n, 0.95, 0.02, rng)
     theta = -0.3 + _ar1(n, 0.95, 0.03, rng)
-    s = ob.summarize_stretch(theta, A, dt, window=200.0)
+    s = an.summarize_stretch(theta, A, dt, window=200.0)
     assert s.regime == TR and s.steady_negative and math.isnan(s.period)
-    assert ob.PERIOD_REASONS[s.period_reason] == "steady" and s.windows.fraction_negative == 1.0
+    assert an.PERIOD_REASONS[s.period_reason] == "steady" and s.windows.fraction_negative == 1.0
     t = np.arange(n) * dt
     theta = -0.3 + 0.15 * np.sin(2 * np.pi * t / 40.0) + _ar1(n, 0.9, 0.02, rng)
-    s = ob.summarize_stretch(theta, A, dt, window=200.0)
+    s = an.summarize_stretch(theta, A, dt, window=200.0)
     assert s.regime == TR and not s.steady_negative and abs(s.period / 40.0 - 1) < 0.02
 
 
@@ -276,14 +278,15 @@ def test_per_realisation_statistics_equal_separate_runs(tmp_path, cache, monkeyp
     """The statistics of realisation e of an ensemble run (regime, theta, periods, spectra, tension,
     intermittency, dwells: every per-realisation variable) equal those of a separate one-realisation run
     fed the same random stream: nothing is pooled across realisations."""
+    import harmonicvesicle.runtime.loop as loop
     import harmonicvesicle.runtime.run as run
-    from harmonicvesicle.solvers.integrators import realization_streams
+    from harmonicvesicle.solvers import realization_streams
     from harmonicvesicle.config.scene import with_output
 
     both = run.run_scene(with_output(_scene(), str(tmp_path / "both.nc")), cache_dir=cache)
     alone = []
     for e in range(2):
-        monkeypatch.setattr(run, "realization_streams", lambda seed, n, _e=e: [realization_streams(seed, 2)[_e]])
+        monkeypatch.setattr(loop, "realization_streams", lambda seed, n, _e=e: [realization_streams(seed, 2)[_e]])
         alone.append(run.run_scene(with_output(_scene(**{"run.ensemble": 1}), str(tmp_path / f"r{e}.nc")),
                                    cache_dir=cache))
     with xr.open_dataset(both) as ds:
@@ -304,7 +307,8 @@ def test_ensemble_summaries_are_per_regime(cache):
     tumbling), the ensemble summaries are means over the realisations of each regime, never pooled: the TT
     mean is the mean of the two TT realisations, the TU entries are the tumbling one's; the fractions of time
     are the mean over all realisations; the file's variables carry units and long names."""
-    from harmonicvesicle.runtime.run import analyse, make_plan
+    from harmonicvesicle.analysis import analyse
+    from harmonicvesicle.runtime import make_plan
 
     sc = _scene(flow=[{"duration_s": 1000.0, "S": 30.0, "Lambda": 3.0}], **{"run.ensemble": 3})
     plan = make_plan(sc, cache_dir=cache)
@@ -316,8 +320,8 @@ def test_ensemble_summaries_are_per_regime(cache):
     A = np.abs(1 + 0.05 * rng.standard_normal((3, n, 9)))
     A[2, :, 2] += 0.2 * np.cos(4 * np.pi * t / 60.0)
     tension = np.stack([np.full(n, 5.0), np.full(n, 7.0), np.full(n, -3.0)])
-    out = analyse(plan, {"time": t, "theta": theta, "A": A, "tension": tension}, np.zeros((3, 3)))
-    v = {k: x[1] for k, x in out.items()}
+    out = analyse(plan.analysis, {"time": t, "theta": theta, "A": A, "tension": tension}, np.zeros((3, 3)))
+    v = {k: x.values for k, x in out.variables.items()}
     assert v["regime"][:, 0].tolist() == [TT, TT, TU]
     cls = v["regime_class"].tolist()
     assert cls == [TT, TR, TU]
@@ -331,11 +335,11 @@ def test_ensemble_summaries_are_per_regime(cache):
     assert abs(v["period"][2, 0] / 60.0 - 1) < 0.01 and v["ensemble_period"][0, 2] == v["period"][2, 0]
     assert np.isnan(v["ensemble_period"][0, 0])          # TT: steady
     assert np.allclose(v["ensemble_regime_fraction"][0], [2 / 3, 0, 1 / 3])
-    for name, (dims, values, attrs) in out.items():
-        assert isinstance(attrs.get("units"), str) and isinstance(attrs.get("long_name"), str), name
-        assert len(dims) == np.asarray(values).ndim, name
+    for name, var in out.variables.items():
+        assert isinstance(var.attrs.get("units"), str) and isinstance(var.attrs.get("long_name"), str), name
+        assert len(var.dims) == np.asarray(var.values).ndim, name
     for name in ("regime", "window_regime", "dwell_regime", "regime_class"):
-        assert "flag_values" in out[name][2] and "TT_negative_psi" in out[name][2]["flag_meanings"]
+        assert "flag_values" in out[name].attrs and "TT_negative_psi" in out[name].attrs["flag_meanings"]
 
 
 # ------------------------------------------------------------------ scenes

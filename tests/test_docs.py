@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 MAX_README_LINES = 200
@@ -56,3 +58,28 @@ def test_mkdocs_build_strict(tmp_path):
                                   f"pip install -e \".[docs]\" if mkdocs is missing):\n{proc.stdout}\n{proc.stderr}")
     assert (site / "index.html").exists()
     assert (site / "physics" / "index.html").exists()
+
+
+def test_scene_option_table_in_the_docs_is_the_schema():
+    """docs/scene.md's table of the [model], [run] and [output] options is the one the schema generates
+    (defaults, ranges and meanings are written once, in harmonicvesicle/config/scene.py)."""
+    from harmonicvesicle.config import option_table
+
+    text = (ROOT / "docs" / "scene.md").read_text(encoding="utf-8")
+    begin, end = "<!-- option-table: begin -->\n", "\n<!-- option-table: end -->"
+    assert begin in text and end in text
+    committed = text.split(begin, 1)[1].split(end, 1)[0]
+    assert committed == option_table(), "regenerate the table with harmonicvesicle.config.option_table()"
+
+
+def test_schema_defaults_and_ranges_are_what_a_scene_file_gets():
+    """An empty [run] table gives the dataclass defaults (one source), and an out-of-range value is refused
+    with the range the table shows."""
+    from harmonicvesicle.config import OPTION_TABLES, read_options
+    from harmonicvesicle.errors import ParameterError as PE
+
+    for where, cls in OPTION_TABLES.items():
+        got = read_options(cls, {}, where, **({"path": "run.nc"} if where == "output" else {}))
+        assert got == cls()
+    with pytest.raises(PE, match=r"run.step_tolerance_rad = 0.7 is out of range; allowed: > 0 and <= 0.5"):
+        read_options(OPTION_TABLES["run"], {"step_tolerance_rad": 0.7}, "run")

@@ -26,10 +26,12 @@ from typing import Any, Mapping
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.config.parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
 
+from harmonicvesicle.config.schema import check_number, option, read_options
 from harmonicvesicle.config.tomlfile import read_toml
 
 Q_MAX_RANGE = (2, 16)
 ENERGY_CHOICES = ("auto", "exact", "expanded")
+HYDRODYNAMICS_CHOICES = ("leading", "second")
 # The largest excess area at which the expanded energy of each order agrees with exact geometry at every
 # q_max of the validity map (ground-state energy within 0.1 kappa, tension within 0.1 |sigma| + 0.5; README,
 # "Where the expansion holds"; studies/results/validity_map/). model.energy = "auto" uses the expansion up to
@@ -47,39 +49,74 @@ class FlowSegment:
 
 @dataclass(frozen=True)
 class ModelOptions:
-    q_max: int = 6
-    odd_modes: bool = True
-    out_of_plane: bool = True
-    noise: bool = True
-    hydrodynamics: str = "leading"
-    energy_order: int = 3
-    energy: str = "auto"           # "exact" (geometry by quadrature), "expanded" (the order-energy_order
-                                   # polynomial) or "auto" (expanded where the validity map trusts it)
+    """[model]: what is simulated (the effects select the truncation and the stepper)."""
+
+    q_max: int = option(6, "int", "highest degree of the spherical-harmonic expansion", lower=Q_MAX_RANGE[0],
+                        lower_open=False, upper=Q_MAX_RANGE[1])
+    odd_modes: bool = option(True, "bool", "odd degrees (trilobed shapes)")
+    out_of_plane: bool = option(True, "bool", "modes antisymmetric under z -> -z; must be true with noise")
+    noise: bool = option(True, "bool", "thermal noise (the stochastic integrator)")
+    hydrodynamics: str = option("leading", "choice", "leading order, or second order (shape-dependent mobility "
+                                "and strain x shape; noise free only)", choices=HYDRODYNAMICS_CHOICES)
+    energy_order: int = option(3, "int", "order of the expanded energy and area", lower=3, lower_open=False,
+                               upper=4)
+    energy: str = option("auto", "choice", "\"exact\" (area, volume and Helfrich energy by quadrature), "
+                         "\"expanded\" (the polynomials of order energy_order), or \"auto\": expanded where the "
+                         "validity map trusts it (excess area <= 0.2 at order 3, <= 0.3 at order 4), exact beyond",
+                         choices=ENERGY_CHOICES)
 
 
 @dataclass(frozen=True)
 class RunOptions:
-    ensemble: int = 1
-    seed: int = 0
-    sample_interval_s: float | None = None  # None: tied to the flow time scale (default_sample_interval)
-    step_s: float | None = None          # None: chosen per segment by accuracy (run.accuracy_step)
-    step_tolerance_rad: float = 0.01     # halving the step moves theta by less than this (noise-free pilot)
-    step_tolerance_relative: float = 0.02  # ... and the contour harmonics by less than this fraction of A_2
-    max_deformation: float = 0.8
-    analysis_skip_fraction: float = 0.2  # part of each segment left out of its statistics (transient)
-    chunk_samples: int = 200             # records written per chunk (a crash loses at most one chunk)
-    regime_window_periods: float = 2.0   # intermittency: the rule on windows of this many flow periods 2 pi/omega
-    max_energy_error_kT: float = 2.5     # energy monitor: bound on the expanded energy's error at the samples (kT)
-    energy_error_action: str = "stop"    # "stop" the realisation or "warn" when the bound is exceeded
-    period_significance: float = 0.01    # false-alarm probability of the spectral peak test (TR periods)
+    """[run]: the ensemble, sampling, steps, bounds and the analysis' rules."""
+
+    ensemble: int = option(1, "int", "realisations (one random stream each)", lower=1, lower_open=False)
+    seed: int = option(0, "int", "seed of the realisations' streams", lower=0, lower_open=False)
+    sample_interval_s: float | None = option(
+        None, "float", "interval between recorded samples (s)", lower=0.0,
+        default_doc="tied to the flow: min over the segments of min(1/s, 2 pi/omega)/20, at most the shortest "
+                    "segment/50, rounded down to divide every duration (`default_sample_interval`)")
+    step_s: float | None = option(None, "float", "integrator step (s); must divide the sample interval", lower=0.0,
+                                  default_doc="chosen per segment by accuracy (`runtime.accuracy_step`)")
+    step_tolerance_rad: float = option(0.01, "float", "step choice: halving the step moves mean and rms theta by "
+                                       "less than this (rad; noise-free pilot)", lower=0.0, upper=0.5)
+    step_tolerance_relative: float = option(0.02, "float", "step choice: ... and the mean A_q by less than this "
+                                            "fraction of A_2", lower=0.0, upper=0.5)
+    max_deformation: float = option(0.8, "float", "validity bound on max abs(r/r0 - 1)", lower=0.0)
+    analysis_skip_fraction: float = option(0.2, "float", "part of each segment left out of its statistics "
+                                           "(transient)", lower=0.0, lower_open=False, upper=0.9)
+    chunk_samples: int = option(200, "int", "records written per chunk (a crash loses at most one chunk)", lower=1,
+                                lower_open=False)
+    regime_window_periods: float = option(2.0, "float", "intermittency: the rule on windows of this many flow "
+                                          "periods 2 pi/omega (2 pi/s without vorticity)", lower=0.0)
+    max_energy_error_kT: float = option(2.5, "float", "energy monitor of expanded runs: bound on the expanded "
+                                        "energy's error against exact geometry at equal true area, at every "
+                                        "sample (kT)", lower=0.0)
+    energy_error_action: str = option("stop", "choice", "what the energy monitor does when the bound is exceeded: "
+                                      "stop the realisation there, or warn once and go on", choices=("stop", "warn"))
+    period_significance: float = option(0.01, "float", "false-alarm probability of the spectral peak test (TR "
+                                        "periods)", lower=0.0, upper=0.5)
 
 
 @dataclass(frozen=True)
 class OutputOptions:
-    path: str = "run.nc"
-    modes: bool = False
-    q_obs: int = 16
-    max_size_gb: float = 20.0          # a run whose files would be larger is refused before it starts
+    """[output]: the file and what it holds."""
+
+    path: str = option("run.nc", "str", "the output file (relative to the scene file's folder)")
+    modes: bool = option(False, "bool", "also write the mode amplitudes")
+    q_obs: int = option(16, "int", "highest contour harmonic A_q recorded", lower=2, lower_open=False, upper=64)
+    max_size_gb: float = option(20.0, "float", "a run whose files would be larger is refused before it starts (GB)",
+                                lower=0.0)
+
+
+OPTION_TABLES = {"model": ModelOptions, "run": RunOptions, "output": OutputOptions}
+
+
+def option_table() -> str:
+    """The documentation's table of the options of [model], [run] and [output] (docs/scene.md holds it)."""
+    from harmonicvesicle.config.schema import field_table
+
+    return field_table(OPTION_TABLES)
 
 
 @dataclass(frozen=True)
@@ -249,31 +286,7 @@ def _number(table, key, where, *, lower=None, lower_open=True, required=False, d
         if required:
             raise _err(name, None, None, f"missing field {name}")
         return default
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-        raise _err(name, v, "an integer" if integer else "a number",
-                   f"{name} = {v!r} must be {'an integer' if integer else 'a number'}")
-    ok = math.isfinite(v)
-    rng = []
-    if lower is not None:
-        ok = ok and (v > lower if lower_open else v >= lower)
-        rng.append(f"{'>' if lower_open else '>='} {lower:g}")
-    if upper is not None:
-        ok = ok and v <= upper
-        rng.append(f"<= {upper:g}")
-    if not ok:
-        raise _err(name, v, " and ".join(rng) or "finite",
-                   f"{name} = {v!r} is out of range; allowed: {' and '.join(rng) or 'finite numbers'}")
-    return v
-
-
-def _bool(table, key, where, default):
-    if key not in table:
-        return default
-    v = table[key]
-    if not isinstance(v, bool):
-        raise _err(f"{where}.{key}", v, "true or false", f"{where}.{key} = {v!r} must be true or false")
-    return v
+    return check_number(name, table[key], integer=integer, lower=lower, lower_open=lower_open, upper=upper)
 
 
 def _field(fn, *args, **kw):
@@ -409,18 +422,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         segments.append(FlowSegment(float(dur), float(s), float(w), label))
     m = d.get("model", {})
     _check_keys(m, MODEL_KEYS, "model")
-    q_max = _number(m, "q_max", "model", lower=Q_MAX_RANGE[0], lower_open=False, upper=Q_MAX_RANGE[1],
-                    integer=True, default=ModelOptions.q_max)
-    hyd = m.get("hydrodynamics", "leading")
-    if hyd not in ("leading", "second"):
-        raise _err("model.hydrodynamics", hyd, "'leading' or 'second'")
-    eo = _number(m, "energy_order", "model", integer=True, default=3, lower=3, lower_open=False, upper=4)
-    energy = m.get("energy", ModelOptions.energy)
-    if energy not in ENERGY_CHOICES:
-        raise _err("model.energy", energy, "'auto', 'exact' or 'expanded'")
-    model = ModelOptions(q_max=q_max, odd_modes=_bool(m, "odd_modes", "model", True),
-                         out_of_plane=_bool(m, "out_of_plane", "model", True), noise=_bool(m, "noise", "model", True),
-                         hydrodynamics=hyd, energy_order=eo, energy=energy)
+    model = read_options(ModelOptions, m, "model")
     if model.noise and model.hydrodynamics == "second":
         raise _err("model.hydrodynamics", hyd, "'leading' when model.noise = true",
                    "model.hydrodynamics = 'second' needs model.noise = false: with second-order hydrodynamics the "
@@ -432,23 +434,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
                    "antisymmetric under z -> -z, so the symmetric truncation would not be exact")
     r = d.get("run", {})
     _check_keys(r, RUN_KEYS, "run")
-    run = RunOptions(
-        ensemble=_number(r, "ensemble", "run", integer=True, lower=1, lower_open=False, default=1),
-        seed=_number(r, "seed", "run", integer=True, lower=0, lower_open=False, default=0),
-        sample_interval_s=_number(r, "sample_interval_s", "run", lower=0.0, default=None),
-        step_s=_number(r, "step_s", "run", lower=0.0, default=None),
-        step_tolerance_rad=_number(r, "step_tolerance_rad", "run", lower=0.0, upper=0.5, default=0.01),
-        step_tolerance_relative=_number(r, "step_tolerance_relative", "run", lower=0.0, upper=0.5, default=0.02),
-        max_deformation=_number(r, "max_deformation", "run", lower=0.0, default=0.8),
-        analysis_skip_fraction=_number(r, "analysis_skip_fraction", "run", lower=0.0, lower_open=False, upper=0.9,
-                                       default=0.2),
-        chunk_samples=_number(r, "chunk_samples", "run", integer=True, lower=1, lower_open=False, default=200),
-        regime_window_periods=_number(r, "regime_window_periods", "run", lower=0.0, default=2.0),
-        period_significance=_number(r, "period_significance", "run", lower=0.0, upper=0.5, default=0.01),
-        max_energy_error_kT=_number(r, "max_energy_error_kT", "run", lower=0.0, default=2.5),
-        energy_error_action=r.get("energy_error_action", "stop"))
-    if run.energy_error_action not in ("stop", "warn"):
-        raise _err("run.energy_error_action", run.energy_error_action, "'stop' or 'warn'")
+    run = read_options(RunOptions, r, "run")
     if run.sample_interval_s is None:
         run = replace(run, sample_interval_s=default_sample_interval(
             [(sg.duration_s, sg.strain_rate_per_s, sg.vorticity_per_s) for sg in segments]))
@@ -474,10 +460,7 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         raise _err("output.path", path, "a file name")
     if base_dir is not None and not os.path.isabs(path):
         path = os.path.join(str(base_dir), path)
-    output = OutputOptions(path=path, modes=_bool(o, "modes", "output", False),
-                           q_obs=_number(o, "q_obs", "output", integer=True, lower=2, lower_open=False, upper=64,
-                                         default=16),
-                           max_size_gb=_number(o, "max_size_gb", "output", lower=0.0, default=20.0))
+    output = read_options(OutputOptions, o, "output", path=path)
     name = d.get("name", "")
     if not isinstance(name, str):
         raise _err("name", name, "a string")
