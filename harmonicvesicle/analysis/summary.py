@@ -385,8 +385,9 @@ def summary_variables(spec: AnalysisSpec, rec: dict, status: np.ndarray) -> dict
             worst = np.where(np.any(np.isfinite(de), axis=1), np.nanmax(np.where(np.isfinite(de), de, -1.0), axis=1),
                              np.nan)
         out["energy_expansion_error_max"] = (("realization",), worst, {
-            "long_name": "largest |energy_expansion_error| over the realisation's samples (energy monitor)",
-            "units": "kT"})
+            "long_name": "largest |energy_expansion_error| over the realisation's samples (energy monitor), in "
+                         "units of kT",
+            "units": "1"})
     if "u" in rec:
         _mode_summaries(spec, rec, r["regime"], out, PER_REGIME, nq)
     return out

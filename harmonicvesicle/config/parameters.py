@@ -129,7 +129,7 @@ FIELDS: dict[str, FieldSpec] = {f.name: f for f in [
     _F("chi", "1", "capillary number chi = 2 eta r0^3 s / kappa", 0.0),
     _F("radius_um", "um", "equivalent-sphere radius r0", 0.0),
     _F("viscosity_mPa_s", "mPa s", "outer viscosity eta", 0.0),
-    _F("bending_rigidity_kT", "kT", "bending rigidity kappa in units of kT", 0.0),
+    _F("bending_rigidity_kT", "1", "bending rigidity kappa in units of kT", 0.0),
     _F("bending_rigidity_J", "J", "bending rigidity kappa", 0.0),
     _F("temperature_K", "K", "temperature T", 0.0),
     _F("strain_rate_per_s", "s-1", "strain rate s", 0.0),

@@ -200,7 +200,9 @@ def _define_coordinates(var, *, n_real, lm, q_obs, write_modes, seg_table):
     n_modes = lm.shape[0]
     n_seg = seg_table.shape[0]
     nan = np.float64(np.nan)
-    var("time", "f8", ("time",), "s", "time since the start of the run", standard_name="time", axis="T")
+    # elapsed time, no reference date: CF's standard_name "time" and axis "T" would ask for "s since <date>"
+    # units (which readers decode to dates), so the coordinate has neither
+    var("time", "f8", ("time",), "s", "time since the start of the run")
     var("realization", "i4", ("realization",), "1", "index of the realisation in the ensemble")[:] = \
         np.arange(n_real, dtype=np.int32)
     var("q", "i4", ("q",), "1", "azimuthal wavenumber of the equatorial contour")[:] = \

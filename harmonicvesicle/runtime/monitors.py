@@ -14,7 +14,7 @@ from harmonicvesicle.model import exact_evaluate, functional, single_thread_blas
 from harmonicvesicle.solvers import ENERGY_EXPANSION_INVALID, OK, status_message
 
 EXTRA_RECORDS = (
-    ("energy_expansion_error", "kT", "error of the expanded Helfrich energy at equal true area",
+    ("energy_expansion_error", "1", "error of the expanded Helfrich energy at equal true area, in units of kT",
      "(F_expanded - F_exact) + sigma (A_expanded - A_exact) of the recorded shape in units of kT, sigma the "
      "recorded tension: the expansion's energy error plus the energy its area error is worth (to first order, "
      "dF/dA = -sigma on the constraint); the energy monitor's quantity"),
