@@ -40,7 +40,7 @@ import xarray as xr
 from scipy.optimize import brentq
 
 from harmonicvesicle.cli import main
-from harmonicvesicle.measured.frames import (DetectionSettings, analyse_frames, contour_length_factor, open_frames,
+from harmonicvesicle.measured import (DetectionSettings, analyse_frames, contour_length_factor, open_frames,
                                       polar_radius, predicted_noise_floor, write_measured)
 from harmonicvesicle.observe.section import contour_observables
 from harmonicvesicle.plots.render import BACKGROUND_COUNTS, RenderSettings, edge_profile, render_sections, run_sections, \

@@ -11,7 +11,7 @@ import pytest
 import xarray as xr
 
 from harmonicvesicle.cli import main
-from harmonicvesicle.measured.frames import (FRAME_STATUS, NO_CONTOUR, NO_POINTS, UNREADABLE, DetectionSettings, analyse_frames,
+from harmonicvesicle.measured import (FRAME_STATUS, NO_CONTOUR, NO_POINTS, UNREADABLE, DetectionSettings, analyse_frames,
                                       detect_contour, open_frames, polar_radius, write_measured)
 from harmonicvesicle.plots.render import RenderSettings, blank_frame, render_contours, write_stack
 

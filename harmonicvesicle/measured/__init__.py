@@ -1,5 +1,51 @@
-"""Measured vesicles: frames, contours, the same observers and analysis as a run."""
+"""Measured vesicles: microscope frames and contour files through the project's own observers.
 
-from harmonicvesicle.measured.frames import (DetectionSettings, FRAME_STATUS, analyse_input)
+Stage: a front end beside the run. It turns a movie of the equatorial section (multi-page TIFF, a
+folder of frames, or another format an installed imageio plugin reads) or a file of contour points
+into the records a run writes (theta(t), A_q(t) about the centroid), analyses them with the run's
+own analysis (:func:`harmonicvesicle.runtime.run.analyse`: the experiments' regime rule, mean and
+fluctuation spectra, periods, intermittency) and writes a file with the layout of a run
+(:class:`harmonicvesicle.io.writer.RunWriter`), so that ``harmonicvesicle report`` and every study read it.
 
-__all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input']
+Frames without a vesicle
+------------------------
+A frame without a closed contour that the rule accepts (no vesicle, the vesicle cut by the frame
+border, not star-shaped, an unreadable frame) is **recorded as missing**: its theta and A_q are NaN,
+``frame_missing`` is 1 and ``frame_status`` says why. It is never dropped nor interpolated. The
+statistics of a segment use its finite frames; the period (winding of theta, spectral test),
+which needs uniform sampling, uses the longest stretch of consecutive finite frames
+(``period_frames``).
+
+Modules
+-------
+Each may import errors, config, observe, analysis, io, runtime and the package's own modules; never sweeps
+or plots.
+
+* :mod:`~harmonicvesicle.measured.settings`: DetectionSettings, the frame status codes (FRAME_STATUS);
+* :mod:`~harmonicvesicle.measured.sources`: reading the frames (TIFF stacks, folders, imageio), FrameSource;
+* :mod:`~harmonicvesicle.measured.detection`: the contour in one frame (detect_contour);
+* :mod:`~harmonicvesicle.measured.records`: MeasuredRecords, polar_radius, the scale checks;
+* :mod:`~harmonicvesicle.measured.frames`: frames -> records (analyse_frames, its process pool);
+* :mod:`~harmonicvesicle.measured.contours`: contour files -> records (read_contour_file, analyse_contours);
+* :mod:`~harmonicvesicle.measured.noise`: the contour-noise floor, predicted and estimated;
+* :mod:`~harmonicvesicle.measured.summary`: the analysis of the records (measured_summary);
+* :mod:`~harmonicvesicle.measured.output`: the measured file in a run's layout (write_measured);
+* :mod:`~harmonicvesicle.measured.pipeline`: ``harmonicvesicle analyse`` (analyse_input).
+"""
+
+from harmonicvesicle.measured.contours import analyse_contours, read_contour_file
+from harmonicvesicle.measured.detection import Detection, detect_contour
+from harmonicvesicle.measured.frames import analyse_frames
+from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise_floor, predicted_noise_floor
+from harmonicvesicle.measured.output import EXTRA_RECORDS, write_measured
+from harmonicvesicle.measured.pipeline import analyse_input
+from harmonicvesicle.measured.records import MeasuredRecords, polar_radius
+from harmonicvesicle.measured.settings import (FRAME_OK, FRAME_STATUS, IMAGE_SUFFIXES, NO_CONTOUR, NO_POINTS,
+                                               NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE, DetectionSettings)
+from harmonicvesicle.measured.sources import FrameSource, open_frames
+
+__all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
+           'FRAME_OK', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'IMAGE_SUFFIXES',
+           'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',
+           'analyse_frames', 'analyse_contours', 'read_contour_file', 'write_measured', 'EXTRA_RECORDS',
+           'estimate_noise_floor', 'predicted_noise_floor', 'contour_length_factor']

@@ -1,17 +1,21 @@
 """Measured vesicles: the records of a measurement (one row per frame, as a run's records).
 
 Stage: measured. Owns :class:`MeasuredRecords`, what the contour detection or a contour file gives the
-observers: time, frame status, radius about the centroid, centroid, and what the detection measured.
-Imports numpy and the measured settings only.
+observers: time, frame status, radius about the centroid, centroid, and what the detection measured;
+:func:`polar_radius` (a closed contour -> its radius about the centroid at uniform angles) and the checks of
+the scales (pixel size, frame interval: the user's value against the file's, a plausible vesicle radius).
+Imports errors, numpy and the measured settings only.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from harmonicvesicle.measured.settings import FRAME_OK
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.measured.settings import FRAME_OK, MAX_RADIUS_UM, MIN_RADIUS_UM
 
 
 @dataclass
@@ -37,3 +41,87 @@ class MeasuredRecords:
     @property
     def missing(self) -> np.ndarray:
         return self.status != FRAME_OK
+
+
+def polar_radius(xy: np.ndarray, n_phi: int):
+    """Radius of a closed polygon (K, 2) about its area centroid at the angles 2 pi j/n_phi (exact ray-polygon
+    intersections): (radius (n_phi,), centroid (2,)); radius None when the polygon is not star-shaped about
+    its centroid or degenerate."""
+    p = np.asarray(xy, dtype=np.float64)
+    if p.shape[0] >= 2 and np.allclose(p[0], p[-1]):
+        p = p[:-1]
+    if p.shape[0] < 3 or not np.all(np.isfinite(p)):
+        return None, None
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    a = 0.5 * cross.sum()
+    if not abs(a) > 0:
+        return None, None
+    if a < 0:
+        p = p[::-1]
+        x, y = p[:, 0], p[:, 1]
+        xn, yn = np.roll(x, -1), np.roll(y, -1)
+        cross = x * yn - xn * y
+        a = -a
+    xc = float(((x + xn) * cross).sum() / (6 * a))
+    yc = float(((y + yn) * cross).sum() / (6 * a))
+    q = p - [xc, yc]
+    ang = np.unwrap(np.arctan2(q[:, 1], q[:, 0]))
+    d = np.diff(np.r_[ang, ang[0] + 2 * np.pi])
+    if np.any(d <= 0) or abs(ang[-1] + d[-1] - ang[0] - 2 * np.pi) > 1e-6:
+        return None, None
+    # vertex k spans [ang_k, ang_k + d_k); targets 2 pi j/n mapped into [ang_0, ang_0 + 2 pi)
+    phi = 2 * np.pi * np.arange(n_phi) / n_phi
+    t = ang[0] + np.mod(phi - ang[0], 2 * np.pi)
+    k = np.clip(np.searchsorted(ang, t, side="right") - 1, 0, len(ang) - 1)
+    P = q[k]
+    D = np.roll(q, -1, axis=0)[k] - P
+    u = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    num = P[:, 0] * D[:, 1] - P[:, 1] * D[:, 0]
+    den = u[:, 0] * D[:, 1] - u[:, 1] * D[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rad = num / den
+    if not np.all(np.isfinite(rad)) or np.any(rad <= 0):
+        return None, None
+    return rad, np.array([xc, yc])
+
+
+def _check_positive(name, value, what):
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, what) from None
+    if not (math.isfinite(v) and v > 0):
+        raise ParameterError(name, value, what)
+    return v
+
+
+def _resolve_scale(src_value, user_value, name, what, path, ignore_metadata):
+    """The user's value, the file's, and their agreement (1 %)."""
+    user = _check_positive(name, user_value, what)
+    if user is not None and src_value is not None and not ignore_metadata:
+        if abs(user - src_value) > 0.01 * src_value:
+            raise ParameterError(name, user, None,
+                                 f"{name} = {user:g} disagrees with {path}, which says {src_value:g} "
+                                 f"({what.split(';')[0]}); give the file's value, or pass --ignore-metadata to use "
+                                 f"{user:g}")
+    value = user if user is not None else src_value
+    if value is None:
+        raise ParameterError(name, None, None, f"{path} does not say its {what.split(';')[0]}; give {name}")
+    return float(value)
+
+
+def _check_radius(rec_radius, pixel_size, path):
+    """A vesicle's equivalent radius must be plausible: a wrong pixel size (nm for um, a binned camera) shows."""
+    good = np.all(np.isfinite(rec_radius), axis=1)
+    if not np.any(good):
+        return
+    req = float(np.median(np.sqrt(np.mean(rec_radius[good] ** 2, axis=1))))
+    if not MIN_RADIUS_UM <= req <= MAX_RADIUS_UM:
+        raise ParameterError("--pixel-size", pixel_size, None,
+                             f"--pixel-size = {pixel_size:g} um makes the vesicle in {path} {req:.4g} um in radius, "
+                             f"outside the plausible {MIN_RADIUS_UM:g} .. {MAX_RADIUS_UM:g} um: give the pixel size "
+                             "in um per pixel of the image (after any binning)")

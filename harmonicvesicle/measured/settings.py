@@ -23,7 +23,7 @@ MIN_RADIUS_UM, MAX_RADIUS_UM = 0.5, 500.0      # plausible equivalent radii of a
 # ------------------------------------------------------------------ settings
 @dataclass(frozen=True)
 class DetectionSettings:
-    """How the vesicle's contour is found in a frame (see the module docstring)."""
+    """How the vesicle's contour is found in a frame (see :mod:`harmonicvesicle.measured.detection`)."""
 
     smoothing_px: float = 1.0          # Gaussian smoothing of the flat field before the level cut
     polarity: str = "auto"             # "dark" interior, "bright" interior, or "auto"

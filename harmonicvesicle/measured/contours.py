@@ -1,0 +1,189 @@
+"""Measured vesicles: contour files (CSV or netCDF points per frame) -> the records of a measurement.
+
+Stage: measured. Owns :func:`read_contour_file` (the points of each frame in um, a frame without points a
+missing record) and :func:`analyse_contours` (their radius about the centroid, the frame interval from the
+file's times or the user's). Imports errors and the measured package's own modules only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.measured.records import MeasuredRecords, _check_positive, _check_radius, polar_radius
+from harmonicvesicle.measured.settings import MAX_RADIUS_UM, MIN_RADIUS_UM, NO_POINTS, NOT_STAR_SHAPED
+
+
+def read_contour_file(path, *, pixel_size_um=None):
+    """Contour points per frame from a CSV or netCDF file: (frames {index: (K, 2) array in um or None},
+    times {index: s} or None, unit note).
+
+    CSV: a header row naming the columns ``frame`` and either ``x_um, y_um`` or ``x_px, y_px`` (pixels:
+    give --pixel-size), optionally ``time_s``; one row per contour point, the points of a frame in order
+    along the contour. A frame listed with empty coordinates, or a frame index skipped between the first
+    and the last, is a frame without a contour (missing). netCDF: variables ``x`` and ``y`` of dims
+    (frame, point), NaN-padded, with ``units`` "um" or "pixel", optionally ``time`` (frame) in s.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ParameterError("INPUT", str(path), None, f"{path}: no such file")
+    if path.stat().st_size == 0:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the contour file is empty")
+    suffix = path.suffix.lower()
+    if suffix in (".nc", ".nc4", ".cdf", ".netcdf"):
+        frames, times, in_px = _read_netcdf_contours(path)
+    else:
+        frames, times, in_px = _read_csv_contours(path)
+    if all(v is None for v in frames.values()):
+        raise ParameterError("INPUT", str(path), None, f"{path}: no frame has a contour (3 points or more)")
+    if in_px:
+        px = _check_positive("--pixel-size", pixel_size_um, "pixel size in um per pixel; > 0")
+        if px is None:
+            raise ParameterError("--pixel-size", None, None,
+                                 f"{path} gives its contours in pixels; give --pixel-size (um per pixel)")
+        frames = {k: (None if v is None else v * px) for k, v in frames.items()}
+    return frames, (times or None), ("px" if in_px else "um")
+
+
+def _read_netcdf_contours(path: Path):
+    """The netCDF contour file of :func:`read_contour_file`: (frames, times, coordinates in pixels)."""
+    import netCDF4
+
+    frames: dict[int, np.ndarray | None] = {}
+    times: dict[int, float] = {}
+    try:
+        nc = netCDF4.Dataset(path, "r")
+    except Exception as e:
+        raise ParameterError("INPUT", str(path), None,
+                             f"{path}: cannot be read as netCDF ({' '.join(str(e).split())})") from None
+    with nc:
+        for v in ("x", "y"):
+            if v not in nc.variables:
+                raise ParameterError("INPUT", str(path), None,
+                                     f"{path}: a netCDF contour file needs variables x and y (frame, point); "
+                                     f"{v} is missing")
+        X = np.asarray(nc.variables["x"][:].filled(np.nan) if hasattr(nc.variables["x"][:], "filled")
+                       else nc.variables["x"][:], dtype=float)
+        Y = np.asarray(nc.variables["y"][:].filled(np.nan) if hasattr(nc.variables["y"][:], "filled")
+                       else nc.variables["y"][:], dtype=float)
+        units = str(getattr(nc.variables["x"], "units", "um")).lower()
+        if "time" in nc.variables:
+            tt = np.asarray(nc.variables["time"][:], dtype=float)
+            times = {i: float(tt[i]) for i in range(tt.size)}
+    if X.ndim != 2 or X.shape != Y.shape or X.size == 0:
+        raise ParameterError("INPUT", str(path), None,
+                             f"{path}: x and y must be non-empty (frame, point) arrays of one shape "
+                             f"(got {X.shape} and {Y.shape})")
+    for i in range(X.shape[0]):
+        ok = np.isfinite(X[i]) & np.isfinite(Y[i])
+        frames[i] = np.stack([X[i, ok], Y[i, ok]], axis=1) if ok.sum() >= 3 else None
+    in_px = units in ("pixel", "pixels", "px")
+    return frames, times, in_px
+
+
+def _read_csv_contours(path: Path):
+    """The CSV contour file of :func:`read_contour_file`: (frames, times, coordinates in pixels)."""
+    import csv
+
+    frames: dict[int, np.ndarray | None] = {}
+    times: dict[int, float] = {}
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if not rows:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the contour file is empty")
+    head = [h.strip().lower() for h in rows[0]]
+    if "frame" not in head or not ({"x_um", "y_um"} <= set(head) or {"x_px", "y_px"} <= set(head)):
+        raise ParameterError("INPUT", str(path), None,
+                             f"{path}: the first row must name the columns frame and x_um, y_um (or x_px, y_px); "
+                             f"found {', '.join(head) or 'nothing'}")
+    in_px = "x_um" not in head
+    ix, iy = head.index("x_px" if in_px else "x_um"), head.index("y_px" if in_px else "y_um")
+    ifr, it = head.index("frame"), (head.index("time_s") if "time_s" in head else None)
+    pts: dict[int, list] = {}
+    for ln, r in enumerate(rows[1:], start=2):
+        try:
+            fr = int(r[ifr])
+        except (ValueError, IndexError):
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: line {ln}: frame must be an integer index (got {r})") from None
+        if fr < 0:
+            raise ParameterError("INPUT", str(path), None, f"{path}: line {ln}: frame must be >= 0")
+        pts.setdefault(fr, [])
+        if it is not None and len(r) > it and r[it].strip():
+            try:
+                times[fr] = float(r[it])
+            except ValueError:
+                raise ParameterError("INPUT", str(path), None, f"{path}: line {ln}: time_s is not a number") \
+                    from None
+        xs = r[ix].strip() if len(r) > ix else ""
+        ys = r[iy].strip() if len(r) > iy else ""
+        if not xs and not ys:
+            continue
+        try:
+            pts[fr].append((float(xs), float(ys)))
+        except ValueError:
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: line {ln}: the coordinates are not numbers ({xs!r}, {ys!r})") from None
+    if not pts:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the contour file holds no contour points "
+                             "(only a header)")
+    for fr in range(min(pts), max(pts) + 1):
+        p = pts.get(fr, [])
+        frames[fr] = np.asarray(p, dtype=float) if len(p) >= 3 else None
+    return frames, times, in_px
+
+
+def analyse_contours(path, *, pixel_size_um=None, frame_interval_s=None, n_phi: int = 256,
+                     start_time_s: float = 0.0) -> MeasuredRecords:
+    """The records of a contour file (:func:`read_contour_file`): radius about the centroid per frame."""
+    frames, times, unit = read_contour_file(path, pixel_size_um=pixel_size_um)
+    idx = sorted(frames)
+    n = len(idx)
+    if times is not None and len(times) == n and all(i in times for i in idx):
+        t = np.array([times[i] for i in idx])
+        if n > 1 and not np.all(np.diff(t) > 0):
+            raise ParameterError("INPUT", str(path), None, f"{path}: time_s must increase with the frame index")
+        dts = np.diff(t)
+        dt = float(np.median(dts)) if n > 1 else _check_positive("--frame-interval", frame_interval_s,
+                                                                  "frame interval in s; > 0") or 1.0
+        if n > 1 and np.max(np.abs(dts - dt)) > 0.01 * dt:
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: the frames are not evenly spaced in time (intervals {dts.min():g} .. "
+                                 f"{dts.max():g} s); the analysis needs a constant frame interval")
+        if frame_interval_s is not None and abs(float(frame_interval_s) - dt) > 0.01 * dt:
+            raise ParameterError("--frame-interval", frame_interval_s, None,
+                                 f"--frame-interval = {frame_interval_s:g} disagrees with the times of {path} "
+                                 f"({dt:g} s)")
+    else:
+        dt = _check_positive("--frame-interval", frame_interval_s, "frame interval in s; > 0")
+        if dt is None:
+            raise ParameterError("--frame-interval", None, None, f"{path} has no times; give --frame-interval")
+        t = start_time_s + dt * (np.asarray(idx) - idx[0])
+    status = np.zeros(n, dtype=np.int32)
+    radius = np.full((n, n_phi), np.nan)
+    cen = np.full((n, 2), np.nan)
+    for k, i in enumerate(idx):
+        p = frames[i]
+        if p is None:
+            status[k] = NO_POINTS
+            continue
+        rad, c = polar_radius(p, n_phi)
+        if rad is None:
+            status[k] = NOT_STAR_SHAPED
+            continue
+        radius[k], cen[k] = rad, c
+    if unit == "px":
+        _check_radius(radius, pixel_size_um, path)
+    else:
+        good = np.all(np.isfinite(radius), axis=1)
+        if np.any(good):
+            req = float(np.median(np.sqrt(np.mean(radius[good] ** 2, axis=1))))
+            if not MIN_RADIUS_UM <= req <= MAX_RADIUS_UM:
+                raise ParameterError("INPUT", str(path), None,
+                                     f"{path}: the contours are {req:.4g} um in radius, outside the plausible "
+                                     f"{MIN_RADIUS_UM:g} .. {MAX_RADIUS_UM:g} um: are x_um, y_um in um?")
+    return MeasuredRecords(t, status, radius, cen, str(path), pixel_size_um, float(dt), "contours",
+                           {"n_phi": n_phi, "coordinates": unit})

@@ -1,0 +1,227 @@
+"""Measured vesicles: reading the frames of a movie (multi-page TIFF, a folder of images, an imageio sequence).
+
+Stage: measured. Owns :class:`FrameSource` (frames one at a time; an unreadable frame is a missing record,
+not the end of the analysis) and :func:`open_frames`, with what a TIFF says of the pixel size and the frame
+interval (tifffile; imageio for other formats). Imports errors and the measured settings only.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+
+from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.measured.settings import IMAGE_SUFFIXES
+
+
+class FrameSource:
+    """Frames of a movie, one at a time: ``n_frames``, ``read(i)`` (a 2-D float array, or None with
+    ``errors[i]`` when the frame cannot be read), and what the file says of the pixel size [um] and
+    the frame interval [s] (None where it does not say)."""
+
+    def __init__(self, path, n_frames, reader, pixel_size_um=None, frame_interval_s=None, names=None,
+                 notes=()):
+        self.path = Path(path)
+        self.n_frames = int(n_frames)
+        self._reader = reader
+        self.pixel_size_um = pixel_size_um
+        self.frame_interval_s = frame_interval_s
+        self.names = names
+        self.notes = list(notes)
+        self.errors: dict[int, str] = {}
+
+    def read(self, i: int):
+        try:
+            a = self._reader(i)
+        except Exception as e:          # a damaged frame is a missing record, not the end of the analysis
+            self.errors[i] = " ".join(str(e).split()) or type(e).__name__
+            return None
+        if a is None:
+            self.errors.setdefault(i, "no data")
+            return None
+        a = np.asarray(a)
+        if a.ndim == 3 and a.shape[-1] in (3, 4):
+            a = a[..., :3].mean(axis=-1)
+        if a.ndim != 2:
+            self.errors[i] = f"not a 2-D grey or colour image (shape {a.shape})"
+            return None
+        return a.astype(np.float32, copy=False)
+
+
+def _natural_key(p: Path):
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", p.name)]
+
+
+def _tiff_pixel_size(tf) -> float | None:
+    """um per pixel from a TIFF's resolution tags (ImageJ unit micron/um, or centimetre/inch)."""
+    try:
+        page = tf.pages[0]
+        tag = page.tags.get("XResolution")
+        if tag is None:
+            return None
+        num, den = tag.value
+        ppu = num / den if den else 0.0
+        if not ppu > 0:
+            return None
+        unit_tag = page.tags.get("ResolutionUnit")
+        unit = int(unit_tag.value) if unit_tag is not None else 2
+        ij = tf.imagej_metadata or {}
+        ij_unit = str(ij.get("unit", "")).lower().replace("\\u00b5", "u").replace("µ", "u")
+        if ij_unit in ("um", "micron", "microns", "micrometer", "micrometre"):
+            return 1.0 / ppu
+        if ij_unit in ("nm", "nanometer", "nanometre"):
+            return 1e-3 / ppu
+        if unit == 3:
+            return 1e4 / ppu
+        if unit == 2 and not ij:
+            return None          # the default 72 dpi of most writers says nothing about a microscope
+        return None
+    except Exception:
+        return None
+
+
+def _open_tiff(path: Path) -> FrameSource:
+    import tifffile
+
+    class _Collect(logging.Handler):
+        def __init__(self):
+            super().__init__(logging.WARNING)
+            self.messages = []
+
+        def emit(self, record):
+            self.messages.append(record.getMessage())
+
+    log = logging.getLogger("tifffile")
+    level, propagate = log.level, log.propagate
+    seen = _Collect()
+    log.addHandler(seen)               # its warnings about a damaged file become our one line
+    log.propagate = False
+    log.setLevel(logging.WARNING)
+    try:
+        try:
+            tf = tifffile.TiffFile(path)
+        except Exception as e:
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: cannot be read as TIFF ({' '.join(str(e).split())})") from None
+        pages = tf.pages
+        n_pages = len(pages)
+    finally:
+        log.removeHandler(seen)
+        log.setLevel(level)
+        log.propagate = propagate
+    if n_pages < 1:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the TIFF holds no image")
+    ij = tf.imagej_metadata or {}
+    interval = ij.get("finterval")
+    interval = float(interval) if interval is not None and float(interval) > 0 else None
+    px = _tiff_pixel_size(tf)
+    expected = int(ij.get("images", n_pages) or n_pages)
+    page0 = pages[0]
+    notes = []
+    size = path.stat().st_size
+    if expected > n_pages:
+        # an ImageJ stack stores its frames contiguously after the first: the frames whose bytes are in the
+        # file are read from there, the others are unreadable (the file was cut short)
+        contiguous = getattr(page0, "compression", 1) == 1 and len(page0.dataoffsets) >= 1
+        offset = int(page0.dataoffsets[0]) if contiguous else 0
+        frame_bytes = int(page0.nbytes) if contiguous else 0
+        dtype = page0.dtype.newbyteorder(tf.byteorder)
+        shape = page0.shape
+
+        def reader(i):
+            if i < n_pages and not contiguous:
+                return pages[i].asarray()
+            if not contiguous:
+                raise OSError("the file ends before this frame")
+            with open(path, "rb") as fh:
+                fh.seek(offset + i * frame_bytes)
+                buf = fh.read(frame_bytes)
+            if len(buf) < frame_bytes:
+                raise OSError(f"the file ends before this frame (truncated at {size} bytes)")
+            return np.frombuffer(buf, dtype=dtype).reshape(shape)
+
+        notes.append(f"{path} declares {expected} frames but its page index ends after {n_pages} (a truncated "
+                     "file?)")
+        return FrameSource(path, expected, reader, px, interval, notes=notes)
+
+    if seen.messages:
+        notes.append(f"{path}: its page index is damaged after page {n_pages} ({seen.messages[0].strip()}); "
+                     f"{n_pages} frame(s) read (a truncated file?)")
+
+    def reader(i):
+        log.setLevel(logging.CRITICAL)
+        try:
+            page = pages[i]
+            a = page.asarray()
+        finally:
+            log.setLevel(level)
+        spp = int(getattr(page, "samplesperpixel", 1) or 1)
+        if a.ndim == 3 and spp > 1 and a.shape[0] == spp:         # colour stored as separate planes
+            a = np.moveaxis(a, 0, -1)
+        return a
+
+    if n_pages == 1 and page0.ndim == 3 and int(getattr(page0, "samplesperpixel", 1) or 1) == 1:
+        try:
+            stack = page0.asarray()              # one page holding the whole stack
+        except Exception as e:
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: cannot read its image data ({' '.join(str(e).split())}; a truncated "
+                                 "file?)") from None
+        return FrameSource(path, stack.shape[0], lambda i: stack[i], px, interval, notes=notes)
+    return FrameSource(path, n_pages, reader, px, interval, notes=notes)
+
+
+def open_frames(path) -> FrameSource:
+    """The frames of a multi-page TIFF, of a folder of images (sorted by name, numbers numerically), or of
+    any file an installed imageio plugin reads as a sequence (e.g. a GIF; a movie where a plugin such as
+    pyav is installed). One-line ParameterError naming the file when it cannot be opened."""
+    path = Path(path)
+    if not path.exists():
+        raise ParameterError("INPUT", str(path), None, f"{path}: no such file or folder")
+    if path.is_dir():
+        files = sorted((p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file()),
+                       key=_natural_key)
+        if not files:
+            raise ParameterError("INPUT", str(path), None,
+                                 f"{path}: the folder holds no image frames ({', '.join(IMAGE_SUFFIXES)})")
+        px = interval = None
+        if files[0].suffix.lower() in (".tif", ".tiff"):
+            try:
+                import tifffile
+
+                with tifffile.TiffFile(files[0]) as tf:
+                    px = _tiff_pixel_size(tf)
+                    iv = (tf.imagej_metadata or {}).get("finterval")
+                    interval = float(iv) if iv else None
+            except Exception:
+                pass
+
+        def reader(i):
+            f = files[i]
+            if f.suffix.lower() in (".tif", ".tiff"):
+                import tifffile
+
+                return tifffile.imread(f)
+            import imageio.v3 as iio
+
+            return iio.imread(f)
+
+        return FrameSource(path, len(files), reader, px, interval, names=[f.name for f in files])
+    if path.stat().st_size == 0:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the file is empty")
+    if path.suffix.lower() in (".tif", ".tiff"):
+        return _open_tiff(path)
+    try:
+        import imageio.v3 as iio
+
+        frames = [np.asarray(f) for f in iio.imiter(path)]
+    except Exception as e:
+        raise ParameterError("INPUT", str(path), None,
+                             f"{path}: no installed reader handles this file ({' '.join(str(e).split())}); "
+                             "convert it to a multi-page TIFF or a folder of frames") from None
+    if not frames:
+        raise ParameterError("INPUT", str(path), None, f"{path}: the file holds no frames")
+    return FrameSource(path, len(frames), lambda i: frames[i])
