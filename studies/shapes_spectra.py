@@ -60,7 +60,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from harmonicvesicle.observe.section import thermal_spectrum  # noqa: E402
+from harmonicvesicle.analysis.spectra import thermal_spectrum  # noqa: E402
 from harmonicvesicle.config.parameters import Medium, Vesicle, flow_from_groups, lambda_prefactor  # noqa: E402
 from harmonicvesicle.observe.regimes import REGIME_NAMES, TR, TT, TU  # noqa: E402
 from harmonicvesicle.runtime.run import run_scene  # noqa: E402

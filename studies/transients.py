@@ -73,7 +73,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
-from harmonicvesicle.observe.section import pi_passage_times, regime_from_inclination, unwrap_inclination  # noqa: E402
+from harmonicvesicle.analysis.periods import pi_passage_times, unwrap_inclination  # noqa: E402
+from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402
 from harmonicvesicle.config.parameters import Lambda1, Lambda2, lambda_prefactor  # noqa: E402
 from harmonicvesicle.reduced import classify, model_parameters, solve  # noqa: E402
 from harmonicvesicle.reduced.bifurcation import HOPF, fixed_point_bifurcations  # noqa: E402

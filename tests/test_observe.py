@@ -10,6 +10,8 @@ import pytest
 from scipy.optimize import brentq
 from scipy.special import sph_harm_y
 
+from harmonicvesicle import analysis as an
+from harmonicvesicle.analysis import legacy_burg as lb
 from harmonicvesicle.observe import section as ob
 from harmonicvesicle.reduced import regimes as rg
 
@@ -292,17 +294,17 @@ def test_stretch_spectra_and_thermal_forms():
     variance; its large-q form differs by a relative 2/q + O(1/q^2); sigma_bar = 0.77 S sqrt(Delta)."""
     rng = np.random.default_rng(4)
     A = 1.0 + 0.1 * rng.standard_normal((3, 500, 6))
-    mean, fl = ob.stretch_spectra(A)
+    mean, fl = an.stretch_spectra(A)
     assert mean.shape == (3, 6) and np.allclose(mean, A.mean(axis=1)) and np.allclose(fl, A.var(axis=1))
     q = np.arange(2, 9)
     modes = np.array([(l, 0) for l in q])
     r0, kT, kappa, sb = 1e-5, 4e-21, 1e-19, 12.0
-    assert np.allclose(ob.thermal_spectrum(q, r0, kT, kappa, sb),
-                       r0 ** 2 * ob.equilibrium_mode_variances(modes, kT, kappa, sb), rtol=1e-15)
+    assert np.allclose(an.thermal_spectrum(q, r0, kT, kappa, sb),
+                       r0 ** 2 * an.equilibrium_mode_variances(modes, kT, kappa, sb), rtol=1e-15)
     qb = np.array([1000.0, 4000.0])
-    ratio = ob.thermal_spectrum(qb, r0, kT, kappa, sb) / ob.thermal_spectrum_large_q(qb, r0, kT, kappa, sb)
+    ratio = an.thermal_spectrum(qb, r0, kT, kappa, sb) / an.thermal_spectrum_large_q(qb, r0, kT, kappa, sb)
     assert np.all(np.abs(ratio - 1 + 2 / qb) < 10 / qb ** 2)
-    assert ob.large_S_tension(114.11, 0.64) == pytest.approx(0.77 * 114.11 * 0.8)
+    assert an.large_S_tension(114.11, 0.64) == pytest.approx(0.77 * 114.11 * 0.8)
 
 
 def test_projected_section_spectrum_against_monte_carlo():
@@ -312,12 +314,12 @@ def test_projected_section_spectrum_against_monte_carlo():
     with 3000 shapes (all modes up to l = 6, odd and out-of-plane included): tolerance 5 sample standard
     errors plus the second-order correction, relative O(a^2) with a^2 ~ 1e-4 (bounded by 0.01)."""
     modes = _all_modes(6)
-    v = ob.equilibrium_mode_variances(modes, kT=2e-3, kappa=1.0, sigma_bar=10.0)
+    v = an.equilibrium_mode_variances(modes, kT=2e-3, kappa=1.0, sigma_bar=10.0)
     rng = np.random.default_rng(7)
     n = 3000
     u = rng.standard_normal((n, modes.shape[0])) * np.sqrt(v)
     o = ob.section_observables(modes, u, R0, 8)
-    pred = ob.projected_section_spectrum(modes, v, R0, 8)
+    pred = an.projected_section_spectrum(modes, v, R0, 8)
     p2 = np.abs(o.coefficients) ** 2
     mc = p2.mean(axis=0)
     se = p2.std(axis=0) / math.sqrt(n)
@@ -333,13 +335,13 @@ def test_projected_section_spectrum_against_monte_carlo():
     # about the 3D origin q = 1 is first order and matches the projection "origin"
     r = ob.equatorial_radius(modes, u, ob.uniform_phi(32), R0)
     p_origin = np.abs(np.fft.rfft(r, axis=-1)[:, :9] / 32) ** 2
-    pred_o = ob.projected_section_spectrum(modes, v, R0, 8, about="origin")
+    pred_o = an.projected_section_spectrum(modes, v, R0, 8, about="origin")
     for q in range(1, 7):
         se_o = p_origin[:, q].std() / math.sqrt(n)
         assert abs(p_origin[:, q].mean() - pred_o[q]) <= 5 * se_o, q
-    assert np.allclose(ob.equilibrium_section_spectrum(modes, R0, 2e-3, 1.0, 10.0, 8), pred, rtol=1e-15)
+    assert np.allclose(an.equilibrium_section_spectrum(modes, R0, 2e-3, 1.0, 10.0, 8), pred, rtol=1e-15)
     # full covariance form, diagonal case, gives the same
-    assert np.allclose(ob.projected_section_spectrum(modes, np.diag(v), R0, 8), pred, rtol=1e-12)
+    assert np.allclose(an.projected_section_spectrum(modes, np.diag(v), R0, 8), pred, rtol=1e-12)
 
 
 # ------------------------------------------------------------------ periods
@@ -354,13 +356,13 @@ def test_burg_period_of_noisy_sinusoid():
         f0 = 1 / (60 * dt)
         t = np.arange(480) * dt
         x = 2.0 + np.sin(2 * np.pi * f0 * t + seed) + 0.5 * rng.standard_normal(t.size)
-        assert abs(ob.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
-        assert abs(1 / ob.oscillation_period(x, dt, ob.TR) - f0) < 0.25 / (t.size * dt)
+        assert abs(lb.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
+        assert abs(1 / an.oscillation_period(x, dt, ob.TR) - f0) < 0.25 / (t.size * dt)
     rng = np.random.default_rng(9)
     t = np.arange(6000) * dt
     f0 = 1 / 100.0
     x = np.cos(2 * np.pi * f0 * t) + 0.3 * rng.standard_normal(t.size)
-    assert abs(ob.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
+    assert abs(lb.dominant_frequency(x, dt) - f0) < 0.25 / (t.size * dt)
 
 
 def test_burg_sign_convention_on_ar2():
@@ -374,7 +376,7 @@ def test_burg_sign_convention_on_ar2():
     x = np.zeros(n)
     for i in range(2, n):
         x[i] = 1.5 * x[i - 1] - 0.9 * x[i - 2] + e[i]
-    f, psd, order, D = ob.burg_spectrum(x, 1.0, order=2, max_samples=n)
+    f, psd, order, D = lb.burg_spectrum(x, 1.0, order=2, max_samples=n)
     assert order == 2 and D == 1
     w_peak = 2 * np.pi * f[np.argmax(psd)]
     assert abs(w_peak - math.acos(-1.5 * 1.9 / (4 * -0.9))) < 0.02
@@ -389,25 +391,25 @@ def test_period_halved_in_tumbling():
     t = np.arange(800) * dt                              # 10 revolutions
     a2 = 0.3 + 0.05 * np.cos(4 * np.pi * t / T_rev) + 0.01 * rng.standard_normal(t.size)
     tol = 0.25 / (t.size * dt)                           # quarter Rayleigh resolution in frequency
-    assert abs(ob.dominant_frequency(a2, dt) - 2 / T_rev) < tol
-    pk = ob.spectral_peak(a2, dt)
+    assert abs(lb.dominant_frequency(a2, dt) - 2 / T_rev) < tol
+    pk = an.spectral_peak(a2, dt)
     assert pk.significant and pk.reason == "measured" and pk.p_value < 1e-10
     assert abs(pk.frequency - 2 / T_rev) < tol
-    assert ob.oscillation_period(a2, dt, ob.TU) == pytest.approx(2 / pk.frequency)
-    assert ob.oscillation_period(a2, dt, ob.TR) == pytest.approx(1 / pk.frequency)
+    assert an.oscillation_period(a2, dt, ob.TU) == pytest.approx(2 / pk.frequency)
+    assert an.oscillation_period(a2, dt, ob.TR) == pytest.approx(1 / pk.frequency)
 
 
 def test_burg_honest_failure():
     """No oscillation, no period: a flat stretch (exactly constant, or constant up to rounding), a pure
     linear drift, too few points, or NaN in the data all give NaN, not a number."""
     dt = 0.1
-    assert math.isnan(ob.dominant_frequency(np.full(500, 0.3), dt))
-    assert math.isnan(ob.dominant_frequency(0.3 + 1e-17 * (np.arange(500) % 3), dt))
-    assert math.isnan(ob.dominant_frequency(0.3 + 0.01 * np.arange(500), dt))
-    assert math.isnan(ob.dominant_frequency(np.sin(np.arange(6)), dt))
+    assert math.isnan(lb.dominant_frequency(np.full(500, 0.3), dt))
+    assert math.isnan(lb.dominant_frequency(0.3 + 1e-17 * (np.arange(500) % 3), dt))
+    assert math.isnan(lb.dominant_frequency(0.3 + 0.01 * np.arange(500), dt))
+    assert math.isnan(lb.dominant_frequency(np.sin(np.arange(6)), dt))
     x = np.sin(np.arange(500) * 0.3)
     x[10] = np.nan
-    assert math.isnan(ob.oscillation_period(x, dt, ob.TU))
+    assert math.isnan(an.oscillation_period(x, dt, ob.TU))
 
 
 def test_summarize_stretch_of_a_trembling_signal():
@@ -422,7 +424,7 @@ def test_summarize_stretch_of_a_trembling_signal():
     A[:, 1] = 0.0
     A[:, 2] = 0.2 + 0.05 * np.cos(2 * np.pi * t / T) + 0.005 * rng.standard_normal(t.size)
     A[:, 3:] = 0.02
-    s = ob.summarize_stretch(theta, A, dt)
+    s = an.summarize_stretch(theta, A, dt)
     assert s.regime == ob.TR
     assert abs(1 / s.period - 1 / T) < 0.25 / (t.size * dt)
     assert s.theta_rms == pytest.approx(0.3 / math.sqrt(2), rel=1e-3)

@@ -46,9 +46,10 @@ from pathlib import Path
 
 import numpy as np
 
+from harmonicvesicle.analysis import segment_window
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.io import atomic_write, atomic_write_bytes
-from harmonicvesicle.observe import REGIME_NAMES
+from harmonicvesicle.observe import REGIME_COLORS, REGIME_NAMES
 
 SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22"]
 DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where the file does not say
@@ -61,7 +62,6 @@ RUN_VARIABLES = ("time", "theta", "A", "tension", "segment_start_s", "segment_en
 RECORD_DIMS = {"theta": ("realization", "time"), "A": ("realization", "time", "q"),
                "A_fluctuation": ("realization", "segment", "q"), "regime_fraction": ("realization", "segment",
                                                                                      "regime_class")}
-REGIME_COLORS = {0: "C0", 1: "C1", 2: "C3", -1: "0.5"}
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _MAX_TEXT_SNIFF = 4 << 20
 
@@ -196,13 +196,9 @@ def _skip_fraction(ds) -> float:
     return f if math.isfinite(f) and 0.0 <= f < 1.0 else DEFAULT_SKIP_FRACTION
 
 
-def analysis_window(t: np.ndarray, start_s: float, end_s: float, skip_fraction: float) -> np.ndarray:
-    """The records of one segment that its statistics use: after ``skip_fraction`` of it, to its end.
-
-    The same selection as the run's analysis (:func:`harmonicvesicle.runtime.run.analyse`).
-    """
-    skip = start_s + skip_fraction * (end_s - start_s)
-    return (t > skip + 1e-9) & (t <= end_s + 1e-9)
+#: the records of one segment that its statistics use, after ``skip_fraction`` of it, to its end: the
+#: run's own window rule (:func:`harmonicvesicle.analysis.segment_window`), under the report's name
+analysis_window = segment_window
 
 
 def mean_square_amplitude(ds) -> np.ndarray:
@@ -239,7 +235,7 @@ def projected_mean_square(ds) -> np.ndarray | None:
     """
     if not all(v in ds for v in ("modes", "mode_l", "mode_m")):
         return None
-    from harmonicvesicle.observe import projected_section_spectrum
+    from harmonicvesicle.analysis import projected_section_spectrum
 
     t = np.asarray(ds["time"].values, dtype=float)
     u = np.asarray(ds["modes"].transpose("realization", "time", "mode").values, dtype=float)
