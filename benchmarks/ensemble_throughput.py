@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 from codegen.keys import TruncationKey
-from harmonicvesicle.solvers.integrators import FlowProtocol, batch_block, max_stable_step, simulate_ensemble
+from harmonicvesicle.solvers import FlowProtocol, batch_block, max_stable_step, simulate_ensemble
 from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state
 

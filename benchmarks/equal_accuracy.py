@@ -62,7 +62,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
-from harmonicvesicle.solvers.integrators import max_stable_step, realization_streams, simulate_ensemble  # noqa: E402
+from harmonicvesicle.solvers import max_stable_step, realization_streams, simulate_ensemble  # noqa: E402
 from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel  # noqa: E402
 
 import fixed_area_law as fal  # noqa: E402

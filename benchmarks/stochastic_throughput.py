@@ -63,8 +63,8 @@ sys.path.insert(0, str(ROOT))
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
-from harmonicvesicle.solvers.integrators import (AREA_TOL, FlowProtocol, _exp_euler_step,  # noqa: E402
-                                         simulate_ensemble)
+from harmonicvesicle.solvers import FlowProtocol, simulate_ensemble  # noqa: E402
+from harmonicvesicle.solvers.exponential import _exp_euler_step  # noqa: E402
 from harmonicvesicle.model.spectral import (area_along, area_hessian_times, drift, functional, gradients,  # noqa: E402
                                       problem_from_kernel, sphere_state)
 

@@ -84,8 +84,8 @@ sys.path.insert(0, os.path.dirname(HERE))
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
-from harmonicvesicle.solvers.integrators import (DEFAULT_MAX_DEFORMATION, FlowProtocol, integrate_deterministic,  # noqa: E402
-                                         max_stable_step, simulate_ensemble)
+from harmonicvesicle.solvers import (DEFAULT_MAX_DEFORMATION, FlowProtocol, integrate_deterministic,  # noqa: E402
+                                     max_stable_step, simulate_ensemble)
 from harmonicvesicle.observe.section import TR, TT, TU, regime_from_inclination, section_observables  # noqa: E402
 from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state  # noqa: E402
 

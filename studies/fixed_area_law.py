@@ -47,7 +47,7 @@ sys.path.insert(0, os.path.join(ROOT, "tests"))
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
-from harmonicvesicle.solvers.integrators import max_stable_step  # noqa: E402
+from harmonicvesicle.solvers import max_stable_step  # noqa: E402
 from harmonicvesicle.model.spectral import problem_from_kernel  # noqa: E402
 
 import fixed_area_law as fal  # noqa: E402

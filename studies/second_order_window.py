@@ -35,7 +35,7 @@ from scipy.optimize import brentq, root
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from codegen.keys import TruncationKey  # noqa: E402
-from harmonicvesicle.solvers.integrators import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402
+from harmonicvesicle.solvers import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402
 from harmonicvesicle.reduced.models import model_parameters  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
 from harmonicvesicle.model.spectral import model_drift, model_values, problem_from_kernel  # noqa: E402

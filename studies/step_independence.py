@@ -38,7 +38,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from codegen.keys import TruncationKey  # noqa: E402
-from harmonicvesicle.solvers.integrators import FlowProtocol, max_stable_step, simulate_ensemble  # noqa: E402
+from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ensemble  # noqa: E402
 from harmonicvesicle.observe.section import regime_from_inclination, section_observables  # noqa: E402
 from harmonicvesicle.observe.regimes import regime_name  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402

@@ -77,7 +77,7 @@ if ROOT not in sys.path:
 
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid  # noqa: E402
-from harmonicvesicle.solvers.integrators import FlowProtocol, choose_stepper, integrate_deterministic  # noqa: E402
+from harmonicvesicle.solvers import FlowProtocol, choose_stepper, integrate_deterministic  # noqa: E402
 from harmonicvesicle.observe.section import regime_from_inclination, section_observables  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
 from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel, sphere_state  # noqa: E402

@@ -678,7 +678,7 @@ def paired_ensemble_means(problem, *, h_fine: float, multiples=(1, 2), settings=
     ~record_dt; those at t <= t_burn are discarded. Returns (degrees, {(setting, m): (n_real, n_degrees)
     per-realisation time means}, info) with info the number of records averaged per realisation.
     """
-    from harmonicvesicle.solvers.integrators import simulate_ensemble
+    from harmonicvesicle.solvers import simulate_ensemble
     from harmonicvesicle.model.spectral import sphere_state
 
     n = problem.n_modes

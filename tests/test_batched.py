@@ -9,8 +9,9 @@ import pytest
 from codegen.emit import emit
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.loader import load_kernel
-from harmonicvesicle.solvers.integrators import (LEFT_SMALL_DEFORMATION, OK, FlowProtocol, batch_block, max_stable_step,
-                                         output_ordered_tables, simulate_ensemble)
+from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, OK, FlowProtocol, batch_block, max_stable_step,
+                                     simulate_ensemble)
+from harmonicvesicle.solvers.batched import output_ordered_tables
 from harmonicvesicle.model.spectral import gradients, problem_from_kernel, sphere_state
 
 
@@ -71,7 +72,7 @@ def test_batched_stops_and_initially_stopped_realisations(problem):
 def test_output_ordered_tables_give_the_gradients(problem):
     """The re-ordered tables hold every term once per slot: the batched gradient of a block equals the
     flat-table gradient of each realisation."""
-    from harmonicvesicle.solvers.integrators import _gradients_b
+    from harmonicvesicle.solvers.batched import _gradients_b
 
     P = problem(4, 4)
     (p3, i3, c3, p4, i4, c4), _ = output_ordered_tables(P)

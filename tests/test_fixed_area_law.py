@@ -27,7 +27,7 @@ from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.loader import load_kernel
 from fixed_area_law import (area_polynomial_roots, cos3T, functional_batch, l2_shell_law, paired_ensemble_means,
                             pilot_scales, quadratic_shell_law, ray_mcmc, thin_shell_law)
-from harmonicvesicle.solvers.integrators import max_stable_step
+from harmonicvesicle.solvers import max_stable_step
 from harmonicvesicle.model.spectral import functional, problem_from_kernel
 
 DELTA, KT, LAM = 0.64, 0.04, 1.0           # excess area, kT/kappa (kappa = 25 kT), viscosity contrast

@@ -21,7 +21,7 @@ from harmonicvesicle.kernels.loader import load_kernel
 from fixed_area_law import _initial_w, default_scales
 from fixed_area_law_exact import _log_density_exact, ray_mcmc_exact
 from harmonicvesicle.model.exact_geometry import ExactGeometry
-from harmonicvesicle.solvers.integrators import max_stable_step
+from harmonicvesicle.solvers import max_stable_step
 from harmonicvesicle.model.spectral import problem_from_kernel
 from test_fixed_area_law import _law_check, _report
 

@@ -90,39 +90,63 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, cache):
             assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
 
 
+# A child process running `harmonicvesicle run` (the cli's main in a fresh interpreter) with one hook of the
+# test's: right after the run writer has appended its k-th chunk (records and resume state on disk) the child
+# creates the file `reached` and waits, until the file `release` exists, or for ever. The parent acts on the
+# run at that known point (kills it, or runs another command against it) whatever the machine's speed.
+_PAUSING_RUN = """
+import os, sys, time
+from harmonicvesicle.io import RunWriter
+k, reached, release = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+append, appended = RunWriter.append, [0]
+def append_then_pause(self, *args, **kwargs):
+    append(self, *args, **kwargs)
+    appended[0] += 1
+    if appended[0] == k:
+        open(reached, "w").close()
+        while not os.path.exists(release):
+            time.sleep(0.02)
+RunWriter.append = append_then_pause
+from harmonicvesicle.cli import main
+sys.exit(main(sys.argv[4:]))
+"""
+
+
+def _paused_run(tmp_path, cache, after_chunks, *args, **kw):
+    """Start the pausing child on `harmonicvesicle run *args`; returns (process, release path) once it has
+    paused after its ``after_chunks``-th chunk (the test fails if it ends or takes 5 minutes before)."""
+    reached, release = tmp_path / f"paused_{after_chunks}", tmp_path / f"release_{after_chunks}"
+    proc = subprocess.Popen([sys.executable, "-c", _PAUSING_RUN, str(after_chunks), str(reached), str(release),
+                             "run", *map(str, args)], env=dict(os.environ, HARMONICVESICLE_CACHE=cache), **kw)
+    deadline = time.time() + 300
+    while not reached.exists():
+        if proc.poll() is not None or time.time() > deadline:
+            proc.kill()
+            out, err = proc.communicate()
+            raise AssertionError(f"the run never paused after chunk {after_chunks} (exit status "
+                                 f"{proc.returncode}): {err}")
+        time.sleep(0.02)
+    return proc, release
+
+
 def test_kill_and_resume_from_the_command_line(tmp_path, cache):
-    """A run killed (SIGKILL) mid-way leaves a readable partial file marked incomplete; `--resume`
-    finishes it with the same result as an uninterrupted run."""
-    scene = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 2000.0"))
-    env = dict(os.environ, HARMONICVESICLE_CACHE=cache)
-    ref = tmp_path / "ref.nc"
-    assert subprocess.run([sys.executable, "-m", "harmonicvesicle.cli", "run", str(scene), "-o", str(ref), "-q"],
-                          env=env, capture_output=True).returncode == 0
+    """A run killed (SIGKILL) mid-way, right after its third of eight chunks, leaves a readable partial file
+    marked incomplete with those three chunks; `--resume` finishes it with the same result as an
+    uninterrupted run."""
+    scene = _scene(tmp_path)
+    ref = run_scene(with_output(load_scene(scene), str(tmp_path / "ref.nc")), cache_dir=cache)
     out = tmp_path / "killed.nc"
-    proc = subprocess.Popen([sys.executable, "-m", "harmonicvesicle.cli", "run", str(scene), "-o", str(out), "-q"],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    part = str(out) + ".part"
-    deadline = time.time() + 120
-    n_time = 0
-    while time.time() < deadline and proc.poll() is None:
-        if os.path.exists(part):
-            try:
-                with xr.open_dataset(part, decode_times=False) as ds:
-                    n_time = ds.sizes["time"]
-            except Exception:
-                n_time = 0
-            if n_time >= 500:
-                break
-        time.sleep(0.05)
-    if proc.poll() is not None:
-        pytest.skip("the run finished before it could be killed (machine too fast for this test)")
+    proc, _ = _paused_run(tmp_path, cache, 3, scene, "-o", out, "-q", stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE)
+    assert proc.poll() is None
     proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.communicate()
+    assert proc.returncode == -signal.SIGKILL
     assert not out.exists()
-    with xr.open_dataset(part, decode_times=False) as ds:
-        assert int(ds.attrs["complete"]) == 0 and ds.sizes["time"] >= 500
+    with xr.open_dataset(str(out) + ".part", decode_times=False) as ds:
+        assert int(ds.attrs["complete"]) == 0 and ds.sizes["time"] == 150
     r = subprocess.run([sys.executable, "-m", "harmonicvesicle.cli", "run", str(scene), "-o", str(out), "--resume",
-                        "-q"], env=env, capture_output=True, text=True)
+                        "-q"], env=dict(os.environ, HARMONICVESICLE_CACHE=cache), capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     with xr.open_dataset(ref) as a, xr.open_dataset(out) as b:
         for v in a.data_vars:
@@ -311,7 +335,7 @@ def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
     """The stepper is chosen once, in the plan, dispatched through STEPPERS and recorded from there:
     noise free at q_max 8 the file says radau and radau ran (not lawson_dp5); with noise exp_heun (its
     accuracy pilots included)."""
-    import harmonicvesicle.solvers.integrators as integ
+    import harmonicvesicle.solvers.registry as integ
 
     ran = []
     for name, st in list(integ.STEPPERS.items()):
@@ -333,18 +357,16 @@ def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
 
 
 def test_two_runs_on_one_path(tmp_path, cache):
-    """A second run on the output path of a running one is refused (even with --overwrite) and the first
-    finishes with its own data."""
-    p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 2000.0"))
+    """A second run on the output path of a running one (paused after its first chunk) is refused (even with
+    --overwrite) and the first finishes with its own data."""
+    p = _scene(tmp_path)
     out = tmp_path / "shared.nc"
-    env = dict(os.environ, HARMONICVESICLE_CACHE=cache)
-    first = subprocess.Popen([sys.executable, "-m", "harmonicvesicle.cli", "run", str(p), "-o", str(out), "-q"],
-                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (tmp_path / "shared.nc.lock").exists() and time.time() < deadline:
-        time.sleep(0.05)
+    first, release = _paused_run(tmp_path, cache, 1, p, "-o", out, "-q", stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+    assert (tmp_path / "shared.nc.lock").exists()
     r = _cli("run", p, "-o", out, "--overwrite", "-q", cache=cache)
     _one_line_error(r, 2, "is being written by another run")
+    release.touch()
     o, e = first.communicate(timeout=600)
     assert first.returncode == 0, e
     ref = run_scene(with_output(load_scene(p), str(tmp_path / "alone.nc")), cache_dir=cache)

@@ -12,9 +12,9 @@ from scipy.linalg import expm
 from codegen.emit import emit
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.loader import load_kernel
-from harmonicvesicle.solvers.integrators import (LEFT_SMALL_DEFORMATION, OK, STEPPERS, FlowProtocol, integrate_deterministic,
-                                         max_stable_step, real_harmonics, simulate_ensemble)
-from harmonicvesicle.model.spectral import functional, problem_from_kernel, sphere_state
+from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, OK, STEPPERS, FlowProtocol, integrate_deterministic,
+                                     max_stable_step, simulate_ensemble)
+from harmonicvesicle.model.spectral import functional, problem_from_kernel, real_harmonics, sphere_state
 
 
 @pytest.fixture(scope="module")

@@ -36,9 +36,9 @@ from numba import njit, prange
 
 from harmonicvesicle.reduced.models import sphere_rhs, sphere_to_polar
 
-from harmonicvesicle.solvers import (A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74,  # noqa: F401
-                  A75, A76, C2, C3, C4, C5, D1, D3, D4, D5, D6, D7, E1, E3, E4, E5, E6, E7)
-from harmonicvesicle.solvers import new_step
+# the Dormand-Prince tableau (stages A, error weights E, dense output D; the nodes C are not needed: autonomous)
+from harmonicvesicle.solvers import (A21, A31, A32, A41, A42, A43, A51, A52, A53, A54, A61, A62, A63, A64, A65, A71, A73, A74,
+                                     A75, A76, D1, D3, D4, D5, D6, D7, E1, E3, E4, E5, E6, E7, new_step)
 
 # status codes
 ST_FIXED_POINT = 0
