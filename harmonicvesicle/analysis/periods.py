@@ -3,7 +3,7 @@
 Owns: Thomson's multitaper spectrum of a stretch and the test of its peak against the local red-noise
 floor, the winding of theta (revolutions of the major axis), the period rule of a stretch
 (:func:`stretch_period`) and the CF codes of its method and reason (PERIOD_METHODS, PERIOD_REASONS).
-Stage: analysis. Imports errors and observe (the regime codes), numpy and scipy (lazily).
+Stage: analysis. Imports observe (the regime codes), numpy and scipy (lazily).
 
 * Periods (:func:`stretch_period`): in TU one revolution of the major axis (2 pi, the experiments'
   halved A_2 frequency) from the winding of theta (:func:`winding_period`: 2 x duration / turns, with
