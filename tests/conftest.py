@@ -1,4 +1,14 @@
-"""Shared test configuration: the ``slow`` marker runs only with --runslow or HV_RUNSLOW=1."""
+"""Shared test configuration: the ``slow`` marker runs only with --runslow or HV_RUNSLOW=1, and one kernel
+cache for the whole session.
+
+The kernel cache: deriving a truncation's kernel (sympy) is the slow part of many tests, so every test of a
+session shares one cache directory, HARMONICVESICLE_CACHE, set before the first test runs and seen by
+run_scene, make_plan, the cli children and the sweeps' worker processes alike; the ``cache`` fixture is its
+path. It is a fresh temporary directory, or the directory HV_TEST_CACHE names (kept between sessions, e.g. by
+CI). Sharing is safe: a kernel's file name carries a digest of the codegen sources that made it, and a file
+that fails verification is regenerated. A test that writes, tampers with or deletes kernel files uses a
+directory of its own (tmp_path, as tests/test_kernel_cache.py does), never this one.
+"""
 
 import os
 
@@ -18,14 +28,21 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    """A kernel cache of the test module's own (HARMONICVESICLE_CACHE points at it while the module runs)."""
-    d = tmp_path_factory.mktemp("kcache")
+@pytest.fixture(scope="session", autouse=True)
+def _session_kernel_cache(tmp_path_factory):
+    """HARMONICVESICLE_CACHE for the whole session (restored at its end)."""
+    d = os.environ.get("HV_TEST_CACHE") or str(tmp_path_factory.mktemp("kcache"))
+    os.makedirs(d, exist_ok=True)
     old = os.environ.get("HARMONICVESICLE_CACHE")
-    os.environ["HARMONICVESICLE_CACHE"] = str(d)
-    yield str(d)
+    os.environ["HARMONICVESICLE_CACHE"] = d
+    yield d
     if old is None:
         os.environ.pop("HARMONICVESICLE_CACHE", None)
     else:
         os.environ["HARMONICVESICLE_CACHE"] = old
+
+
+@pytest.fixture(scope="session")
+def cache(_session_kernel_cache):
+    """The session's kernel cache directory (also HARMONICVESICLE_CACHE): read and fill it, never tamper with it."""
+    return _session_kernel_cache

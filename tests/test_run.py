@@ -129,11 +129,16 @@ def _paused_run(tmp_path, cache, after_chunks, *args, **kw):
     return proc, release
 
 
+# SMALL with a fixed step: the children do not repeat the plan's accuracy pilots (seconds each); that the pilots
+# choose the same steps again on resume is test_resume_gives_the_same_result_as_an_uninterrupted_run's
+SMALL_FIXED_STEP = SMALL.replace("chunk_samples = 50", "chunk_samples = 50\nstep_s = 0.25")
+
+
 def test_kill_and_resume_from_the_command_line(tmp_path, cache):
     """A run killed (SIGKILL) mid-way, right after its third of eight chunks, leaves a readable partial file
     marked incomplete with those three chunks; `--resume` finishes it with the same result as an
     uninterrupted run."""
-    scene = _scene(tmp_path)
+    scene = _scene(tmp_path, SMALL_FIXED_STEP)
     ref = run_scene(with_output(load_scene(scene), str(tmp_path / "ref.nc")), cache_dir=cache)
     out = tmp_path / "killed.nc"
     proc, _ = _paused_run(tmp_path, cache, 3, scene, "-o", out, "-q", stdout=subprocess.DEVNULL,
@@ -359,7 +364,7 @@ def test_recorded_integrator_is_the_one_that_ran(tmp_path, cache, monkeypatch):
 def test_two_runs_on_one_path(tmp_path, cache):
     """A second run on the output path of a running one (paused after its first chunk) is refused (even with
     --overwrite) and the first finishes with its own data."""
-    p = _scene(tmp_path)
+    p = _scene(tmp_path, SMALL_FIXED_STEP)
     out = tmp_path / "shared.nc"
     first, release = _paused_run(tmp_path, cache, 1, p, "-o", out, "-q", stdout=subprocess.PIPE,
                                  stderr=subprocess.PIPE, text=True)
