@@ -15,7 +15,7 @@ from scipy.optimize import brentq, minimize
 
 from codegen.keys import TruncationKey
 from harmonicvesicle.model.exact_geometry import ExactGeometry
-from harmonicvesicle.solvers.integrators import ENERGY_EXPANSION_INVALID, integrate_deterministic
+from harmonicvesicle.solvers import ENERGY_EXPANSION_INVALID, integrate_deterministic
 from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.runtime.run import RunFailedError, run_scene
 from harmonicvesicle.config.scene import load_scene, with_output
@@ -196,7 +196,8 @@ def test_monitor_stops_an_expanded_run_outside_its_validity(tmp_path, cache, cap
     assert "expanded energy differs from the exact one (at equal true area) by" in msg and "kT" in msg and "model.energy = 'exact'" in msg
     with xr.open_dataset(tmp_path / "out.nc") as ds:
         assert np.all(ds["realization_status"].values == ENERGY_EXPANSION_INVALID)
-        assert "energy_expansion_error" in ds and ds["energy_expansion_error"].attrs["units"] == "kT"
+        assert "energy_expansion_error" in ds and ds["energy_expansion_error"].attrs["units"] == "1"
+        assert "in units of kT" in ds["energy_expansion_error"].attrs["long_name"]
     assert "stopped at t =" in capsys.readouterr().err
 
 
