@@ -28,8 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from harmonicvesicle.measured import analyse_frames, open_frames, write_measured  # noqa: E402
 from harmonicvesicle.plots.render import RenderSettings, render_contours, write_stack  # noqa: E402
 

@@ -16,7 +16,7 @@ Codes and laws
 
 References
 ----------
-* hard law: tests/fixed_area_law.py's ``ray_mcmc`` (pilot run, then ``pilot_scales``); standard
+* hard law: studies/fixed_area_reference.py's ``ray_mcmc`` (pilot run, then ``pilot_scales``); standard
   error from the spread of independent chain means.
 * soft law for each K: exact reweighting of the hard chain's (thinned) states, one radial integral
   per state (equal_accuracy_soft.py's docstring): it gives the penalty bias m_K - m_hard directly,
@@ -55,9 +55,9 @@ import numba
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+# the fixed-area law's reference sampler is a study helper (studies/fixed_area_reference.py, shared with
+# studies/fixed_area_law.py); equal_accuracy_soft is this script's sibling, found from its own folder
+sys.path.insert(0, str(ROOT / "studies"))
 
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
@@ -65,7 +65,7 @@ from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
 from harmonicvesicle.solvers import max_stable_step, realization_streams, simulate_ensemble  # noqa: E402
 from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel  # noqa: E402
 
-import fixed_area_law as fal  # noqa: E402
+import fixed_area_reference as fal  # noqa: E402
 import equal_accuracy_soft as soft  # noqa: E402
 
 EXCESS_AREA = 0.64

@@ -18,7 +18,7 @@ constant, from one pass over the tables at x):
     p_K(w) / p_hard(w) = |dA/ds(1)| * I_0 ,   E_K[s^2 | w] = I_2 / I_0,
     I_k = int s^(n-1+k) exp(-beta [F(s x) - F(x) + K (A(s x) - A0)^2 / 2]) ds
 
-(the hard density being t^(n-1)/|dA/dt| exp(-beta F) at the root, see tests/fixed_area_law.py; the
+(the hard density being t^(n-1)/|dA/dt| exp(-beta F) at the root, see studies/fixed_area_reference.py; the
 preconditioner and the root's own t cancel in the ratio). So with states x_i of the hard chain,
 
     sum_m <u_lm^2>_K = sum_i r_i E_K[s^2 | w_i] S_l(x_i) / sum_i r_i ,   r_i = p_K / p_hard at w_i,
@@ -94,7 +94,7 @@ def penalty_bias(problem, samples, K):
 
     Returns (diff, se_diff, tail): diff from all states (ratio estimator), se from the spread over the
     independent chains of each chain's own difference, divided by sqrt(n_chains)."""
-    from fixed_area_law import degree_sums
+    from fixed_area_reference import degree_sums
 
     nch, nk, n = samples.shape
     U = samples.reshape(-1, n)

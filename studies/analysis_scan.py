@@ -21,14 +21,11 @@ import argparse
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import harmonicvesicle.solvers.registry as integ  # noqa: E402
 import harmonicvesicle.runtime.loop as loop  # noqa: E402

@@ -7,7 +7,7 @@ integrates (cubic energy and cubic area, odd modes; physics.md section 3). For q
 excess area Delta = 0.64, kappa = 25 kT (thermal = kT/kappa = 0.04), lambda = 1, this script
 
 * computes the reference sum_m <u_lm^2> per degree l = 2..q_max by the dynamics-free Markov chain of
-  ``tests/fixed_area_law.py`` (rays from the sphere, the area polynomial's first root, the exact
+  ``studies/fixed_area_reference.py`` (rays from the sphere, the area polynomial's first root, the exact
   delta-function Jacobian t^{n-1}/|dA/dt|, random-walk Metropolis on the sphere; standard errors from
   independent chains), preconditioned by a pilot run;
 * runs ``simulate_ensemble`` at the steps h_max, h_max/2, h_max/4, h_max/8 (h_max = max_stable_step at
@@ -34,15 +34,11 @@ import argparse
 import csv
 import math
 import os
-import sys
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
 
 from codegen.emit import emit  # noqa: E402
 from codegen.keys import TruncationKey  # noqa: E402
@@ -50,7 +46,7 @@ from harmonicvesicle.kernels.loader import load_kernel  # noqa: E402
 from harmonicvesicle.solvers import max_stable_step  # noqa: E402
 from harmonicvesicle.model.spectral import problem_from_kernel  # noqa: E402
 
-import fixed_area_law as fal  # noqa: E402
+import fixed_area_reference as fal  # noqa: E402
 
 EXCESS_AREA = 0.64
 VISCOSITY_CONTRAST = 1.0
@@ -135,7 +131,7 @@ def write_results(out, args, cfg, P, degs, ref, pilot, h_max, rows, diffs, info,
         f"{P.n_modes} modes), excess area {EXCESS_AREA}, kT/kappa = {THERMAL:g}, lambda = {VISCOSITY_CONTRAST:g}, "
         "zero flow. Statistic: sum_m <u_lm^2> per degree.",
         "",
-        "## Reference (dynamics-free Markov chain, tests/fixed_area_law.py)",
+        "## Reference (dynamics-free Markov chain, studies/fixed_area_reference.py)",
         "",
         f"{ref.n_chains} independent chains x {ref.n_steps} steps after a burn-in, random-walk Metropolis on the "
         f"sphere of rays, preconditioner from a pilot run ({pilot.n_chains} x {pilot.n_steps}); acceptance "

@@ -56,14 +56,12 @@ import csv
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.dirname(HERE))
 
 from harmonicvesicle.analysis.periods import winding_period  # noqa: E402
 from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402

@@ -25,14 +25,11 @@ import argparse
 import csv
 import math
 import os
-import sys
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, root
-
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.solvers import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402

@@ -49,7 +49,6 @@ import argparse
 import csv
 import json
 import math
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -58,7 +57,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent))
 
 from harmonicvesicle.analysis.spectra import thermal_spectrum  # noqa: E402
 from harmonicvesicle.config.parameters import Medium, Vesicle, flow_from_groups, lambda_prefactor  # noqa: E402

@@ -21,12 +21,9 @@ from __future__ import annotations
 import copy
 import math
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from harmonicvesicle.observe.regimes import TT, TU  # noqa: E402
 

@@ -63,15 +63,12 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import tempfile
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-sys.path.insert(0, ROOT)
 
 from harmonicvesicle.analysis.periods import pi_passage_times, unwrap_inclination  # noqa: E402
 from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402

@@ -38,15 +38,12 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent))
 
 import study_sweeps as ss  # noqa: E402
 from harmonicvesicle.observe.section import regime_from_inclination  # noqa: E402

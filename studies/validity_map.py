@@ -64,16 +64,12 @@ import argparse
 import csv
 import math
 import os
-import sys
 import time
 import traceback
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-if ROOT not in sys.path:
-    sys.path.insert(0, ROOT)
 
 from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid  # noqa: E402

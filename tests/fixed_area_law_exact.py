@@ -1,4 +1,4 @@
-"""The dynamics-free reference of the fixed-area law with exact geometry (the ray chain of fixed_area_law.py).
+"""The dynamics-free reference of the fixed-area law with exact geometry (the ray chain of studies/fixed_area_reference.py).
 
 With ``model.energy = "exact"`` the law at zero flow is
 
@@ -6,7 +6,7 @@ With ``model.energy = "exact"`` the law at zero flow is
 
 with A and F the exact area and Helfrich energy of r = r0 (1 + u_00 + sum u_lm Y_lm) at fixed volume
 (harmonicvesicle.model.exact_compiled; u_00 slaved to the volume), u the real l >= 2 modes. The chain is the
-one of ``fixed_area_law.ray_mcmc`` (u = D t w, w on the unit sphere, symmetric random walk on the sphere,
+one of ``fixed_area_reference.ray_mcmc`` (u = D t w, w on the unit sphere, symmetric random walk on the sphere,
 density of w the delta function integrated over t):
 
     p(w)  proportional to  t^(n-1) / |dA/dt(t)| exp(-F(t D w)/kT),   A(t D w) = A0.
@@ -21,7 +21,7 @@ the quadratic root. The chain records the smallest dA/dt at the root over its qu
 that no state the law weighs lies near a fold (where another crossing could lie closer to 0).
 Everything else
 (preconditioner, tuning of eps in the burn-in, independent chains, standard errors from the chain
-means, batch-mean autocorrelation times, the stationarity check) is that of ``fixed_area_law``.
+means, batch-mean autocorrelation times, the stationarity check) is that of ``fixed_area_reference``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from fixed_area_law import (LawEstimate, _initial_w, accumulate_degree_sums, default_scales,
+from fixed_area_reference import (LawEstimate, _initial_w, accumulate_degree_sums, default_scales,
                             production_estimate)
 from harmonicvesicle.model.exact_compiled import exact_evaluate
 
@@ -129,7 +129,7 @@ def _run_chains_exact(W, LOGP, T, SLOPE, scales, quad, geo, area0, beta, energy0
 
 def ray_mcmc_exact(problem, *, n_chains: int = 32, n_steps: int = 20000, n_burn: int = 20000, seed: int = 0,
                    target_acceptance: float = 0.3, chunk: int = 1000, n_batches: int = 20) -> LawEstimate:
-    """The fixed-area law of an exact-geometry problem (``problem.exact``), as ``fixed_area_law.ray_mcmc``."""
+    """The fixed-area law of an exact-geometry problem (``problem.exact``), as ``fixed_area_reference.ray_mcmc``."""
     if not problem.exact:
         raise ValueError("ray_mcmc_exact needs a problem with exact geometry (spectral.with_exact_geometry)")
     if problem.thermal <= 0:

@@ -2,7 +2,7 @@
 
 At zero flow the noisy model must sample p(u) ~ delta(A(u) - A0) exp(-F(u)/kT) with the cubic
 (quartic) energy and the cubic (quartic) area, odd modes included. The reference is the
-dynamics-free Markov chain of tests/fixed_area_law.py; it is validated first against the closed
+dynamics-free Markov chain of studies/fixed_area_reference.py; it is validated first against the closed
 forms of physics.md (the l = 2 shell law; the quadratic law of the l >= 3 modes) and, for the
 Jacobian of the cubic area, against a windowed delta function that uses neither its roots nor its
 Jacobian. Then the integrator is compared with it: per degree, sum_m <u_lm^2> from
@@ -25,7 +25,7 @@ import pytest
 from codegen.emit import emit
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.loader import load_kernel
-from fixed_area_law import (area_polynomial_roots, cos3T, functional_batch, l2_shell_law, paired_ensemble_means,
+from fixed_area_reference import (area_polynomial_roots, cos3T, functional_batch, l2_shell_law, paired_ensemble_means,
                             pilot_scales, quadratic_shell_law, ray_mcmc, thin_shell_law)
 from harmonicvesicle.solvers import max_stable_step
 from harmonicvesicle.model.spectral import functional, problem_from_kernel

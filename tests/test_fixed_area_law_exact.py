@@ -1,7 +1,7 @@
 """The integrators sample the fixed-area law with exact geometry (``model.energy = "exact"``).
 
 The law p(u) ~ delta(A(u) - A0) exp(-F(u)/kT), A and F the exact area and Helfrich energy, is sampled
-without dynamics by tests/fixed_area_law_exact.py (the ray chain of tests/fixed_area_law.py with the
+without dynamics by tests/fixed_area_law_exact.py (the ray chain of studies/fixed_area_reference.py with the
 exact area's root along each ray). Its density is checked first against an independent numpy
 computation (root by Brent on the numpy quadrature, dA/dt by central differences). Then ``simulate_ensemble``
 with exact geometry (exp_euler and exp_heun, zero flow, Delta = 0.64, kappa = 25 kT, q_max = 4 with odd
@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 from codegen.emit import emit
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.loader import load_kernel
-from fixed_area_law import _initial_w, default_scales
+from fixed_area_reference import _initial_w, default_scales
 from fixed_area_law_exact import _log_density_exact, ray_mcmc_exact
 from harmonicvesicle.model.exact_geometry import ExactGeometry
 from harmonicvesicle.solvers import max_stable_step

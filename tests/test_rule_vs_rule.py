@@ -8,15 +8,11 @@ negative inclination that the rule calls TR, as it calls LTV's psi < 0 fixed poi
 """
 
 import math
-import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
-
-import rule_vs_rule as rvr  # noqa: E402
-from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU  # noqa: E402
+import rule_vs_rule as rvr
+from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU
 
 
 @pytest.fixture(scope="module")

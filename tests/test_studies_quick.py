@@ -7,18 +7,14 @@ edges. The runs are seeded, so a failure means the model or the analysis changed
 """
 
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
-
-import ingredients  # noqa: E402
-import phase_collapse  # noqa: E402
-import study_sweeps as ss  # noqa: E402
-import trembling_window as tw  # noqa: E402
+import ingredients
+import phase_collapse
+import study_sweeps as ss
+import trembling_window as tw
 
 
 @pytest.fixture(scope="module")

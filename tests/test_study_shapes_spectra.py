@@ -8,15 +8,11 @@ far less in TT than in TR and TU; and the files are written.
 """
 
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
-
-import shapes_spectra as ss  # noqa: E402
+import shapes_spectra as ss
 
 
 @pytest.fixture(scope="module")

@@ -11,16 +11,12 @@ independently of the simulation.
 """
 
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
-
-import transients as tr  # noqa: E402
-from harmonicvesicle.observe.regimes import TR, TT, TU  # noqa: E402
+import transients as tr
+from harmonicvesicle.observe.regimes import TR, TT, TU
 
 
 @pytest.fixture(scope="module")

@@ -1,15 +1,11 @@
 """Smoke test of studies/validity_map.py: its helpers, one small case per kind, the report on a tiny map."""
 
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "studies"))
-
-import validity_map as vm  # noqa: E402
+import validity_map as vm
 
 
 def test_l2_angle_is_the_observed_inclination_of_a_pure_l2_state():
