@@ -24,7 +24,9 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.config.parameters import FIELDS, Medium, PlanarFlow, Vesicle, dimensionless_groups, flow_from_groups
+from harmonicvesicle.config.parameters import (BOLTZMANN_J_PER_K, FIELDS, Medium, PlanarFlow, Vesicle,
+                                               dimensionless_groups, excess_area_from_reduced_volume,
+                                               flow_from_groups)
 
 from harmonicvesicle.config.schema import check_number, option, read_options
 from harmonicvesicle.config.tomlfile import read_toml
@@ -137,8 +139,6 @@ class Scene:
     # ---------------------------------------------------------------- derived
     @property
     def kappa_J(self) -> float:
-        from harmonicvesicle.config.parameters import BOLTZMANN_J_PER_K
-
         return self.vesicle.bending_rigidity_kT * BOLTZMANN_J_PER_K * self.medium.temperature_K
 
     @property
@@ -310,15 +310,10 @@ OUTPUT_KEYS = {f.name for f in fields(OutputOptions)}
 TOP_KEYS = {"vesicle", "medium", "flow", "model", "run", "output", "name"}
 
 
-def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None = None) -> Scene:
-    """Validate a scene description (the parsed TOML). Everything is checked before any computing."""
-    _check_keys(d, TOP_KEYS, "scene")
-    for req in ("vesicle", "flow"):
-        if req not in d:
-            raise _err(req, None, None, f"missing table [{req}]" if req == "vesicle" else "missing [[flow]] segments")
+def _read_vesicle(d: Mapping[str, Any]):
+    """[vesicle] and [medium]: the Vesicle (excess area or reduced volume; kappa in kT or J) and the Medium."""
     ves = d["vesicle"]
     _check_keys(ves, VESICLE_KEYS, "vesicle")
-    from harmonicvesicle.config.parameters import BOLTZMANN_J_PER_K, excess_area_from_reduced_volume
 
     med = d.get("medium", {})
     _check_keys(med, MEDIUM_KEYS, "medium")
@@ -345,86 +340,89 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         kT_units = ves.get("bending_rigidity_kT", 25.0)
     vesicle = _field(Vesicle, _where="vesicle", radius_um=ves["radius_um"], excess_area=Delta,
                      viscosity_contrast=ves.get("viscosity_contrast", 1.0), bending_rigidity_kT=kT_units)
-    flows = d["flow"]
-    if isinstance(flows, Mapping):
-        flows = [flows]
-    if not isinstance(flows, list) or not flows:
-        raise _err("flow", flows, "at least one [[flow]] segment", "the scene needs at least one [[flow]] segment")
-    segments = []
-    for i, f in enumerate(flows):
-        where = f"flow[{i}]"
-        _check_keys(f, FLOW_KEYS, where)
-        dur = _number(f, "duration_s", where, lower=0.0, required=True)
-        given = [k for k in ("strain_rate_per_s", "shear_rate_per_s", "S") if k in f]
-        if len(given) != 1:
-            raise _err(f"{where}.strain_rate_per_s", None, None,
-                       f"{where} needs exactly one of strain_rate_per_s (+ vorticity_per_s or omega_over_s), "
-                       f"shear_rate_per_s, or S (+ Lambda or omega_over_s); got {', '.join(given) or 'none'}")
-        ratio = _number(f, "omega_over_s", where, lower=0.0, lower_open=False) if "omega_over_s" in f else None
-        if "shear_rate_per_s" in f:
-            if "vorticity_per_s" in f or "Lambda" in f:
-                raise _err(f"{where}.vorticity_per_s", None, None,
-                           f"{where}: shear_rate_per_s fixes the vorticity (gammadot/2); do not also give "
-                           f"vorticity_per_s or Lambda")
-            g = _number(f, "shear_rate_per_s", where, lower=0.0, lower_open=False)
-            s, w = 0.5 * g, 0.5 * g
-            if ratio is not None and abs(ratio - 1.0) > 1e-9:
-                raise _err(f"{where}.omega_over_s", ratio, None,
-                           f"contradictory {where}.omega_over_s = {ratio:g} and {where}.shear_rate_per_s: simple "
-                           f"shear has omega_over_s = 1; for another planar flow give strain_rate_per_s (or S) "
-                           f"with omega_over_s")
-        elif "S" in f:
-            if "vorticity_per_s" in f:
-                raise _err(f"{where}.vorticity_per_s", None, None,
-                           f"{where}: give S with Lambda or omega_over_s, not vorticity_per_s")
-            S = _number(f, "S", where, lower=0.0)
-            if "Lambda" not in f and ratio is None:
-                raise _err(f"{where}.Lambda", None, None,
-                           f"missing field {where}.Lambda (or {where}.omega_over_s): S needs one of them")
-            from harmonicvesicle.config.parameters import lambda_prefactor
+    return vesicle, medium
 
-            pre = lambda_prefactor(vesicle.viscosity_contrast) * math.sqrt(vesicle.excess_area)
-            if "Lambda" in f:
-                L = _number(f, "Lambda", where, lower=0.0, lower_open=False)
-                if ratio is not None and abs(L - pre * ratio) > 1e-9 * max(L, pre * ratio, 1e-12):
-                    raise _err(f"{where}.omega_over_s", ratio, None,
-                               f"contradictory {where}.Lambda = {L:g} and {where}.omega_over_s = {ratio:g}: with "
-                               f"vesicle.excess_area = {vesicle.excess_area:g} and vesicle.viscosity_contrast = "
-                               f"{vesicle.viscosity_contrast:g}, omega_over_s = {ratio:g} is Lambda = "
-                               f"{pre * ratio:.6g} (Lambda = (23 lambda + 32)/(8 sqrt(30 pi)) (omega/s) "
-                               f"sqrt(Delta)); give only one of them")
-            else:
-                L = pre * ratio
-            pf = _field(flow_from_groups, vesicle, medium, S=S, Lambda=L, _where=where)
-            s, w = pf.strain_rate_per_s, pf.vorticity_per_s
+
+def _read_segment(f, i: int, vesicle, medium) -> FlowSegment:
+    """One [[flow]] segment: its duration and its flow from exactly one of strain rate, shear rate or S (the
+    redundant fields must agree)."""
+    where = f"flow[{i}]"
+    _check_keys(f, FLOW_KEYS, where)
+    dur = _number(f, "duration_s", where, lower=0.0, required=True)
+    given = [k for k in ("strain_rate_per_s", "shear_rate_per_s", "S") if k in f]
+    if len(given) != 1:
+        raise _err(f"{where}.strain_rate_per_s", None, None,
+                   f"{where} needs exactly one of strain_rate_per_s (+ vorticity_per_s or omega_over_s), "
+                   f"shear_rate_per_s, or S (+ Lambda or omega_over_s); got {', '.join(given) or 'none'}")
+    ratio = _number(f, "omega_over_s", where, lower=0.0, lower_open=False) if "omega_over_s" in f else None
+    if "shear_rate_per_s" in f:
+        if "vorticity_per_s" in f or "Lambda" in f:
+            raise _err(f"{where}.vorticity_per_s", None, None,
+                       f"{where}: shear_rate_per_s fixes the vorticity (gammadot/2); do not also give "
+                       f"vorticity_per_s or Lambda")
+        g = _number(f, "shear_rate_per_s", where, lower=0.0, lower_open=False)
+        s, w = 0.5 * g, 0.5 * g
+        if ratio is not None and abs(ratio - 1.0) > 1e-9:
+            raise _err(f"{where}.omega_over_s", ratio, None,
+                       f"contradictory {where}.omega_over_s = {ratio:g} and {where}.shear_rate_per_s: simple "
+                       f"shear has omega_over_s = 1; for another planar flow give strain_rate_per_s (or S) "
+                       f"with omega_over_s")
+    elif "S" in f:
+        if "vorticity_per_s" in f:
+            raise _err(f"{where}.vorticity_per_s", None, None,
+                       f"{where}: give S with Lambda or omega_over_s, not vorticity_per_s")
+        S = _number(f, "S", where, lower=0.0)
+        if "Lambda" not in f and ratio is None:
+            raise _err(f"{where}.Lambda", None, None,
+                       f"missing field {where}.Lambda (or {where}.omega_over_s): S needs one of them")
+        from harmonicvesicle.config.parameters import lambda_prefactor
+
+        pre = lambda_prefactor(vesicle.viscosity_contrast) * math.sqrt(vesicle.excess_area)
+        if "Lambda" in f:
+            L = _number(f, "Lambda", where, lower=0.0, lower_open=False)
+            if ratio is not None and abs(L - pre * ratio) > 1e-9 * max(L, pre * ratio, 1e-12):
+                raise _err(f"{where}.omega_over_s", ratio, None,
+                           f"contradictory {where}.Lambda = {L:g} and {where}.omega_over_s = {ratio:g}: with "
+                           f"vesicle.excess_area = {vesicle.excess_area:g} and vesicle.viscosity_contrast = "
+                           f"{vesicle.viscosity_contrast:g}, omega_over_s = {ratio:g} is Lambda = "
+                           f"{pre * ratio:.6g} (Lambda = (23 lambda + 32)/(8 sqrt(30 pi)) (omega/s) "
+                           f"sqrt(Delta)); give only one of them")
         else:
-            if "Lambda" in f:
-                raise _err(f"{where}.Lambda", f["Lambda"], None,
-                           f"{where}: give Lambda with S, not with strain_rate_per_s (use omega_over_s)")
-            s = _number(f, "strain_rate_per_s", where, lower=0.0, lower_open=False)
-            w = _number(f, "vorticity_per_s", where, default=0.0)
-            if not math.isfinite(w):
-                raise _err(f"{where}.vorticity_per_s", w, "finite")
-            if ratio is not None:
-                if s == 0.0:
-                    raise _err(f"{where}.omega_over_s", ratio, None,
-                               f"{where}.omega_over_s needs a strain rate > 0 (strain_rate_per_s = 0 here); give "
-                               f"vorticity_per_s for a pure rotation")
-                if "vorticity_per_s" in f and abs(w - ratio * s) > 1e-9 * max(abs(w), ratio * s, 1e-300):
-                    raise _err(f"{where}.omega_over_s", ratio, None,
-                               f"contradictory {where}.vorticity_per_s = {w:g} and {where}.omega_over_s = "
-                               f"{ratio:g} with strain_rate_per_s = {s:g} (omega_over_s s = {ratio * s:g}); "
-                               f"give only one of them")
-                w = ratio * s
-        label = f.get("label", "")
-        if not isinstance(label, str):
-            raise _err(f"{where}.label", label, "a string")
-        segments.append(FlowSegment(float(dur), float(s), float(w), label))
+            L = pre * ratio
+        pf = _field(flow_from_groups, vesicle, medium, S=S, Lambda=L, _where=where)
+        s, w = pf.strain_rate_per_s, pf.vorticity_per_s
+    else:
+        if "Lambda" in f:
+            raise _err(f"{where}.Lambda", f["Lambda"], None,
+                       f"{where}: give Lambda with S, not with strain_rate_per_s (use omega_over_s)")
+        s = _number(f, "strain_rate_per_s", where, lower=0.0, lower_open=False)
+        w = _number(f, "vorticity_per_s", where, default=0.0)
+        if not math.isfinite(w):
+            raise _err(f"{where}.vorticity_per_s", w, "finite")
+        if ratio is not None:
+            if s == 0.0:
+                raise _err(f"{where}.omega_over_s", ratio, None,
+                           f"{where}.omega_over_s needs a strain rate > 0 (strain_rate_per_s = 0 here); give "
+                           f"vorticity_per_s for a pure rotation")
+            if "vorticity_per_s" in f and abs(w - ratio * s) > 1e-9 * max(abs(w), ratio * s, 1e-300):
+                raise _err(f"{where}.omega_over_s", ratio, None,
+                           f"contradictory {where}.vorticity_per_s = {w:g} and {where}.omega_over_s = "
+                           f"{ratio:g} with strain_rate_per_s = {s:g} (omega_over_s s = {ratio * s:g}); "
+                           f"give only one of them")
+            w = ratio * s
+    label = f.get("label", "")
+    if not isinstance(label, str):
+        raise _err(f"{where}.label", label, "a string")
+    return FlowSegment(float(dur), float(s), float(w), label)
+
+
+def _read_model(d: Mapping[str, Any]) -> ModelOptions:
+    """[model], with the combinations of effects that are refused."""
     m = d.get("model", {})
     _check_keys(m, MODEL_KEYS, "model")
     model = read_options(ModelOptions, m, "model")
     if model.noise and model.hydrodynamics == "second":
-        raise _err("model.hydrodynamics", hyd, "'leading' when model.noise = true",
+        raise _err("model.hydrodynamics", model.hydrodynamics, "'leading' when model.noise = true",
                    "model.hydrodynamics = 'second' needs model.noise = false: with second-order hydrodynamics the "
                    "mobility depends on the shape, and noise would need the covariance 2 kT M(u) and the drift "
                    "kT div M(u), which are not built")
@@ -432,6 +430,12 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         raise _err("model.out_of_plane", False, "true when model.noise = true",
                    "model.out_of_plane = false needs model.noise = false: thermal noise excites the modes "
                    "antisymmetric under z -> -z, so the symmetric truncation would not be exact")
+    return model
+
+
+def _read_run(d: Mapping[str, Any], segments, model: ModelOptions, medium) -> RunOptions:
+    """[run], with the sample interval (default tied to the flow) and step checked against the durations (and
+    the temperature that noise needs)."""
     r = d.get("run", {})
     _check_keys(r, RUN_KEYS, "run")
     run = read_options(RunOptions, r, "run")
@@ -453,6 +457,11 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
             raise _err("run.step_s", run.step_s, "a divisor of run.sample_interval_s",
                        f"run.step_s = {run.step_s:g} must divide run.sample_interval_s = {run.sample_interval_s:g}"
                        f"{how}")
+    return run
+
+
+def _read_output(d: Mapping[str, Any], base_dir) -> OutputOptions:
+    """[output]; a relative path is taken relative to ``base_dir`` (the scene file's folder)."""
     o = d.get("output", {})
     _check_keys(o, OUTPUT_KEYS, "output")
     path = o.get("path", "run.nc")
@@ -461,6 +470,25 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
     if base_dir is not None and not os.path.isabs(path):
         path = os.path.join(str(base_dir), path)
     output = read_options(OutputOptions, o, "output", path=path)
+    return output
+
+
+def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None = None) -> Scene:
+    """Validate a scene description (the parsed TOML). Everything is checked before any computing."""
+    _check_keys(d, TOP_KEYS, "scene")
+    for req in ("vesicle", "flow"):
+        if req not in d:
+            raise _err(req, None, None, f"missing table [{req}]" if req == "vesicle" else "missing [[flow]] segments")
+    vesicle, medium = _read_vesicle(d)
+    flows = d["flow"]
+    if isinstance(flows, Mapping):
+        flows = [flows]
+    if not isinstance(flows, list) or not flows:
+        raise _err("flow", flows, "at least one [[flow]] segment", "the scene needs at least one [[flow]] segment")
+    segments = [_read_segment(f, i, vesicle, medium) for i, f in enumerate(flows)]
+    model = _read_model(d)
+    run = _read_run(d, segments, model, medium)
+    output = _read_output(d, base_dir)
     name = d.get("name", "")
     if not isinstance(name, str):
         raise _err("name", name, "a string")
