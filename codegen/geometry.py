@@ -361,7 +361,15 @@ def quartic_coefficients(expansions, modes) -> dict:
         scale = Fraction(1, 24 * kden * wden)
         for q, row in acc.items():
             acc[q] = [scale * c for c in row]
-    # diagonal part: sum_{a,c} D(L_a, L_c) a_a^2 a_c^2; prefactor sqrt(n~_a^2 n~_c^2)/(64 pi)
+    _add_quartic_diagonal(expansions, modes, Lm, acc)
+    return _quartic_surds(acc, modes)
+
+
+def _add_quartic_diagonal(expansions, modes, Lm, acc) -> None:
+    """The diagonal part of the quartic coefficients, added to ``acc``: sum_{a,c} D(L_a, L_c) a_a^2 a_c^2,
+    prefactor sqrt(n~_a^2 n~_c^2)/(64 pi)."""
+    from .basis import normalisation_weight
+    ne = len(expansions)
     for e, exp in enumerate(expansions):
         if exp.quartic_diag == 0:
             continue
@@ -374,6 +382,12 @@ def quartic_coefficients(expansions, modes) -> dict:
                 q = (a, a, c, c)
                 row = acc.setdefault(q, [Fraction(0)] * ne)
                 row[e] = row[e] + val * 64 / (normalisation_weight(modes[a]) * normalisation_weight(modes[c]))
+
+
+def _quartic_surds(acc, modes) -> dict:
+    """The accumulated rational parts as Surds: sqrt(prod n~)/(64 pi) times the rational, per nonzero row."""
+    from math import prod
+    from .basis import Surd, normalisation_weight
     out = {}
     for q in sorted(acc):
         row = acc[q]
