@@ -129,8 +129,9 @@ def _paused_run(tmp_path, cache, after_chunks, *args, **kw):
     return proc, release
 
 
-# SMALL with a fixed step: the children do not repeat the plan's accuracy pilots (seconds each); that the pilots
-# choose the same steps again on resume is test_resume_gives_the_same_result_as_an_uninterrupted_run's
+# SMALL with a fixed step, for the tests of the command line's runs: their children do not repeat the plan's
+# accuracy pilots (seconds each); that the pilots choose the same steps again on resume is
+# test_resume_gives_the_same_result_as_an_uninterrupted_run's
 SMALL_FIXED_STEP = SMALL.replace("chunk_samples = 50", "chunk_samples = 50\nstep_s = 0.25")
 
 
@@ -268,27 +269,27 @@ def _one_line_error(r, rc, needle):
 def test_partial_file_kept_and_resume_with_another_scene_refused(tmp_path, cache):
     """An interrupted run's partial file is never deleted without --overwrite; --resume with another scene
     (another Lambda, another seed) is refused, naming what differs, and leaves the partial file as it was."""
-    sc = load_scene(_scene(tmp_path))
+    sc = load_scene(_scene(tmp_path, SMALL_FIXED_STEP))
     out = tmp_path / "cut.nc"
     run_scene(with_output(sc, str(out)), cache_dir=cache, stop_after_chunks=2)
     part = tmp_path / "cut.nc.part"
     before = part.read_bytes()
-    _one_line_error(_cli("run", _scene(tmp_path), "-o", out, "-q", cache=cache), 2,
+    _one_line_error(_cli("run", _scene(tmp_path, SMALL_FIXED_STEP), "-o", out, "-q", cache=cache), 2,
                     "an interrupted run's partial file")
-    other = _scene(tmp_path, SMALL.replace("Lambda = 3.0", "Lambda = 2.5").replace("seed = 3", "seed = 4"),
+    other = _scene(tmp_path, SMALL_FIXED_STEP.replace("Lambda = 3.0", "Lambda = 2.5").replace("seed = 3", "seed = 4"),
                    name="other.toml")
     r = _cli("run", other, "-o", out, "--resume", "-q", cache=cache)
     _one_line_error(r, 2, "another scene")
     assert "run.seed: 3 in the file, 4 now" in r.stderr and "flow[1].vorticity_per_s: 0.1223" in r.stderr
     assert part.read_bytes() == before and not out.exists()
-    assert _cli("run", _scene(tmp_path), "-o", out, "--resume", "-q", cache=cache).returncode == 0
+    assert _cli("run", _scene(tmp_path, SMALL_FIXED_STEP), "-o", out, "--resume", "-q", cache=cache).returncode == 0
     assert out.exists() and not part.exists()
 
 
 def test_resume_and_kernel_errors_are_one_line(tmp_path, cache):
     """--resume with nothing to resume, on a finished file or on a damaged partial file, and a run on a
     path that an interrupted run owns: one line naming the cause, no traceback, exit status 2."""
-    p = _scene(tmp_path)
+    p = _scene(tmp_path, SMALL_FIXED_STEP)
     _one_line_error(_cli("run", p, "-o", tmp_path / "none.nc", "--resume", "-q", cache=cache), 2,
                     "no partial file")
     done = tmp_path / "done.nc"
