@@ -24,6 +24,7 @@ nav:
   - Studies: studies.md
   - Findings: findings.md
   - Benchmarks: benchmarks.md
+  - Architecture: architecture.md
 markdown_extensions:
   - tables
   - toc:

@@ -17,7 +17,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from harmonicvesicle.runtime.run import RunFailedError, make_plan, run_scene
+from harmonicvesicle.runtime import RunFailedError, make_plan, run_scene
 from harmonicvesicle.config.scene import default_scene, with_output
 
 

@@ -64,7 +64,7 @@ def throughput(points: int, workers: list, scheduler: str | None, ensemble: int 
 
 
 def point_cost(q_values, ensembles):
-    from harmonicvesicle.runtime.run import make_plan
+    from harmonicvesicle.runtime import make_plan
     from harmonicvesicle.sweeps import compute_point, ensure_kernels, point_scene, spectral_sweep_from_dict
     from harmonicvesicle.sweeps.spectral_spec import _asdict
 

@@ -255,7 +255,7 @@ def spectral_dynamical(theta, dt_tau):
 
 def run_spectral(S, Lam, q_max, noise, energy, ensemble, seed, workdir, tau_total=24.0, skip_tau=4.0):
     from harmonicvesicle.plots.report import load_run
-    from harmonicvesicle.runtime.run import RunFailedError, run_scene
+    from harmonicvesicle.runtime import RunFailedError, run_scene
 
     path = os.path.join(workdir, f"S{S:g}_L{Lam:g}_q{q_max}_{'noise' if noise else 'free'}.nc")
     sc, tau = spectral_scene(S, Lam, q_max, noise, energy, ensemble, seed, path, tau_total, skip_tau)

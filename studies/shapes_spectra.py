@@ -61,7 +61,7 @@ HERE = Path(__file__).resolve().parent
 from harmonicvesicle.analysis.spectra import thermal_spectrum  # noqa: E402
 from harmonicvesicle.config.parameters import Medium, Vesicle, flow_from_groups, lambda_prefactor  # noqa: E402
 from harmonicvesicle.observe.regimes import REGIME_NAMES, TR, TT, TU  # noqa: E402
-from harmonicvesicle.runtime.run import run_scene  # noqa: E402
+from harmonicvesicle.runtime import run_scene  # noqa: E402
 from harmonicvesicle.config.scene import scene_from_dict  # noqa: E402
 
 R0_UM = 10.0

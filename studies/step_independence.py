@@ -3,7 +3,7 @@
 Stage: a study on the integrators and the run plan's step rule (run on demand; ``--quick`` in CI).
 
 For each scene (excess area 0.64, lambda = 1, kappa = 25 kT, with noise) the step a run would use
-(``harmonicvesicle.runtime.run.accuracy_step`` with the default tolerances, stepper ``exp_heun``) is
+(``harmonicvesicle.runtime.accuracy_step`` with the default tolerances, stepper ``exp_heun``) is
 compared with half of it, on common random numbers: every realisation draws standard normals for
 the fine step h/2; the run at h uses the sums of consecutive pairs over sqrt 2 (the same Brownian
 path, each setting's noise still i.i.d. standard normal). Per realisation, over the stretch after
@@ -41,7 +41,7 @@ from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ense
 from harmonicvesicle.observe.section import regime_from_inclination, section_observables  # noqa: E402
 from harmonicvesicle.observe.regimes import regime_name  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
-from harmonicvesicle.runtime.run import accuracy_step  # noqa: E402
+from harmonicvesicle.runtime import accuracy_step  # noqa: E402
 from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state  # noqa: E402
 
 EXCESS_AREA, LAMBDA_VISC, THERMAL = 0.64, 1.0, 1.0 / 25.0

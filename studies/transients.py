@@ -209,7 +209,7 @@ def run_spectral(d):
     """run_scene on a scene dict; returns the dataset (loaded) and the wall time."""
     import xarray as xr
 
-    from harmonicvesicle.runtime.run import run_scene
+    from harmonicvesicle.runtime import run_scene
     from harmonicvesicle.config.scene import scene_from_dict
 
     t0 = time.perf_counter()

@@ -3,7 +3,7 @@
 Stage: a front end beside the run. It turns a movie of the equatorial section (multi-page TIFF, a
 folder of frames, or another format an installed imageio plugin reads) or a file of contour points
 into the records a run writes (theta(t), A_q(t) about the centroid), analyses them with the run's
-own analysis (:func:`harmonicvesicle.runtime.run.analyse`: the experiments' regime rule, mean and
+own analysis (:func:`harmonicvesicle.analysis.analyse`: the experiments' regime rule, mean and
 fluctuation spectra, periods, intermittency) and writes a file with the layout of a run
 (:class:`harmonicvesicle.io.writer.RunWriter`), so that ``harmonicvesicle report`` and every study read it.
 
@@ -18,7 +18,7 @@ which needs uniform sampling, uses the longest stretch of consecutive finite fra
 
 Modules
 -------
-Each may import errors, config, observe, analysis, io, runtime and the package's own modules; never sweeps
+Each may import errors, config, observe, analysis, io, solvers (the status codes), runtime and the package's own modules; never sweeps
 or plots.
 
 * :mod:`~harmonicvesicle.measured.settings`: DetectionSettings, the frame status codes (FRAME_STATUS);

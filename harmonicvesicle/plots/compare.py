@@ -9,7 +9,7 @@ Stage: report. Reads two files in the run layout (``harmonicvesicle run`` and
 * A_q statistics (q = 2..6): mean and fluctuation <(A_q - <A_q>)^2>;
 * spectra: the second moment <A_q^2> of both, the run's thermal prediction eps(q) (with its tension)
   and projected 3D spectrum, and the **contour-noise floor** of the measurement: the level estimated
-  from the measured spectrum alone (``contour_noise_floor``, :func:`harmonicvesicle.measured.frames.estimate_noise_floor`)
+  from the measured spectrum alone (``contour_noise_floor``, :func:`harmonicvesicle.measured.estimate_noise_floor`)
   and, for image input, the level predicted from the measured pixel noise and edge slope
   (``contour_noise_floor_predicted``); the measured spectrum minus the floor, and the q where the
   measurement is above its floor (signal-to-noise > 1).

@@ -54,7 +54,7 @@ from harmonicvesicle.observe import REGIME_COLORS, REGIME_NAMES
 SEGMENT_COLORS = ["#4477aa22", "#ee773322", "#22883322", "#aa337722", "#66ccee22"]
 DEFAULT_SKIP_FRACTION = 0.2          # Scene's run.analysis_skip_fraction, where the file does not say
 
-# what a finished run file holds: records and per-segment summary variables (harmonicvesicle.runtime.run.analyse)
+# what a finished run file holds: records and per-segment summary variables (harmonicvesicle.analysis.analyse)
 RUN_VARIABLES = ("time", "theta", "A", "tension", "segment_start_s", "segment_end_s", "segment_S",
                  "segment_Lambda", "regime", "theta_mean", "theta_rms", "period", "period_spread", "period_method",
                  "period_reason", "tension_mean", "A_mean", "A_fluctuation", "regime_fraction", "regime_switches",
@@ -229,7 +229,7 @@ def projected_mean_square(ds) -> np.ndarray | None:
     projected exactly onto the section.
 
     The full second moments <u_i u_j> of the realisation's modes over each analysis window (finite
-    throughout it) mapped with :func:`harmonicvesicle.observe.section.projected_section_spectrum` (about the
+    throughout it) mapped with :func:`harmonicvesicle.analysis.projected_section_spectrum` (about the
     centroid: 0 at q = 1). The counterpart of :func:`mean_square_amplitude` computed from the 3D
     state instead of the contours. None when the file has no modes (``output.modes = false``).
     """

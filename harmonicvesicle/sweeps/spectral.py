@@ -10,7 +10,7 @@ base scene and the axes; every grid point is a scene with one constant flow, bui
   TT / TT_negative_psi / TR / TU by the sign of psi and the winding of the longitude 2 psi), so that a
   q_max = 2 sweep reads like an LTV sweep; or
 * with noise: an ensemble run as ``harmonicvesicle run`` runs it (its plan, stepper, per-segment
-  accuracy step, energy monitor, observers and :func:`harmonicvesicle.runtime.run.analyse`), reduced to the
+  accuracy step, energy monitor, observers and :func:`harmonicvesicle.analysis.analyse`), reduced to the
   fractions of realisations and of time in each regime, mean and rms theta, mean A_2..A_5, the period
   and the most frequent regime.
 
