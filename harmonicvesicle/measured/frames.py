@@ -2,8 +2,8 @@
 
 Stage: measured. Owns :func:`analyse_frames`: the contour detection (:mod:`harmonicvesicle.measured.detection`)
 of every frame, each sampled as its radius about the centroid, the scales checked, an unreadable or rejected
-frame kept as a missing record; ``workers`` > 1 shares the frames among processes (:func:`_detect_in_processes`,
-the package's only process pool). Imports errors and the measured package's own modules only.
+frame kept as a missing record; ``workers`` > 1 shares the frames among processes (:func:`_detect_in_processes`, on the
+runtime's executor). Imports errors, runtime (the executor) and the measured package's own modules.
 
 Image axes: x along the columns (the flow direction), y up, i.e. against the rows
 (``y = -row * pixel``); theta is counter-clockwise from x, as in a run. ``--y-down`` flips y for a
@@ -59,18 +59,25 @@ def _detect_worker(path, lo, hi, settings, px, ysign, noise_every):
         return _detect_range(open_frames(path), lo, hi, settings, px, ysign, noise_every)
 
 
+def _detect_task(task):
+    """One worker's share: :func:`_detect_worker` on a (path, lo, hi, settings, px, ysign, noise_every) task."""
+    return _detect_worker(*task)
+
+
 def _detect_in_processes(path, n: int, workers: int, settings: DetectionSettings, px: float, ysign: float,
                          noise_every: int) -> list:
-    """Frames 0..n-1 of the movie at ``path`` shared among ``workers`` spawned processes, each reading its own
-    contiguous range (the parts of :func:`_detect_range`, in order). The measured package's only process pool."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    """Frames 0..n-1 of the movie at ``path`` shared among ``workers`` processes of the runtime's executor
+    (:func:`harmonicvesicle.runtime.run_tasks`), each reading its own contiguous range (the parts of
+    :func:`_detect_range`, in order; a worker's error is raised)."""
+    from harmonicvesicle.runtime import run_tasks
 
     bounds = np.linspace(0, n, workers + 1).astype(int)
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
-        futs = [ex.submit(_detect_worker, str(path), int(bounds[k]), int(bounds[k + 1]), settings, px,
-                          ysign, noise_every) for k in range(workers)]
-        return [f.result() for f in futs]
+    tasks = [(str(path), int(bounds[k]), int(bounds[k + 1]), settings, px, ysign, noise_every)
+             for k in range(workers)]
+    parts = [None] * len(tasks)
+    run_tasks(_detect_task, tasks, lambda i, part, _msg: parts.__setitem__(i, part), workers=workers,
+              raise_errors=True, numba_threads=None)
+    return parts
 
 
 def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=None, settings=DetectionSettings(),
