@@ -337,9 +337,10 @@ def _read_vesicle(d: Mapping[str, Any]):
         kJ = FIELDS["bending_rigidity_J"].check(ves["bending_rigidity_J"], origin="vesicle.bending_rigidity_J")
         kT_units = kJ / (BOLTZMANN_J_PER_K * medium.temperature_K)
     else:
-        kT_units = ves.get("bending_rigidity_kT", 25.0)
+        kT_units = ves.get("bending_rigidity_kT", Vesicle.bending_rigidity_kT)
     vesicle = _field(Vesicle, _where="vesicle", radius_um=ves["radius_um"], excess_area=Delta,
-                     viscosity_contrast=ves.get("viscosity_contrast", 1.0), bending_rigidity_kT=kT_units)
+                     viscosity_contrast=ves.get("viscosity_contrast", Vesicle.viscosity_contrast),
+                     bending_rigidity_kT=kT_units)
     return vesicle, medium
 
 

@@ -1,8 +1,8 @@
 """The spectral sweep's definitions: the constants of the sweep file and of a point's record, the search
 options, the axes and the validated sweep (:class:`SpectralSweep`, with its identity).
 
-Stage: sweeps (the sweep spec). May import: numpy and the standard library only (every module of the
-spectral sweep may import this one)."""
+Stage: sweeps (the sweep spec). May import: numpy, the standard library and harmonicvesicle.config (the
+scene's own defaults and types; every module of the spectral sweep may import this one)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from harmonicvesicle.config import OPTION_TABLES, Medium, Vesicle, options_of
+
 TOP_KEYS = {"model", "flow", "scene", "fixed", "axes", "duration", "initial", "numerics"}
 SCENE_TABLES = ("vesicle", "medium", "model", "run")
 MAX_AXES = 2
@@ -23,14 +25,17 @@ DEFAULT_DURATION = {"flow_periods": 20.0}
 DURATION_UNITS = {"flow_periods": "flow periods 2 pi/omega (2 pi/s without vorticity)",
                   "tau": "tau = S Lambda/(2 omega)", "strain_times": "strain times 1/s"}
 DEFAULT_RADIUS_UM = 10.0
-# the defaults of the scene format, applied in this order where the inputs leave a quantity open
-OPEN_DEFAULTS = (("temperature_K", 295.0), ("viscosity_contrast", 1.0), ("bending_rigidity_kT", 25.0),
-                 ("viscosity_mPa_s", 1.1), ("radius_um", DEFAULT_RADIUS_UM))
+# the defaults of the scene format (the Vesicle's and Medium's own), applied in this order where the inputs
+# leave a quantity open; the radius, which a scene requires, is the sweep's own default
+OPEN_DEFAULTS = (("temperature_K", Medium.temperature_K), ("viscosity_contrast", Vesicle.viscosity_contrast),
+                 ("bending_rigidity_kT", Vesicle.bending_rigidity_kT), ("viscosity_mPa_s", Medium.viscosity_mPa_s),
+                 ("radius_um", DEFAULT_RADIUS_UM))
 VESICLE_INPUTS = ("radius_um", "excess_area", "reduced_volume", "viscosity_contrast", "bending_rigidity_kT",
                   "bending_rigidity_J")
 MEDIUM_INPUTS = ("viscosity_mPa_s", "temperature_K")
 FLOW_INPUTS = ("S", "Lambda", "chi", "omega_over_s", "strain_rate_per_s", "vorticity_per_s", "shear_rate_per_s")
-INTEGER_FIELDS = {"model.q_max", "model.energy_order", "run.ensemble", "run.seed", "run.chunk_samples"}
+INTEGER_FIELDS = {f"{table}.{name}" for table, cls in OPTION_TABLES.items() if table in SCENE_TABLES
+                  for name, _, opt in options_of(cls) if opt.kind == "int"}
 SEARCH_SAMPLES_PER_FLOW_TIME = 40     # samples of the noise-free search per min(1/s, 2 pi/omega)
 REFINE_SAMPLES = 32                   # re-integrated samples across a Poincare return
 DEFAULT_RETRIES = 2
