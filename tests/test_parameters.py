@@ -134,3 +134,16 @@ def test_dataclasses_validate():
         Vesicle(radius_um=-1.0, excess_area=0.5)
     with pytest.raises(ParameterError, match="shear_rate_per_s"):
         PlanarFlow.shear(np.nan)
+
+
+def test_scene_tau_is_the_flow_groups_tau_in_every_flow():
+    """Scene.tau_s (the closed form 7 sqrt(pi) (23 lambda + 32) t_kappa / (72 sqrt(10) sqrt(Delta)), which the run
+    stores and the sweeps use) equals S Lambda/(2 omega) of the dimensionless groups in each of the default
+    scene's three flows: the one tau, obtained two ways."""
+    from harmonicvesicle.config import default_scene, dimensionless_groups
+    from harmonicvesicle.config.parameters import PlanarFlow
+
+    sc = default_scene()
+    for seg in sc.flow:
+        g = dimensionless_groups(sc.vesicle, sc.medium, PlanarFlow(seg.strain_rate_per_s, seg.vorticity_per_s))
+        assert sc.tau_s == pytest.approx(g.tau_s, rel=1e-12)
