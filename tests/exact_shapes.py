@@ -53,7 +53,7 @@ def surface_functions(modes):
             _, v, _ = evaluate(a, u)
             du = (v - 4 * np.pi / 3) / (4 * np.pi * (1 + u) ** 2)
             u -= du
-            if abs(du) < 1e-17:
+            if abs(du) < 1e-14:
                 break
         A, V, F = evaluate(a, u)
         return A, V, F, u

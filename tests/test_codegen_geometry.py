@@ -116,10 +116,11 @@ def test_cubic_energy_oracle_quadrature():
 
     def energy_at_area(T, Delta):
         amp = np.sqrt(Delta)
-        for _ in range(40):  # secant-free fixed point on the amplitude: A - 4pi = Delta
+        for _ in range(40):  # secant-free fixed point on the amplitude: A - 4pi = Delta (to 1e-12: the
+            # quadrature's round-off moves the amplitude by ~1e-14, below which the iteration never settles)
             A, _, F, _ = ev(l2_sphere(T, amp))
             amp_new = amp * np.sqrt(Delta / (A - 4 * np.pi))
-            if abs(amp_new - amp) < 1e-15:
+            if abs(amp_new - amp) < 1e-12:
                 break
             amp = amp_new
         return F
