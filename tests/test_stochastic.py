@@ -275,7 +275,9 @@ def _shell_oracle(P, Delta, n=2_000_000, seed=0):
     return out, err
 
 
-@pytest.mark.parametrize("q_max,t_end", [(3, 1000.0), (6, 1000.0)])
+# q_max 6 is slow (about 30 s): the default run keeps q_max 3, where the correction drift matters already, and
+# tests/test_fixed_area_law.py checks the fixed-area law at q_max 6 (full model, every degree 2..6, both steppers)
+@pytest.mark.parametrize("q_max,t_end", [(3, 1000.0), pytest.param(6, 1000.0, marks=pytest.mark.slow)])
 def test_equilibrium_mode_variances_fixed_area_law(kernels, q_max, t_end):
     """Quadratic energy and area, no flow: the sampled variance per degree equals that of the exact
     fixed-area law (with the correction drift of the projected scheme; without it the law of the
