@@ -23,7 +23,8 @@ from harmonicvesicle.config.scene import load_scene, with_output
 
 pytest.importorskip("matplotlib")
 
-# a small scene (as in test_run.py, shorter): TT then TU, 2 realisations, 100 records per segment
+# a small scene (as in test_run.py, shorter): TT then TU, 2 realisations, 100 records per segment; a fixed step
+# (stable for both flows) spares its three runs the accuracy pilots, which the report does not look at
 SCENE = """
 name = "report-test"
 [vesicle]
@@ -51,6 +52,7 @@ ensemble = 2
 seed = 3
 sample_interval_s = 1.0
 chunk_samples = 50
+step_s = 0.25
 analysis_skip_fraction = 0.3
 [output]
 path = "run.nc"
