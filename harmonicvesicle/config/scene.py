@@ -214,10 +214,41 @@ class Scene:
             return 2.0 * math.pi / seg.strain_rate_per_s
         return math.inf
 
+    def quantities(self) -> SceneQuantities:
+        """What the scene implies, computed once (:func:`scene_quantities`)."""
+        return scene_quantities(self)
+
     def to_json(self) -> str:
         return json.dumps({"name": self.name, "vesicle": asdict(self.vesicle), "medium": asdict(self.medium),
                            "flow": [asdict(s) for s in self.flow], "model": asdict(self.model),
                            "run": asdict(self.run), "output": asdict(self.output)}, sort_keys=True)
+
+
+@dataclass(frozen=True)
+class SceneQuantities:
+    """What a scene implies, computed once (:meth:`Scene.quantities`): the truncation key, the time units, the
+    noise temperature, the energy model, the segments with their groups and flow periods, the scene as stored."""
+
+    truncation: object
+    t_kappa_s: float
+    tau_s: float
+    thermal: float
+    energy_model: str
+    duration_s: float
+    segments: tuple
+    flow_periods_s: tuple
+    stored_json: str
+
+
+def scene_quantities(scene: "Scene") -> SceneQuantities:
+    """The derived quantities of a scene, in one pass (the run plan reads the scene through these)."""
+    stored = json.loads(scene.to_json())
+    stored.get("output", {}).pop("path", None)     # a file does not name itself (a resumed run may move)
+    return SceneQuantities(truncation=scene.truncation(), t_kappa_s=scene.t_kappa_s, tau_s=scene.tau_s,
+                           thermal=scene.thermal, energy_model=scene.energy_model, duration_s=scene.duration_s,
+                           segments=tuple(scene.segment_groups()),
+                           flow_periods_s=tuple(scene.flow_period_s(j) for j in range(len(scene.flow))),
+                           stored_json=json.dumps(stored, sort_keys=True))
 
 
 # ------------------------------------------------------------------ the default sample interval

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from harmonicvesicle import __version__
 from harmonicvesicle.analysis import AnalysisSpec
-from harmonicvesicle.config import Scene
+from harmonicvesicle.config import Scene, SceneQuantities
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.io import record_bytes
 from harmonicvesicle.kernels import kernel_for
@@ -73,12 +73,12 @@ class RunPlan:
         return [int(round(g["end_s"] / self.sample_interval_s)) for g in self.segments]
 
 
-def _bind_model(scene: Scene, kernel):
+def _bind_model(scene: Scene, q: SceneQuantities, kernel):
     """The problem bound to the vesicle and the exact-geometry tables of its energy monitor."""
     try:
         problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
-                                      thermal=scene.thermal, excess_area=scene.vesicle.excess_area,
-                                      energy=scene.energy_model)
+                                      thermal=q.thermal, excess_area=scene.vesicle.excess_area,
+                                      energy=q.energy_model)
         if problem.exact:
             return problem, problem.geometry
         try:
@@ -92,9 +92,8 @@ def _bind_model(scene: Scene, kernel):
                              "radial graph r(theta, phi) of this model") from None
 
 
-def _choose_steps(scene: Scene, problem, flow: FlowProtocol, stepper: str, dt: float):
+def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float):
     """Per flow segment the step (t_kappa) and how it was chosen."""
-    tk = scene.t_kappa_s
     if not STEPPERS[stepper].stochastic:
         return tuple(math.nan for _ in scene.flow), tuple({"rule": "adaptive"} for _ in scene.flow)
     if scene.run.step_s is not None:
@@ -109,22 +108,23 @@ def _choose_steps(scene: Scene, problem, flow: FlowProtocol, stepper: str, dt: f
     return tuple(p[0] for p in picked), tuple(p[1] for p in picked)
 
 
-def _analysis_spec(scene: Scene, problem, segments: tuple) -> AnalysisSpec:
+def _analysis_spec(scene: Scene, q: SceneQuantities, problem) -> AnalysisSpec:
+    segments = q.segments
     return AnalysisSpec(
         segments=segments, sample_interval_s=scene.run.sample_interval_s,
         skip_fraction=scene.run.analysis_skip_fraction, period_significance=scene.run.period_significance,
-        window_s=tuple(scene.run.regime_window_periods * scene.flow_period_s(j) for j in range(len(segments))),
+        window_s=tuple(scene.run.regime_window_periods * p for p in q.flow_periods_s),
         window_periods=scene.run.regime_window_periods, thermal=scene.model.noise,
         kT_over_kappa=1.0 / scene.vesicle.bending_rigidity_kT, radius_um=scene.vesicle.radius_um,
         modes=problem.modes, status_codes=tuple((int(c), c.name.lower()) for c in Status))
 
 
-def _file_attrs(scene: Scene, kernel, problem, stepper, steps, choice, segments, monitor_geometry) -> dict:
-    tk = scene.t_kappa_s
+def _file_attrs(scene: Scene, q: SceneQuantities, kernel, problem, stepper, steps, choice, monitor_geometry) -> dict:
+    tk = q.t_kappa_s
     grid = f"{monitor_geometry[0].shape[1]} x {monitor_geometry[1].shape[2]}"
     return {
         "title": f"harmonicvesicle run: {scene.name or Path(scene.output.path).stem}",
-        "scene": scene_json_without_path(scene),
+        "scene": q.stored_json,
         "harmonicvesicle_version": __version__,
         "kernel": os.path.basename(kernel.path),
         "kernel_inputs": json.dumps(kernel.inputs, sort_keys=True),
@@ -133,8 +133,8 @@ def _file_attrs(scene: Scene, kernel, problem, stepper, steps, choice, segments,
         "step_s": json.dumps([h * tk if math.isfinite(h) else "adaptive" for h in steps]),
         "step_choice": json.dumps(choice),
         "t_kappa_s": tk,
-        "tau_s": scene.tau_s,
-        "segment_labels": json.dumps([g["label"] for g in segments]),
+        "tau_s": q.tau_s,
+        "segment_labels": json.dumps([g["label"] for g in q.segments]),
         "n_modes": problem.n_modes,
         "energy_model": (f"exact geometry (quadrature on a {grid} Gauss-Legendre x Fourier grid)" if problem.exact
                          else f"expanded to order {scene.model.energy_order} in the modes"),
@@ -146,19 +146,20 @@ def _file_attrs(scene: Scene, kernel, problem, stepper, steps, choice, segments,
 
 def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> RunPlan:
     """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes."""
-    key = truncation or scene.truncation()
+    q = scene.quantities()               # everything the scene implies, computed once
+    key = truncation or q.truncation
     kernel = kernel_for(key, cache_dir)
-    problem, monitor_geometry = _bind_model(scene, kernel)
-    tk = scene.t_kappa_s
+    problem, monitor_geometry = _bind_model(scene, q, kernel)
+    tk = q.t_kappa_s
     flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
                                  [s.strain_rate_per_s * tk for s in scene.flow],
                                  [s.vorticity_per_s * tk for s in scene.flow])
     dt = scene.run.sample_interval_s / tk
     stepper = choose_stepper(scene.model.noise, scene.model.q_max)
-    steps, choice = _choose_steps(scene, problem, flow, stepper, dt)
+    steps, choice = _choose_steps(scene, tk, problem, flow, stepper, dt)
     n_real = scene.run.ensemble if scene.model.noise else 1
-    n_samples = int(round(scene.duration_s / scene.run.sample_interval_s))
-    segs = tuple(scene.segment_groups())
+    n_samples = int(round(q.duration_s / scene.run.sample_interval_s))
+    segs = q.segments
     monitor = EnergyMonitor(geometry=monitor_geometry, kappa_kT=scene.vesicle.bending_rigidity_kT,
                             bound_kT=scene.run.max_energy_error_kT,
                             action="none" if problem.exact else scene.run.energy_error_action)
@@ -168,22 +169,14 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         key=key, kernel=kernel, problem=problem, flow=flow, stepper=stepper, steps=steps, step_choice=choice,
         sample_dt=dt, sample_interval_s=scene.run.sample_interval_s, n_samples=n_samples,
         chunk_samples=scene.run.chunk_samples, n_realizations=n_real, seed=scene.run.seed,
-        max_deformation=scene.run.max_deformation, t_kappa_s=tk, tau_s=scene.tau_s,
+        max_deformation=scene.run.max_deformation, t_kappa_s=tk, tau_s=q.tau_s,
         radius_um=scene.vesicle.radius_um, excess_area=scene.vesicle.excess_area, noise=scene.model.noise,
-        segments=segs, monitor=monitor, analysis=_analysis_spec(scene, problem, segs),
+        segments=segs, monitor=monitor, analysis=_analysis_spec(scene, q, problem),
         output_path=Path(scene.output.path), q_obs=q_obs, keep_modes=scene.output.modes,
         max_size_gb=scene.output.max_size_gb,
-        attrs=_file_attrs(scene, kernel, problem, stepper, steps, choice, segs, monitor_geometry),
+        attrs=_file_attrs(scene, q, kernel, problem, stepper, steps, choice, monitor_geometry),
         bytes_partial=n_samples * record_bytes(n_real, q_obs, n_modes, True, n_extra),
         bytes_final=n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes, n_extra))
-
-
-def scene_json_without_path(scene: Scene) -> str:
-    """The scene as stored in the file: everything but the output path (a file does not name itself, and a
-    run resumed from another working directory is the same run)."""
-    d = json.loads(scene.to_json())
-    d.get("output", {}).pop("path", None)
-    return json.dumps(d, sort_keys=True)
 
 
 def check_output_size(plan: RunPlan, directory: Path) -> None:
