@@ -19,10 +19,7 @@ PACKAGES = ("harmonicvesicle", "codegen")
 MAX_FUNCTION_LINES = 100
 MAX_MODULE_LINES = 800
 # functions and classes longer than MAX_FUNCTION_LINES, each with why it is left whole
-LONG_ALLOWED = {
-    "harmonicvesicle/reduced/integrate.py:trajectory_core":
-        "one numba kernel (the reduced models' adaptive RK loop with its event bookkeeping in registers)",
-}
+LONG_ALLOWED: dict[str, str] = {}
 
 
 def _modules() -> dict:

@@ -23,7 +23,12 @@ Public functions:
   ``t``, ``n``, ``Theta``, ``psi``, ``status``, ``message``, ``nfev``);
 * :func:`solve_many` -- many trajectories in parallel (numba threads);
 * :func:`trajectory_core` -- the compiled attractor search used by
-  :mod:`harmonicvesicle.reduced.classify`.
+  :mod:`harmonicvesicle.reduced.regimes` (its step loop here, the Poincare-return
+  bookkeeping, the cycle test and the measurement on the attractor in small
+  compiled helpers below it).
+
+Imports: the models' right-hand side (:mod:`.models`) and the Dormand-Prince
+tableau of :mod:`harmonicvesicle.solvers`.
 """
 
 from __future__ import annotations
@@ -334,6 +339,208 @@ FOCUS_RADIUS = 1e-2  # within this distance of a stable focus, linear contractio
 
 
 @njit(cache=True)
+def _nearest_fixed_point(x, fps):
+    """Distance from x to the nearest of the fixed points fps (rows n_x, n_y, n_z, ...) and its index (-1: none)."""
+    best = 1e300
+    jb = -1
+    for j in range(fps.shape[0]):
+        d = 0.0
+        for i in range(3):
+            d += (x[i] - fps[j, i]) ** 2
+        d = math.sqrt(d)
+        if d < best:
+            best = d
+            jb = j
+    return best, jb
+
+
+@njit(cache=True)
+def _arrived_at_fixed_point(y, fps, fp_tol):
+    """Index of the first fixed point within fp_tol of y, -1 if none."""
+    for j in range(fps.shape[0]):
+        d = 0.0
+        for i in range(3):
+            d += (y[i] - fps[j, i]) ** 2
+        if math.sqrt(d) < fp_tol:
+            return j
+    return -1
+
+
+@njit(cache=True)
+def _section_buffers():
+    """The ring buffer of Poincare returns: states, times, longitudes, path lengths, step counts, distance to
+    and index of the nearest stable fixed point."""
+    sec_x = np.empty((MAX_SECTIONS, 3))
+    sec_t = np.empty(MAX_SECTIONS)
+    sec_lon = np.empty(MAX_SECTIONS)
+    sec_path = np.empty(MAX_SECTIONS)
+    sec_steps = np.empty(MAX_SECTIONS)
+    sec_dfp = np.empty(MAX_SECTIONS)
+    sec_ifp = np.empty(MAX_SECTIONS, dtype=np.int64)
+    return sec_x, sec_t, sec_lon, sec_path, sec_steps, sec_dfp, sec_ifp
+
+
+@njit(cache=True)
+def _record_section(slot, t, h, th, y, ysec, lon, path, dpath, steps, fps, sec_x, sec_t, sec_lon, sec_path,
+                    sec_steps, sec_dfp, sec_ifp):
+    """Store the Poincare return ysec (at fraction th of the step from y) in ring-buffer slot ``slot``.
+
+    Returns the distance to the nearest stable fixed point and its index.
+    """
+    for i in range(3):
+        sec_x[slot, i] = ysec[i]
+    sec_t[slot] = t + th * h
+    sec_lon[slot] = lon + _wrap(math.atan2(ysec[1], ysec[0]) - math.atan2(y[1], y[0]))
+    sec_path[slot] = path + th * dpath
+    sec_steps[slot] = steps
+    # distance to the nearest stable fixed point
+    best, jb = _nearest_fixed_point(ysec, fps)
+    sec_dfp[slot] = best
+    sec_ifp[slot] = jb
+    return best, jb
+
+
+@njit(cache=True)
+def _focus_arrival(nsec, slot, best, jb, fps, sec_t, sec_dfp, sec_ifp):
+    """A spiral into a stable focus, contracting as its linearisation predicts (within 10%): arrival."""
+    if nsec >= 2 and jb >= 0 and best < FOCUS_RADIUS:
+        jp = (nsec - 2) % MAX_SECTIONS
+        if sec_ifp[jp] == jb and best < sec_dfp[jp]:
+            ln_meas = math.log(best / sec_dfp[jp])
+            ln_pred = 0.5 * fps[jb, 3] * (sec_t[slot] - sec_t[jp])
+            if ln_pred < 0.0 and abs(ln_meas - ln_pred) < 0.1 * abs(ln_pred):
+                return True
+    return False
+
+
+@njit(cache=True)
+def _cycle_test(nsec, rtol, cycle_tol, min_cycle_length, sec_x, sec_t, sec_lon, sec_path, sec_steps):
+    """Whether the last Poincare returns repeat with period multiplicity k <= MAX_PERIOD_MULTIPLICITY.
+
+    Returns (found, period, winding in turns of the longitude), period and winding nan when not found.
+    """
+    for k in range(1, MAX_PERIOD_MULTIPLICITY + 1):
+        if nsec < 2 * k + 1:
+            break
+        j0 = (nsec - 1) % MAX_SECTIONS
+        j1 = (nsec - 1 - k) % MAX_SECTIONS
+        j2 = (nsec - 1 - 2 * k) % MAX_SECTIONS
+        d1 = 0.0
+        d2 = 0.0
+        for i in range(3):
+            d1 += (sec_x[j0, i] - sec_x[j1, i]) ** 2
+            d2 += (sec_x[j1, i] - sec_x[j2, i]) ** 2
+        d1 = math.sqrt(d1)
+        d2 = math.sqrt(d2)
+        if d1 >= cycle_tol:
+            continue
+        # below the noise floor of the integration (rtol per step of the period) the
+        # returns are equal; above it, demand contraction and extrapolate the remaining drift
+        noise = rtol * max(1.0, sec_steps[j0] - sec_steps[j1])
+        if d1 > noise and d2 > 0.0:
+            mu = d1 / d2
+            if mu >= 1.0 or d1 / (1.0 - mu) >= cycle_tol:
+                continue
+        if sec_path[j0] - sec_path[j1] < min_cycle_length:
+            continue
+        period = sec_t[j0] - sec_t[j1]
+        winding = (sec_lon[j0] - sec_lon[j1]) / (2.0 * math.pi)
+        return True, period, winding
+    return False, math.nan, math.nan
+
+
+@njit(cache=True)
+def _poincare_return(nsec, t, h, y, ynew, f0, K, p, lon, path, dpath, steps, fps, rtol, cycle_tol, min_cycle_length,
+                     ysec, fsec, sec_x, sec_t, sec_lon, sec_path, sec_steps, sec_dfp, sec_ifp):
+    """A maximum of n_z inside the accepted step from y to ynew: the nsec-th Poincare return (nsec counts it).
+
+    Locates and records it, then tests for arrival at a stable focus and for a limit cycle. Returns
+    (index of the focus arrived at or -1, whether a cycle was found, its period, its winding).
+    """
+    th = _section_time(y, ynew, f0[2], K[6, 2], h, K, p, ysec, fsec)
+    slot = (nsec - 1) % MAX_SECTIONS
+    best, jb = _record_section(slot, t, h, th, y, ysec, lon, path, dpath, steps, fps, sec_x, sec_t, sec_lon,
+                               sec_path, sec_steps, sec_dfp, sec_ifp)
+    if _focus_arrival(nsec, slot, best, jb, fps, sec_t, sec_dfp, sec_ifp):
+        return jb, False, math.nan, math.nan
+    found, period, winding = _cycle_test(nsec, rtol, cycle_tol, min_cycle_length, sec_x, sec_t, sec_lon, sec_path,
+                                         sec_steps)
+    return -1, found, period, winding
+
+
+@njit(cache=True)
+def _rejected_step(h, err):
+    """The reduced step after a rejected (or non-finite) error estimate."""
+    if not math.isfinite(err):
+        return h * 0.2
+    return h * max(0.2, 0.9 * err ** -0.2)
+
+
+@njit(cache=True)
+def _measure_on_attractor(status, p, y, t, period, rtol, atol, max_steps, n_meas_periods, n_samples, samples):
+    """Fill samples over the measurement window: cycles over n_meas_periods periods; otherwise the last stretch.
+
+    Returns (steps, nfev, status of solve_core) of the sampling run (0, 0, 0 at a fixed point).
+    """
+    if status == ST_FIXED_POINT:
+        for s in range(n_samples):
+            for i in range(3):
+                samples[s, i] = y[i]
+        return 0, 0, 0
+    if status == ST_CYCLE:
+        window = n_meas_periods * period
+    else:
+        window = 0.1 * max(t, 1e-12)
+    t_eval = np.empty(n_samples)
+    for s in range(n_samples):
+        t_eval[s] = t + window * s / n_samples
+    st, st_steps, st_rej, st_nfev = solve_core(p, y, t_eval, rtol, atol, max_steps, samples)
+    return st_steps, st_nfev, st
+
+
+@njit(cache=True)
+def _psi_statistics(n_samples, samples, res):
+    """Mean and rms deviation of psi over the samples, psi wrapped to (-pi/2, pi/2], into res."""
+    acc = 0.0
+    acc2 = 0.0
+    for s in range(n_samples):
+        ps = 0.5 * math.atan2(samples[s, 1], samples[s, 0])
+        acc += ps
+        acc2 += ps * ps
+    mean = acc / n_samples
+    res[R_PSI_MEAN] = mean
+    res[R_PSI_RMS] = math.sqrt(max(acc2 / n_samples - mean * mean, 0.0))
+
+
+@njit(cache=True)
+def _finish(status, fp_index, period, winding, t, nsec, steps, nfev, p, y, rtol, atol, max_steps, n_meas_periods,
+            n_samples, samples, res):
+    """Fill res at the end of the attractor search: the outcome, then (unless it failed) psi measured on the
+    attractor, the sampling run's steps and evaluations counted in."""
+    res[R_STATUS] = status
+    res[R_FP_INDEX] = fp_index
+    res[R_PERIOD] = period
+    res[R_WINDING] = winding
+    res[R_T_END] = t
+    res[R_N_SECTIONS] = nsec
+    if status == ST_FAILED:
+        res[R_STEPS] = steps
+        res[R_NFEV] = nfev
+        return
+    # measurement window: cycles over n_meas_periods periods; otherwise the last stretch
+    st_steps, st_nfev, st = _measure_on_attractor(status, p, y, t, period, rtol, atol, max_steps, n_meas_periods,
+                                                  n_samples, samples)
+    steps += st_steps
+    nfev += st_nfev
+    if st != 0:
+        res[R_STATUS] = ST_FAILED
+    res[R_STEPS] = steps
+    res[R_NFEV] = nfev
+    # psi statistics over the window, psi wrapped to (-pi/2, pi/2]
+    _psi_statistics(n_samples, samples, res)
+
+
+@njit(cache=True)
 def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_length, max_steps,
                     n_meas_periods, n_samples, samples, res):
     """Integrate until the attractor is identified; measure psi on it.
@@ -370,18 +577,11 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
     # unwrapped longitude (2 psi) and path length
     lon = math.atan2(y[1], y[0])
     path = 0.0
-    sec_x = np.empty((MAX_SECTIONS, 3))
-    sec_t = np.empty(MAX_SECTIONS)
-    sec_lon = np.empty(MAX_SECTIONS)
-    sec_path = np.empty(MAX_SECTIONS)
-    sec_steps = np.empty(MAX_SECTIONS)
-    sec_dfp = np.empty(MAX_SECTIONS)
-    sec_ifp = np.empty(MAX_SECTIONS, dtype=np.int64)
+    sec_x, sec_t, sec_lon, sec_path, sec_steps, sec_dfp, sec_ifp = _section_buffers()
     nsec = 0
     period = math.nan
     winding = math.nan
     fp_index = -1
-    m = fps.shape[0]
     t_limit = t_max
     while True:
         if t >= t_limit:
@@ -399,14 +599,8 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
             h = t_limit - t
         err = _dopri_step(y, f0, h, p, K, ynew, rtol, atol)
         nfev += 6
-        if not math.isfinite(err):
-            h *= 0.2
-            if h < 1e-14 * max(1.0, t):
-                status = ST_FAILED
-                break
-            continue
-        if err > 1.0:
-            h = h * max(0.2, 0.9 * err ** -0.2)
+        if not (err <= 1.0):     # rejected, or a non-finite error estimate
+            h = _rejected_step(h, err)
             if h < 1e-14 * max(1.0, t):
                 status = ST_FAILED
                 break
@@ -414,69 +608,20 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
         # accepted step
         lon_new = lon + _wrap(math.atan2(ynew[1], ynew[0]) - math.atan2(y[1], y[0]))
         dpath = math.sqrt((ynew[0] - y[0]) ** 2 + (ynew[1] - y[1]) ** 2 + (ynew[2] - y[2]) ** 2)
-        found_cycle = False
         if f0[2] > 0.0 and K[6, 2] <= 0.0:
             # Poincare section: a maximum of n_z inside this step
-            th = _section_time(y, ynew, f0[2], K[6, 2], h, K, p, ysec, fsec)
             nfev += 8
-            slot = nsec % MAX_SECTIONS
-            for i in range(3):
-                sec_x[slot, i] = ysec[i]
-            sec_t[slot] = t + th * h
-            sec_lon[slot] = lon + _wrap(math.atan2(ysec[1], ysec[0]) - math.atan2(y[1], y[0]))
-            sec_path[slot] = path + th * dpath
-            sec_steps[slot] = steps
-            # distance to the nearest stable fixed point
-            best = 1e300
-            jb = -1
-            for j in range(m):
-                d = 0.0
-                for i in range(3):
-                    d += (ysec[i] - fps[j, i]) ** 2
-                d = math.sqrt(d)
-                if d < best:
-                    best = d
-                    jb = j
-            sec_dfp[slot] = best
-            sec_ifp[slot] = jb
             nsec += 1
-            # a spiral into a stable focus, contracting as its linearisation predicts: arrival
-            if nsec >= 2 and jb >= 0 and best < FOCUS_RADIUS:
-                jp = (nsec - 2) % MAX_SECTIONS
-                if sec_ifp[jp] == jb and best < sec_dfp[jp]:
-                    ln_meas = math.log(best / sec_dfp[jp])
-                    ln_pred = 0.5 * fps[jb, 3] * (sec_t[slot] - sec_t[jp])
-                    if ln_pred < 0.0 and abs(ln_meas - ln_pred) < 0.1 * abs(ln_pred):
-                        fp_index = jb
-                        status = ST_FIXED_POINT
-            for k in range(1, MAX_PERIOD_MULTIPLICITY + 1):
-                if status == ST_FIXED_POINT or nsec < 2 * k + 1:
-                    break
-                j0 = (nsec - 1) % MAX_SECTIONS
-                j1 = (nsec - 1 - k) % MAX_SECTIONS
-                j2 = (nsec - 1 - 2 * k) % MAX_SECTIONS
-                d1 = 0.0
-                d2 = 0.0
-                for i in range(3):
-                    d1 += (sec_x[j0, i] - sec_x[j1, i]) ** 2
-                    d2 += (sec_x[j1, i] - sec_x[j2, i]) ** 2
-                d1 = math.sqrt(d1)
-                d2 = math.sqrt(d2)
-                if d1 >= cycle_tol:
-                    continue
-                # below the noise floor of the integration (rtol per step of the period) the
-                # returns are equal; above it, demand contraction and extrapolate the remaining drift
-                noise = rtol * max(1.0, sec_steps[j0] - sec_steps[j1])
-                if d1 > noise and d2 > 0.0:
-                    mu = d1 / d2
-                    if mu >= 1.0 or d1 / (1.0 - mu) >= cycle_tol:
-                        continue
-                if sec_path[j0] - sec_path[j1] < min_cycle_length:
-                    continue
-                period = sec_t[j0] - sec_t[j1]
-                winding = (sec_lon[j0] - sec_lon[j1]) / (2.0 * math.pi)
-                found_cycle = True
-                break
+            jb, found_cycle, cyc_period, cyc_winding = _poincare_return(
+                nsec, t, h, y, ynew, f0, K, p, lon, path, dpath, steps, fps, rtol, cycle_tol, min_cycle_length,
+                ysec, fsec, sec_x, sec_t, sec_lon, sec_path, sec_steps, sec_dfp, sec_ifp)
+            if jb >= 0:
+                fp_index = jb
+                status = ST_FIXED_POINT
+            elif found_cycle:
+                status = ST_CYCLE
+                period = cyc_period
+                winding = cyc_winding
         t += h
         for i in range(3):
             y[i] = ynew[i]
@@ -486,59 +631,12 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
         path += dpath
         steps += 1
         h = new_step(h, err, 10.0)
-        if found_cycle:
-            status = ST_CYCLE
+        if status != ST_TIME_LIMIT:     # a cycle found or a focus arrived at on this step's section
             break
-        if status == ST_FIXED_POINT:
+        j = _arrived_at_fixed_point(y, fps, fp_tol)
+        if j >= 0:
+            fp_index = j
+            status = ST_FIXED_POINT
             break
-        for j in range(m):
-            d = 0.0
-            for i in range(3):
-                d += (y[i] - fps[j, i]) ** 2
-            if math.sqrt(d) < fp_tol:
-                fp_index = j
-                status = ST_FIXED_POINT
-                break
-        if status == ST_FIXED_POINT:
-            break
-    res[R_STATUS] = status
-    res[R_FP_INDEX] = fp_index
-    res[R_PERIOD] = period
-    res[R_WINDING] = winding
-    res[R_T_END] = t
-    res[R_N_SECTIONS] = nsec
-    if status == ST_FAILED:
-        res[R_STEPS] = steps
-        res[R_NFEV] = nfev
-        return
-    # measurement window: cycles over n_meas_periods periods; otherwise the last stretch
-    if status == ST_FIXED_POINT:
-        for s in range(n_samples):
-            for i in range(3):
-                samples[s, i] = y[i]
-        window = 0.0
-    else:
-        if status == ST_CYCLE:
-            window = n_meas_periods * period
-        else:
-            window = 0.1 * max(t, 1e-12)
-        t_eval = np.empty(n_samples)
-        for s in range(n_samples):
-            t_eval[s] = t + window * s / n_samples
-        st, st_steps, st_rej, st_nfev = solve_core(p, y, t_eval, rtol, atol, max_steps, samples)
-        steps += st_steps
-        nfev += st_nfev
-        if st != 0:
-            res[R_STATUS] = ST_FAILED
-    res[R_STEPS] = steps
-    res[R_NFEV] = nfev
-    # psi statistics over the window, psi wrapped to (-pi/2, pi/2]
-    acc = 0.0
-    acc2 = 0.0
-    for s in range(n_samples):
-        ps = 0.5 * math.atan2(samples[s, 1], samples[s, 0])
-        acc += ps
-        acc2 += ps * ps
-    mean = acc / n_samples
-    res[R_PSI_MEAN] = mean
-    res[R_PSI_RMS] = math.sqrt(max(acc2 / n_samples - mean * mean, 0.0))
+    _finish(status, fp_index, period, winding, t, nsec, steps, nfev, p, y, rtol, atol, max_steps, n_meas_periods,
+            n_samples, samples, res)
