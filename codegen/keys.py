@@ -37,7 +37,7 @@ def canonical_sha256(obj) -> str:
     return hashlib.sha256(canonical_json(obj).encode("ascii")).hexdigest()
 
 # Every codegen module whose content influences the emitted text: ``emit`` and everything it imports
-# from codegen, transitively (tests/test_kernel_cache.py checks the closure with ``ast``). Fixed order.
+# from codegen, transitively (tests/unit/kernels/test_kernel_cache.py checks the closure with ``ast``). Fixed order.
 DERIVATION_SOURCES = ("__init__.py", "basis.py", "emit.py", "files.py", "geometry.py", "hydro.py", "hydro2.py", "keys.py",
                       "model.py")
 

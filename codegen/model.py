@@ -3,7 +3,7 @@
 Stage: codegen (symbolic layer). Assembles ``basis``, ``geometry`` and ``hydro``
 into the data that ``emit`` writes out, and a sympy form of the drift for
 small truncations (used by the reduction test, and to check the one runtime
-drift, harmonicvesicle.model.spectral.drift, in tests/test_codegen_runtime_drift.py).
+drift, harmonicvesicle.model.spectral.drift, in tests/unit/codegen/test_codegen_runtime_drift.py).
 
 Equations (real orthonormal modes a_i = u_lm, radius r0, dimensionless F~ = F/kappa,
 A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::

@@ -64,7 +64,7 @@ estimated from batch means within the chains (``tau``: the chains must be much l
 short shows up there; at q_max = 6 a burn-in of 4000 steps left l = 4 about 0.8 % low, hence the
 default of 20000).
 
-Closed forms (the validation, tests/test_fixed_area_law.py)
+Closed forms (the validation, tests/unit/solvers/test_fixed_area_law.py)
 -----------------------------------------------------------
 * ``l2_shell_law``: l = 2 only on the exact 4-sphere (quadratic area, effective cubic energy
   F3 - 6 A3): c = cos 3T has density proportional to exp(b c) on [-1, 1],

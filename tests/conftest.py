@@ -7,7 +7,7 @@ run_scene, make_plan, the cli children and the sweeps' worker processes alike; t
 path. It is a fresh temporary directory, or the directory HV_TEST_CACHE names (kept between sessions, e.g. by
 CI). Sharing is safe: a kernel's file name carries a digest of the codegen sources that made it, and a file
 that fails verification is regenerated. A test that writes, tampers with or deletes kernel files uses a
-directory of its own (tmp_path, as tests/test_kernel_cache.py does), never this one.
+directory of its own (tmp_path, as tests/unit/kernels/test_kernel_cache.py does), never this one.
 """
 
 import os

@@ -127,7 +127,7 @@ def spectral_peak(x, dt: float, *, alpha: float = PEAK_ALPHA, nw: float = PEAK_N
        noise, AR(1) with rho = 0.5..0.98, AR(1) plus white noise; n = 200..4000, 600 surrogates each):
        false-alarm rates 0.2-2.3 % at alpha = 1 % and 3-10 % at 5 %; a continuum with two corners
        (AR(2), roots 0.97 and 0.6) reaches 1.5-3 % at alpha = 1 % for n >= 500 (8 % at n = 200).
-       ``tests/test_analysis.py`` re-checks the rate on white and red surrogates.
+       ``tests/unit/analysis/test_analysis.py`` re-checks the rate on white and red surrogates.
 
     The peak is significant when p < ``alpha``; its frequency is then refined on the first taper's
     periodogram (zero-padded 8 times) within +-W of the grid maximum, by a parabola through log power.

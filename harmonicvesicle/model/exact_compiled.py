@@ -22,7 +22,7 @@ volume Newton are those of ``exact_geometry`` (see its docstring); only the eval
   coefficient space, one dense Legendre sum for each of A and F).
 
 Agreement with ``ExactGeometry.evaluate``: values to ~1e-15 relative, gradients to ~1e-15 of their size
-(tests/test_exact_compiled.py). Cost per call: benchmarks/results/exact_geometry_cost.md (the narrow BLAS
+(tests/unit/model/test_exact_compiled.py). Cost per call: benchmarks/results/exact_geometry_cost.md (the narrow BLAS
 products and the memory traffic of the 15 node fields dominate).
 
 Grid. ``choose_grid`` picks the smallest rule default_grid(L, K, pad) whose values and gradients at a

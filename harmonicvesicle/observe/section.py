@@ -47,7 +47,7 @@ geometrically, so the aliasing error at q <= q_obs is of the size of its
 coefficients near M - q_obs (negligible for M >= 4 q_obs on smooth shapes).
 Measured on a 1.3 x 0.8 ellipse shifted by (0.3, 0.2), not band-limited about
 the origin: max error of A_q (q <= 15) 2e-6 at N = 32, 4e-12 at N = 64,
-rounding at N = 128 (tests/test_observe.py). Cost: about 40 us per state and
+rounding at N = 128 (tests/unit/observe/test_observe.py). Cost: about 40 us per state and
 64-point contour at q_max = 6 (numba, one core; the interpolant is evaluated on the
 band actually present, q_max terms, and the quadrature grids are cached).
 """

@@ -5,7 +5,7 @@ without dynamics by tests/fixed_area_law_exact.py (the ray chain of studies/fixe
 exact area's root along each ray). Its density is checked first against an independent numpy
 computation (root by Brent on the numpy quadrature, dA/dt by central differences). Then ``simulate_ensemble``
 with exact geometry (exp_euler and exp_heun, zero flow, Delta = 0.64, kappa = 25 kT, q_max = 4 with odd
-modes: 21 modes) must agree with it per degree within the tolerance of tests/test_fixed_area_law.py
+modes: 21 modes) must agree with it per degree within the tolerance of tests/unit/solvers/test_fixed_area_law.py
 (4 combined standard errors plus the scheme's measured O(h) bias).
 """
 

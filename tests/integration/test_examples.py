@@ -20,7 +20,7 @@ from harmonicvesicle.observe import REGIME_NAMES
 from harmonicvesicle.runtime.run import run_scene
 from harmonicvesicle.sweeps import run_sweep, sweep_from_dict
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 SCENES = ("scene_all_regimes.toml", "scene_measured_example.toml")
 SWEEPS = ("kfm_Lambda_chi10.toml", "ltv_S_Lambda.toml")
 

@@ -171,7 +171,7 @@ def _child(path, *, sleep_s=0.0, crash=None, at_chunk=4):
             f"if {crash!r}: t.inject_crash({crash!r}, {at_chunk})\n"
             f"t.produce(sys.argv[2], sleep_s={sleep_s!r})\n")
     return subprocess.Popen([sys.executable, "-c", code, str(HERE), str(path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=str(HERE.parent))
+                            stderr=subprocess.PIPE, text=True, cwd=str(HERE.parents[2]))
 
 
 @pytest.fixture(scope="module")

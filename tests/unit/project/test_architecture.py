@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = ("harmonicvesicle", "codegen")
 MAX_FUNCTION_LINES = 100
 MAX_MODULE_LINES = 800

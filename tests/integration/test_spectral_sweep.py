@@ -20,7 +20,7 @@ from harmonicvesicle.plots import plot_spectral_sweep
 from harmonicvesicle.sweeps import assemble, partial_dir, run_spectral_sweep, spectral_sweep_from_dict
 from harmonicvesicle.sweeps.reduced import load_sweep, run_sweep, sweep_from_dict
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 # noise free, q_max = 2, small excess area (energy "auto" -> the cubic expansion): LTV plus O(sqrt Delta)
 LTV_LIKE = """

@@ -276,7 +276,7 @@ def _shell_oracle(P, Delta, n=2_000_000, seed=0):
 
 
 # q_max 6 is slow (about 30 s): the default run keeps q_max 3, where the correction drift matters already, and
-# tests/test_fixed_area_law.py checks the fixed-area law at q_max 6 (full model, every degree 2..6, both steppers)
+# tests/unit/solvers/test_fixed_area_law.py checks the fixed-area law at q_max 6 (full model, every degree 2..6, both steppers)
 @pytest.mark.parametrize("q_max,t_end", [(3, 1000.0), pytest.param(6, 1000.0, marks=pytest.mark.slow)])
 def test_equilibrium_mode_variances_fixed_area_law(kernels, q_max, t_end):
     """Quadratic energy and area, no flow: the sampled variance per degree equals that of the exact
