@@ -4,7 +4,8 @@ cache for the whole session.
 The kernel cache: deriving a truncation's kernel (sympy) is the slow part of many tests, so every test of a
 session shares one cache directory, HARMONICVESICLE_CACHE, set before the first test runs and seen by
 run_scene, make_plan, the cli children and the sweeps' worker processes alike; the ``cache`` fixture is its
-path. It is a fresh temporary directory, or the directory HV_TEST_CACHE names (kept between sessions, e.g. by
+path. It is a fresh temporary directory (one for all the workers of a pytest-xdist run), or the directory
+HV_TEST_CACHE names (kept between sessions, e.g. by
 CI). Sharing is safe: a kernel's file name carries a digest of the codegen sources that made it, and a file
 that fails verification is regenerated. A test that writes, tampers with or deletes kernel files uses a
 directory of its own (tmp_path, as tests/unit/kernels/test_kernel_cache.py does), never this one.
@@ -31,7 +32,10 @@ def pytest_collection_modifyitems(config, items):
 @pytest.fixture(scope="session", autouse=True)
 def _session_kernel_cache(tmp_path_factory):
     """HARMONICVESICLE_CACHE for the whole session (restored at its end)."""
-    d = os.environ.get("HV_TEST_CACHE") or str(tmp_path_factory.mktemp("kcache"))
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):      # pytest-xdist: the workers share one cache (emission is atomic)
+        base = base.parent
+    d = os.environ.get("HV_TEST_CACHE") or str(base / "kcache")
     os.makedirs(d, exist_ok=True)
     old = os.environ.get("HARMONICVESICLE_CACHE")
     os.environ["HARMONICVESICLE_CACHE"] = d
