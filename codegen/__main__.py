@@ -13,21 +13,46 @@ import os
 import sys
 import time
 
+from .keys import Q_MAX_MAX, Q_MAX_MIN
+
 
 def _q_max(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"--q-max = {text!r} is not an integer; allowed: an integer >= 2") from None
-    if value < 2:
+    if value < Q_MAX_MIN:
         raise argparse.ArgumentTypeError(f"--q-max = {value} is not allowed; allowed: an integer >= 2 "
                                          "(l = 0 is the volume, l = 1 the centroid)")
+    if value > Q_MAX_MAX:
+        raise argparse.ArgumentTypeError(f"--q-max = {value} is not allowed; allowed: an integer in "
+                                         f"[{Q_MAX_MIN}, {Q_MAX_MAX}]")
     return value
+
+
+def _check_out(out: str | None) -> None:
+    """Make the output directory (as emit would) and probe it with a file, before any derivation: a
+    directory that cannot be created or written is refused (TruncationError naming --out) at once."""
+    import tempfile
+
+    from .keys import TruncationError
+
+    if out is None:
+        from .emit import default_cache_dir
+
+        out = default_cache_dir()
+    try:
+        os.makedirs(out, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise TruncationError("--out", out, "a writable directory", f"{exc.strerror or exc}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m codegen", description="Derive and emit a spectral vesicle kernel.")
-    p.add_argument("--q-max", type=_q_max, required=True, help="highest degree l (>= 2)")
+    p.add_argument("--q-max", type=_q_max, required=True, help=f"highest degree l ({Q_MAX_MIN} to {Q_MAX_MAX})")
     odd = p.add_mutually_exclusive_group()
     odd.add_argument("--odd", dest="odd", action="store_true", default=True, help="keep odd degrees (default)")
     odd.add_argument("--no-odd", dest="odd", action="store_false", help="drop odd degrees")
@@ -59,6 +84,7 @@ def main(argv=None) -> int:
     key = TruncationKey(args.q_max, args.odd, args.symmetric_only, args.hydrodynamics, args.energy_order)
     try:
         key.validate()
+        _check_out(args.out)
         t0 = time.perf_counter()
         from .emit import emit
         from .model import build_model

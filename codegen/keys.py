@@ -19,8 +19,8 @@ from dataclasses import asdict, dataclass
 
 from . import CODEGEN_VERSION
 
-__all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS", "DERIVATION_SOURCES",
-           "KERNEL_FORMAT", "KERNEL_SUFFIX", "canonical_json", "canonical_sha256", "source_digest"]
+__all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS", "Q_MAX_MIN", "Q_MAX_MAX",
+           "DERIVATION_SOURCES", "KERNEL_FORMAT", "KERNEL_SUFFIX", "canonical_json", "canonical_sha256", "source_digest"]
 
 # format tag and file extension of an emitted kernel (JSON data; see codegen/emit.py for the layout)
 KERNEL_FORMAT = "harmonicvesicle.kernel/1"
@@ -66,6 +66,10 @@ def source_digest() -> str:
 
 HYDRODYNAMICS = ("leading", "second")
 ENERGY_ORDERS = (3, 4)
+# the highest degree a truncation may have: l = 0 is the volume, l = 1 the centroid; Q_MAX_MAX is the one
+# upper bound of the codegen command and of scenes (harmonicvesicle.config.scene.Q_MAX_RANGE uses it)
+Q_MAX_MIN = 2
+Q_MAX_MAX = 16
 
 
 class TruncationError(ValueError):
@@ -90,8 +94,10 @@ class TruncationKey:
     def validate(self) -> "TruncationKey":
         if isinstance(self.q_max, bool) or not isinstance(self.q_max, int):
             raise TruncationError("--q-max", self.q_max, "an integer >= 2")
-        if self.q_max < 2:
+        if self.q_max < Q_MAX_MIN:
             raise TruncationError("--q-max", self.q_max, "an integer >= 2 (l = 0 is the volume, l = 1 the centroid)")
+        if self.q_max > Q_MAX_MAX:
+            raise TruncationError("--q-max", self.q_max, f"an integer in [{Q_MAX_MIN}, {Q_MAX_MAX}]")
         if self.hydrodynamics not in HYDRODYNAMICS:
             raise TruncationError("--hydrodynamics", self.hydrodynamics, "leading|second")
         if isinstance(self.energy_order, bool) or self.energy_order not in ENERGY_ORDERS:

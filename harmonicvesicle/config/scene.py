@@ -23,6 +23,7 @@ import os
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
 
+from codegen.keys import Q_MAX_MAX
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.config.parameters import (BOLTZMANN_J_PER_K, FIELDS, Medium, PlanarFlow, Vesicle,
                                                dimensionless_groups, excess_area_from_reduced_volume,
@@ -31,7 +32,7 @@ from harmonicvesicle.config.parameters import (BOLTZMANN_J_PER_K, FIELDS, Medium
 from harmonicvesicle.config.schema import check_number, option, read_options
 from harmonicvesicle.config.tomlfile import read_toml
 
-Q_MAX_RANGE = (2, 16)
+Q_MAX_RANGE = (2, Q_MAX_MAX)
 ENERGY_CHOICES = ("auto", "exact", "expanded")
 HYDRODYNAMICS_CHOICES = ("leading", "second")
 # The largest excess area at which the expanded energy of each order agrees with exact geometry at every
