@@ -95,6 +95,18 @@ def _cmd_spectral_sweep(args, spec) -> int:
     return 0
 
 
+def _check_not_busy(out) -> None:
+    """Refuse (one line, status 2) an output path that another live process is writing (its lock is held)."""
+    from harmonicvesicle.io import PathBusyError, PathLock
+
+    lock = PathLock(out)
+    try:
+        lock.acquire()
+    except PathBusyError as e:
+        raise ParameterError("-o", str(out), None, f"busy: {e}") from None
+    lock.release()
+
+
 def _cmd_run(args) -> int:
     from harmonicvesicle.runtime import RunFailedError, run_scene
     from harmonicvesicle.config import default_scene, load_scene, with_output
@@ -107,6 +119,7 @@ def _cmd_run(args) -> int:
     scene = load_scene(args.scene) if args.scene else default_scene()
     scene = with_output(scene, args.output)
     out = check_writable(scene.output.path, "-o" if args.output else "output.path")
+    _check_not_busy(out)            # first: a live run's partial file is not an interrupted one
     interrupted = partial_path(out).exists() or state_path(out).exists()
     if not args.resume and not args.overwrite:
         if interrupted:
@@ -120,10 +133,11 @@ def _cmd_run(args) -> int:
           f"{scene.run.ensemble if scene.model.noise else 1} realisation(s) -> {out}", flush=True)
     t0 = time.perf_counter()
     try:
-        path = run_scene(scene, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet)
+        path = run_scene(scene, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet,
+                         accept_partial=args.accept_partial)
     except RunFailedError as e:
         print(f"harmonicvesicle run: failed: {e}", file=sys.stderr)
-        return 1
+        return e.exit_status
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
     return 0
 
@@ -149,6 +163,8 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_analyse(args) -> int:
+    if args.workers < 1:                # before the input is read (analyse_frames checks only after opening it)
+        raise ParameterError("--workers", args.workers, "an integer >= 1")
     from harmonicvesicle.measured import DetectionSettings, FRAME_STATUS, analyse_input
 
     seed = tuple(args.seed_point) if args.seed_point else None
@@ -243,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue an interrupted run from its partial file")
     r.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--accept-partial", action="store_true",
+                   help="exit 0 although some realisations were lost (without it: exit status 3; the file is "
+                        "written either way and says which realisations stopped, and why)")
     r.set_defaults(func=_cmd_run)
     rp = sub.add_parser("report", help="figures and a text summary of a run file")
     rp.add_argument("run_file")

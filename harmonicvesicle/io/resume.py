@@ -29,6 +29,7 @@ from harmonicvesicle.io.files import atomic_write_bytes
 from harmonicvesicle.io.schema import WRITER_FORMAT_VERSION
 
 __all__ = ["ResumeState", "encode_json_value", "decode_json_value", "sha256", "canonical", "differences",
+           "field_differences", "briefly", "short_value",
            "check_scene", "write_state", "read_state", "numrecs", "chunk_digest", "verify_records", "cut_records",
            "resume_state_of"]
 
@@ -125,30 +126,66 @@ def _flat(obj, prefix=""):
     return {prefix[:-1]: obj}
 
 
-def differences(stored: dict, wanted: dict) -> list[str]:
-    """Human-readable differences of two attribute dicts (the scene JSON compared field by field)."""
-    out = []
+def short_value(value, width: int = 40) -> str:
+    """``repr(value)``, cut to about ``width`` characters (a long text or JSON value ends in '...')."""
+    text = repr(value)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _json_fields(name: str, value) -> dict:
+    """An attribute as {dotted name: value}: a JSON text of a table or a list is flattened under ``name.``
+    (the scene's own fields without a prefix: ``run.seed``), any other value stays whole."""
+    if isinstance(value, str) and value[:1] in "{[":
+        try:
+            parsed = json.loads(value)
+        except ValueError:
+            parsed = None
+        if isinstance(parsed, (dict, list)):
+            flat = _flat(parsed)
+            return flat if name == "scene" else {f"{name}.{k}" if not k.startswith("[") else f"{name}{k}": v
+                                                 for k, v in flat.items()}
+    return {name: value}
+
+
+def field_differences(stored: dict, wanted: dict, *, stored_as: str = "in the file", wanted_as: str = "now",
+                      first: tuple = ("scene",)) -> list[str]:
+    """The fields that differ between two dicts of values, one ``"dotted.name: old in the file, new now"`` each
+    (values cut short, :func:`short_value`). A JSON text of a table is compared field by field under its name
+    (``scene``'s fields without a prefix); the fields of the entries named in ``first`` come first (the scene:
+    what the user wrote), the others (derived from it) after, each group sorted by name (the flow's rates,
+    derived from the vesicle's and the medium's fields, after the other fields of their entry)."""
+    out_first, out_rest = [], []
     for name in sorted(set(stored) | set(wanted)):
         a, b = stored.get(name), wanted.get(name)
-        if name == "scene" and isinstance(a, str) and isinstance(b, str):
-            try:
-                fa, fb = _flat(json.loads(a)), _flat(json.loads(b))
-            except ValueError:
-                fa, fb = {"scene": a}, {"scene": b}
-            out += [f"scene {k}: {fa.get(k)!r} in the file, {fb.get(k)!r} now" for k in sorted(set(fa) | set(fb))
-                    if fa.get(k) != fb.get(k)]
-        elif canonical(encode_json_value(a)) != canonical(encode_json_value(b)):
-            out.append(f"{name}: {a!r} in the file, {b!r} now")
-    return out
+        if canonical(encode_json_value(a)) == canonical(encode_json_value(b)):
+            continue
+        fa, fb = _json_fields(name, a), _json_fields(name, b)
+        lines = [f"{k}: {short_value(fa.get(k))} {stored_as}, {short_value(fb.get(k))} {wanted_as}"
+                 for k in sorted(set(fa) | set(fb), key=lambda k: (k.startswith("flow["), k))   # rates: derived
+                 if canonical(encode_json_value(fa.get(k))) != canonical(encode_json_value(fb.get(k)))]
+        (out_first if name in first else out_rest).extend(lines or [f"{name}: differs"])
+    return out_first + out_rest
+
+
+def briefly(items: list[str], limit: int = 4) -> str:
+    """The first ``limit`` items joined by '; ', then 'and N more' for the rest."""
+    more = len(items) - limit
+    return "; ".join(items[:limit]) + (f"; and {more} more" if more > 0 else "")
+
+
+def differences(stored: dict, wanted: dict) -> list[str]:
+    """Human-readable differences of two attribute dicts (the scene JSON compared field by field, first)."""
+    return field_differences(stored, wanted)
 
 
 def check_scene(part: Path, state: dict, attrs: dict) -> None:
-    """Refuse (:class:`SceneMismatchError`) to resume ``part`` with attributes other than the stored ones."""
+    """Refuse (:class:`SceneMismatchError`) to resume ``part`` with attributes other than the stored ones,
+    naming the first few fields that differ (dotted names, the scene's first)."""
     diff = differences(decode_json_value(state["attrs"]), dict(attrs))
     if diff:
         raise SceneMismatchError(f"{str(part)!r} was written by another scene than the one resumed ("
-                                 + "; ".join(diff[:6]) + ("; ..." if len(diff) > 6 else "")
-                                 + "); resume with the original scene, or start afresh with overwrite")
+                                 + briefly(diff) + "); resume with the original scene, or start afresh with "
+                                 "overwrite")
 
 
 # ----------------------------------------------------------------------------------------------------------------

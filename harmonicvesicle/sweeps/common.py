@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -144,6 +145,13 @@ def check_writable(path: str | os.PathLike, field_name: str = "-o", *, overwrite
         raise ParameterError(field_name, str(path), None, f"output directory {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise ParameterError(field_name, str(path), None, f"output directory {parent} is not writable")
+    try:        # os.access says yes to root everywhere (and to /proc, /sys): create a file to know
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(field_name, str(path), None, f"output directory {parent} is not writable (cannot "
+                             f"create {path}: {exc.strerror or exc})") from None
     if path.exists() and path.is_dir():
         raise ParameterError(field_name, str(path), None, f"output path {path} is a directory")
     if not overwrite and (path.exists() or path.is_symlink()):

@@ -485,7 +485,7 @@ def test_resume_with_another_scene_is_refused(tmp_path):
     w.close()
     before = partial_path(out).read_bytes()
     other = {**SCENE, "vesicle": {**SCENE["vesicle"], "excess_area": 0.5}, "run": {**SCENE["run"], "seed": 8}}
-    with pytest.raises(SceneMismatchError, match="run.seed: 7 in the file, 8 now; scene vesicle.excess_area: 0.71 in the file, 0.5 now"):
+    with pytest.raises(SceneMismatchError, match="run.seed: 7 in the file, 8 now; vesicle.excess_area: 0.71 in the file, 0.5 now"):
         RunWriter.resume(out, attrs={**ATTRS, "scene": json.dumps(other, sort_keys=True)})
     with pytest.raises(SceneMismatchError, match="code_version"):
         RunWriter.resume(out, attrs={**ATTRS, "code_version": "0.2.0"})
