@@ -10,6 +10,7 @@ May import model, solvers, observe and the runtime's monitors.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
 
@@ -18,7 +19,18 @@ import numpy as np
 from harmonicvesicle.model import sphere_state
 from harmonicvesicle.observe import section_observables
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, apply_energy_monitor, expansion_errors
-from harmonicvesicle.solvers import OK, STEPPERS, realization_streams
+from harmonicvesicle.solvers import (CONSTRAINT_FAILED, LEFT_SMALL_DEFORMATION, NON_FINITE, OK, STATUS_NAMES,
+                                     STEPPERS, realization_streams)
+
+MAX_STEP_HALVINGS = 4            # a failing realisation is retried at h/2, h/4, h/8 and h/16 before it is lost
+BLOWUP_FACTOR = 2.0              # max |r/r0 - 1| beyond this times max_deformation: a numerical blow-up
+
+
+def numerical_failure(row, max_deformation: float) -> bool:
+    """A stepper's failure that a smaller step can cure (see the module docstring)."""
+    code = int(row[0])
+    return code in (NON_FINITE, CONSTRAINT_FAILED) or (
+        code == LEFT_SMALL_DEFORMATION and not row[2] <= BLOWUP_FACTOR * max_deformation)
 
 
 @dataclass
@@ -31,6 +43,11 @@ class LoopState:
     done: int = 0                  # records made
     n_steps: int = 0               # steps taken by the adaptive steppers (0 for fixed steps)
     warned: set = field(default_factory=set)
+    halvings: np.ndarray | None = None   # (n_real,) how often each realisation's step was halved (retries)
+
+    def __post_init__(self):
+        if self.halvings is None:
+            self.halvings = np.zeros(self.u.shape[0], dtype=np.int64)
 
     @classmethod
     def fresh(cls, plan) -> "LoopState":
@@ -82,27 +99,93 @@ def segment_index(plan, t_s: np.ndarray) -> np.ndarray:
     return (np.searchsorted(starts, t_s - 1e-9 * plan.sample_interval_s, side="right") - 1).astype(np.int32)
 
 
+def _advance(plan, state: LoopState, idx: np.ndarray, k: int, step: float, t0: float):
+    """Advance realisations ``idx`` by k records at ``step`` (their states updated); the stepper's result."""
+    sub = len(idx) != state.u.shape[0]
+    U = state.u[idx].copy() if sub else state.u
+    streams = [state.streams[e] for e in idx] if sub else state.streams
+    r = STEPPERS[plan.stepper].advance(plan.problem, U, t0=t0, record_dt=plan.sample_dt, n_records=k, flow=plan.flow,
+                                       streams=streams, status=state.status[idx] if sub else state.status,
+                                       max_deformation=plan.max_deformation, step=step)
+    if sub:
+        state.u[idx] = U
+    return r
+
+
+def _advance_with_retries(plan, state: LoopState, k: int, step: float, t0: float):
+    """The chunk's records (u, sigma, status rows, steps) of every realisation, each at its own step (the
+    segment's step halved ``state.halvings`` times); a realisation that fails numerically
+    (:func:`numerical_failure`) is started again from the chunk's start at half its step, up to MAX_STEP_HALVINGS. Returns the records
+    and the notices."""
+    n_real = plan.n_realizations
+    fixed = np.isfinite(step)
+    start_u = state.u.copy()
+    start_rng = [copy.deepcopy(g.bit_generator.state) for g in state.streams] if fixed else None
+    factors = np.unique(state.halvings) if fixed else np.zeros(1, dtype=np.int64)
+    u = np.full((n_real, k, state.u.shape[1]), np.nan)
+    sigma = np.full((n_real, k), np.nan)
+    rows = np.array(state.status, dtype=float, copy=True)
+    n_steps = 0
+    notices = []
+    for h in factors:                       # one call per step size (one call when no realisation was retried)
+        idx = np.nonzero(state.halvings == h)[0] if fixed else np.arange(n_real)
+        r = _advance(plan, state, idx, k, step / 2.0 ** h if fixed else step, t0)
+        u[idx], sigma[idx], rows[idx] = r.u, r.sigma, r.status
+        n_steps += int(np.sum(r.n_steps)) if r.n_steps is not None else 0
+    for e in range(n_real) if fixed else ():
+        while (state.status[e, 0] == OK and numerical_failure(rows[e], plan.max_deformation)
+                and state.halvings[e] < MAX_STEP_HALVINGS):
+            why = STATUS_NAMES.get(int(rows[e, 0]), int(rows[e, 0]))
+            state.halvings[e] += 1
+            state.u[e] = start_u[e]
+            state.streams[e].bit_generator.state = copy.deepcopy(start_rng[e])
+            h_s = step / 2.0 ** state.halvings[e] * plan.t_kappa_s
+            notices.append(f"realization {e} failed ({why}) in the chunk from t = {t0 * plan.t_kappa_s:.6g} s; "
+                           f"started again from there at the step {h_s:.4g} s (halved {state.halvings[e]} times)")
+            r = _advance(plan, state, np.array([e]), k, step / 2.0 ** state.halvings[e], t0)
+            u[e], sigma[e], rows[e] = r.u[0], r.sigma[0], r.status[0]
+    return u, sigma, rows, n_steps, notices
+
+
 def advance_chunk(plan, state: LoopState, k: int, step: float) -> Chunk:
-    """Advance the ensemble by k records at ``step``, run the energy monitor, observe; updates ``state``."""
+    """Advance the ensemble by k records at ``step`` (each realisation at its own, see the module docstring),
+    run the energy monitor, observe; updates ``state``."""
     dt = plan.sample_dt
     t0 = state.done * dt
-    r = STEPPERS[plan.stepper].advance(plan.problem, state.u, t0=t0, record_dt=dt, n_records=k, flow=plan.flow,
-                                       streams=state.streams, status=state.status,
-                                       max_deformation=plan.max_deformation, step=step)
+    u, sigma, rows, n_steps, notices = _advance_with_retries(plan, state, k, step, t0)
+    r = _ChunkResult(u, sigma)
     for e in range(plan.n_realizations):
-        if r.status[e, 0] != OK and state.status[e, 0] == OK:
-            state.status[e] = r.status[e]
+        if rows[e, 0] != OK and state.status[e, 0] == OK:
+            state.status[e] = _absolute_row(rows[e], t0, step / 2.0 ** state.halvings[e])
     de, da = expansion_errors(plan.problem, plan.monitor, r.u, r.sigma)
     messages = apply_energy_monitor(plan.monitor, r, t0, dt, plan.max_deformation, state.status, de, state.warned)
     da[~np.isfinite(de)] = np.nan
     theta, amps = observe_records(plan, r.u)
     t_s = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s
-    if r.n_steps is not None:
-        state.n_steps += int(np.sum(r.n_steps))
-    chunk = Chunk(state.done, t_s, theta, amps, r.sigma, segment_index(plan, t_s), r.u,
-                  {"energy_expansion_error": de, "area_expansion_error": da}, tuple(messages))
+    state.n_steps += n_steps
+    extras = {"energy_expansion_error": de, "area_expansion_error": da,
+              "step_halvings": np.repeat(state.halvings[:, None].astype(float), k, axis=1)}
+    chunk = Chunk(state.done, t_s, theta, amps, r.sigma, segment_index(plan, t_s), r.u, extras,
+                  tuple(notices) + tuple(messages))
     state.done += k
     return chunk
+
+
+def _absolute_row(row: np.ndarray, t0: float, step: float) -> np.ndarray:
+    """A stepper's status row with its time made absolute (t_kappa): a fixed-step stepper counts steps from
+    the chunk's start t0, an adaptive one (step NaN) writes the time in the last field. The run's status rows
+    are [code, time, value] (value NaN where the stepper gives none)."""
+    if np.isfinite(step):
+        return np.array([row[0], t0 + (row[1] + 1) * step, row[2]])
+    return np.array([row[0], row[2], np.nan])
+
+
+@dataclass
+class _ChunkResult:
+    """The records the energy monitor may cut (NaN from a stop on)."""
+
+    u: np.ndarray
+    sigma: np.ndarray
 
 
 def run_loop(plan, state: LoopState, consumers: Iterable[Callable[[Chunk, LoopState], None]], *,

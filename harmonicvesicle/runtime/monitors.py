@@ -20,6 +20,9 @@ EXTRA_RECORDS = (
      "dF/dA = -sigma on the constraint); the energy monitor's quantity"),
     ("area_expansion_error", "1", "expanded minus exact membrane area of the recorded shape, over r0^2",
      "the constrained area is the model's own (exact geometry: the exact one; expanded: the polynomial's)"),
+    ("step_halvings", "1", "how often the realisation's step was halved after a failed integration",
+     "a realisation whose integration failed in a chunk was started again from the chunk's start at half its "
+     "step (the segment's step / 2^n at this record); 0: the segment's step"),
 )
 
 
@@ -33,6 +36,8 @@ class EnergyMonitor:
     kappa_kT: float
     bound_kT: float
     action: str
+    energy_order: int = 3
+    t_kappa_s: float | None = None      # for the messages, in seconds
 
 
 def expansion_errors(problem, monitor: EnergyMonitor, u: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,7 +88,8 @@ def apply_energy_monitor(monitor: EnergyMonitor, r, t0: float, sample_dt: float,
         j = int(bad[0])
         t_j = t0 + sample_dt * (j + 1)
         row = np.array([ENERGY_EXPANSION_INVALID, t_j, abs(de[e, j])])
-        msg = status_message(row, sample_dt, max_deformation, e)
+        msg = status_message(row, sample_dt, max_deformation, e, t_unit_s=monitor.t_kappa_s,
+                             energy_order=monitor.energy_order)
         if monitor.action == "warn":
             msg = msg.replace("stopped at", "exceeded the energy bound at") + "; it goes on (energy_error_action = 'warn')"
             if warned is not None:

@@ -162,7 +162,8 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
     segs = q.segments
     monitor = EnergyMonitor(geometry=monitor_geometry, kappa_kT=scene.vesicle.bending_rigidity_kT,
                             bound_kT=scene.run.max_energy_error_kT,
-                            action="none" if problem.exact else scene.run.energy_error_action)
+                            action="none" if problem.exact else scene.run.energy_error_action,
+                            energy_order=scene.model.energy_order, t_kappa_s=tk)
     n_modes, q_obs = problem.n_modes, scene.output.q_obs
     n_extra = len(EXTRA_RECORDS)
     return RunPlan(

@@ -29,9 +29,35 @@ from harmonicvesicle.solvers import OK, status_message
 class RunFailedError(RuntimeError):
     """The run ended without a usable result (every realisation stopped, or no finite record)."""
 
+    exit_status = 1
+
     def __init__(self, message: str, path: Path | None = None):
         super().__init__(message)
         self.path = path
+
+
+class PartialEnsembleError(RunFailedError):
+    """Some realisations were lost (they stopped before the end even at the smallest retried step): the file
+    is complete and its statistics rest on the others, but the run does not pass as a success unless partial
+    ensembles are accepted (``accept_partial``; ``harmonicvesicle run --accept-partial``). Exit status 3."""
+
+    exit_status = 3
+
+
+def failure_summary(plan: RunPlan, status: np.ndarray) -> list[str]:
+    """One line per kind of failure: how many realisations, and the first of them with its time and reason."""
+    from harmonicvesicle.solvers import STATUS_NAMES
+
+    lines = []
+    stopped = np.nonzero(status[:, 0] != OK)[0]
+    for code in sorted({int(status[e, 0]) for e in stopped}):
+        members = [e for e in stopped if int(status[e, 0]) == code]
+        first = min(members, key=lambda e: status[e, 1])
+        why = status_message(status[first], plan.sample_dt, plan.max_deformation, int(first), absolute=True,
+                             t_unit_s=plan.t_kappa_s, energy_order=plan.monitor.energy_order)
+        lines.append(f"{len(members)} of {plan.n_realizations} realisation(s) {STATUS_NAMES.get(code, code)}; "
+                     f"the first: {why}")
+    return lines
 
 
 def _open(plan: RunPlan, *, resume: bool, overwrite: bool):
@@ -44,7 +70,10 @@ def _open(plan: RunPlan, *, resume: bool, overwrite: bool):
             g.bit_generator.state = st
         state = LoopState(np.array(saved.u, dtype=np.float64), streams, np.array(saved.status, dtype=float),
                           saved.n_records)
-        records.load(read_partial(writer.partial_path))
+        rec = read_partial(writer.partial_path)
+        records.load(rec)
+        if rec["time"].size and "step_halvings" in rec:        # each realisation continues at its own step
+            state.halvings = np.nan_to_num(rec["step_halvings"][:, -1]).astype(np.int64)
         return writer, state, records
     seg_table = [{k: g[k] for k in ("start_s", "end_s", "strain_rate_per_s", "vorticity_per_s", "S", "Lambda")}
                  for g in plan.segments]
@@ -73,14 +102,17 @@ def _notices(chunk: Chunk, state: LoopState) -> None:
 
 
 def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, progress: bool = False,
-              cache_dir: str | None = None, truncation=None, stop_after_chunks: int | None = None) -> Path:
+              cache_dir: str | None = None, truncation=None, stop_after_chunks: int | None = None,
+              accept_partial: bool = False) -> Path:
     """Run a scene to its netCDF file; returns the path of the finished file.
 
     ``resume`` continues an interrupted run from its partial file (refused if the file belongs to
     another scene); ``overwrite`` replaces an existing output or an interrupted run's partial file
     (without it both are refused). ``stop_after_chunks`` stops (leaving the partial file) after that
     many chunks, for tests of interruption. Raises :class:`RunFailedError` (after writing the file)
-    when every realisation stopped or no record is finite.
+    when every realisation stopped or no record is finite, and :class:`PartialEnsembleError` (after writing
+    it) when some were lost, unless ``accept_partial``; a failed realisation is first retried at smaller
+    steps (:mod:`.loop`), and every loss is reported on stderr, one line per kind of failure.
     """
     plan = make_plan(scene, truncation=truncation, cache_dir=cache_dir)
     path = plan.output_path
@@ -102,7 +134,7 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
     finally:
         if bar:
             bar.close()
-    _raise_if_failed(plan, rec, state.status, out)
+    _raise_if_failed(plan, rec, state.status, out, accept_partial)
     return out
 
 
@@ -111,16 +143,21 @@ def _warn(msg: str) -> None:
     print(f"harmonicvesicle: {msg}", file=sys.stderr)
 
 
-def _raise_if_failed(plan: RunPlan, records: dict, status: np.ndarray, path: Path) -> None:
+def _raise_if_failed(plan: RunPlan, records: dict, status: np.ndarray, path: Path, accept_partial: bool) -> None:
     stopped = status[:, 0] != OK
-    step = plan.steps[0] if math.isfinite(plan.steps[0]) else plan.sample_dt
+    lines = failure_summary(plan, status)
+    for line in lines:
+        _warn(line)
     if np.all(stopped):
-        why = status_message(status[0], step, plan.max_deformation, 0)
-        raise RunFailedError(f"every realisation stopped ({why or 'see realization_status'}"
-                             f"{'; and others' if len(status) > 1 else ''}); the records up to then are in {path}",
+        raise RunFailedError(f"every realisation stopped ({'; '.join(lines)}); the records up to then are in {path}",
                              path)
     if not np.any(np.isfinite(records["theta"])):
         raise RunFailedError(f"no finite record: the run produced no usable state; see {path}", path)
+    if np.any(stopped) and not accept_partial:
+        raise PartialEnsembleError(f"{int(stopped.sum())} of {plan.n_realizations} realisations lost; the file "
+                                   f"{path} is complete and its statistics rest on the other "
+                                   f"{int((~stopped).sum())} (realization_status); pass --accept-partial to accept "
+                                   "a partial ensemble", path)
 
 
 def read_partial(part: Path) -> dict:

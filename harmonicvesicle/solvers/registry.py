@@ -119,26 +119,35 @@ class SolverResult:
 EnsembleResult = SolverResult      # the name used before the result type was shared by every stepper
 
 
-def status_message(st, step, max_deformation, realization=0, t0=0.0) -> str:
+def status_message(st, step, max_deformation, realization=0, t0=0.0, *, absolute: bool = False,
+                   t_unit_s: float | None = None, energy_order: int | None = None) -> str:
+    """A realisation's status row in words. The row's time is a step index counted from ``t0`` as the steppers
+    write it, or (``absolute``, and always for the energy monitor's rows) the time itself, in t_kappa; with
+    ``t_unit_s`` (t_kappa in s) it is given in seconds. ``energy_order``: the run's (no advice to raise it
+    beyond 4)."""
     code = int(st[0])
     if code == OK:
         return ""
-    t = t0 + (st[1] + 1) * step
+    t = st[1] if (absolute or code == ENERGY_EXPANSION_INVALID) else t0 + (st[1] + 1) * step
+    when = f"t = {t * t_unit_s:.6g} s" if t_unit_s else f"t = {t:.6g} t_kappa"
+    step_text = f"{step * t_unit_s:.4g} s" if t_unit_s else f"{step:g} t_kappa"
     if code == LEFT_SMALL_DEFORMATION:
-        return (f"realization {realization} stopped at t = {t:.6g} t_kappa: the shape left the small-deformation "
+        return (f"realization {realization} stopped at {when}: the shape left the small-deformation "
                 f"regime (max |r/r0 - 1| = {st[2]:.3g} > max_deformation = {max_deformation:g}; "
                 f"budding or pinching is beyond this model)")
     if code == NON_FINITE:
-        return f"realization {realization} stopped at t = {t:.6g} t_kappa: the state became non-finite"
-    if code == ENERGY_EXPANSION_INVALID:     # st[1] is the time itself (the monitor works on samples, not steps)
-        return (f"realization {realization} stopped at t = {st[1]:.6g} t_kappa: the expanded energy differs from "
-                f"the exact one (at equal true area) by {st[2]:.3g} kT, beyond run.max_energy_error_kT (the expansion is not valid for "
-                f"this shape; raise model.energy_order or use model.energy = 'exact')")
+        return f"realization {realization} stopped at {when}: the state became non-finite"
+    if code == ENERGY_EXPANSION_INVALID:
+        advice = ("use model.energy = 'exact'" if energy_order is not None and energy_order >= 4 else
+                  "raise model.energy_order or use model.energy = 'exact'")
+        return (f"realization {realization} stopped at {when}: the expanded energy differs from "
+                f"the exact one (at equal true area) by {st[2]:.3g} kT, beyond run.max_energy_error_kT (the "
+                f"expansion is not valid for this shape; {advice})")
     if code == CONSTRAINT_FAILED:
-        return (f"realization {realization} stopped at t = {t:.6g} t_kappa: no projection onto the area "
-                f"constraint exists (the step {step:g} is too large for this excess area and temperature; "
+        return (f"realization {realization} stopped at {when}: no projection onto the area "
+                f"constraint exists (the step {step_text} is too large for this excess area and temperature; "
                 f"see max_stable_step)")
-    return f"realization {realization} stopped at step {int(st[1])}: {STATUS_NAMES.get(code, code)}"
+    return f"realization {realization} stopped at {when}: {STATUS_NAMES.get(code, code)}"
 
 
 def _deterministic_message(st, max_deformation) -> str:

@@ -302,20 +302,23 @@ def test_resume_and_kernel_errors_are_one_line(tmp_path, cache):
 
 
 def test_failed_runs_exit_non_zero(tmp_path, cache):
-    """A step far above the stable one, or an excess area far outside the small-deformation expansion
-    (expanded energy): every realisation stops; the command says so (exit status 1) and never claims
-    success. With exact geometry that excess area is refused before the run (no radial-graph shape of
-    the truncation has it): one line naming the field, exit status 2, nothing written."""
+    """An excess area far outside the small-deformation expansion (expanded energy): every realisation stops;
+    the command says so (exit status 1) and never claims success. A step far above the stable one is no
+    longer a loss: each realisation is started again at half its step until it runs (notices on stderr, exit
+    0). With exact geometry that excess area is refused before the run (no radial-graph shape of the
+    truncation has it): one line naming the field, exit status 2, nothing written."""
     big = SMALL.replace("excess_area = 0.64", "excess_area = 50.0")
-    for label, text in (("step", SMALL.replace("sample_interval_s = 1.0", "sample_interval_s = 20.0")
-                         .replace("chunk_samples = 50", "chunk_samples = 5\nstep_s = 20.0")),
-                        ("area", big.replace("noise = true", 'noise = true\nenergy = "expanded"')
-                         .replace("chunk_samples = 50", 'chunk_samples = 50\nenergy_error_action = "warn"'))):
-        r = _cli("run", _scene(tmp_path, text, name=f"{label}.toml"), "-o", tmp_path / f"{label}.nc", "-q",
-                 cache=cache)
-        assert r.returncode == 1, (r.stdout, r.stderr)
-        assert "failed: every realisation stopped" in r.stderr and "wrote" not in r.stdout
-        assert "Traceback" not in r.stderr
+    step = SMALL.replace("sample_interval_s = 1.0", "sample_interval_s = 20.0").replace(
+        "chunk_samples = 50", "chunk_samples = 5\nstep_s = 20.0")
+    r = _cli("run", _scene(tmp_path, step, name="step.toml"), "-o", tmp_path / "step.nc", "-q", cache=cache)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    assert "started again from there at the step" in r.stderr and "wrote" in r.stdout
+    area = big.replace("noise = true", 'noise = true\nenergy = "expanded"').replace(
+        "chunk_samples = 50", 'chunk_samples = 50\nenergy_error_action = "warn"')
+    r = _cli("run", _scene(tmp_path, area, name="area.toml"), "-o", tmp_path / "area.nc", "-q", cache=cache)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert "failed: every realisation stopped" in r.stderr and "wrote" not in r.stdout
+    assert "Traceback" not in r.stderr
     r = _cli("run", _scene(tmp_path, big, name="exact.toml"), "-o", tmp_path / "exact.nc", "-q", cache=cache)
     _one_line_error(r, 2, "vesicle.excess_area = 50: exact geometry cannot represent excess area 50")
     assert not (tmp_path / "exact.nc").exists() and not (tmp_path / "exact.nc.part").exists()
@@ -327,7 +330,7 @@ def test_disk_estimate_refuses_oversized_runs(tmp_path, cache, capsys):
     p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 1e9", 1), name="long.toml")
     assert main(["run", str(p), "-o", str(tmp_path / "long.nc"), "-q"]) == 2
     err = capsys.readouterr().err
-    assert "would write about 1.11e+03 GB" in err and "output.max_size_gb = 20" in err
+    assert "would write about 1.14e+03 GB" in err and "output.max_size_gb = 20" in err
     assert sorted(os.listdir(tmp_path)) == ["long.toml", "scene.toml"] or sorted(os.listdir(tmp_path)) == \
         ["long.toml"]
     p = _scene(tmp_path, SMALL.replace("duration_s = 200.0", "duration_s = 1e9", 1)
