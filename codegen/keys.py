@@ -20,7 +20,8 @@ from dataclasses import asdict, dataclass
 from . import CODEGEN_VERSION
 
 __all__ = ["TruncationKey", "TruncationError", "HYDRODYNAMICS", "ENERGY_ORDERS", "Q_MAX_MIN", "Q_MAX_MAX",
-           "DERIVATION_SOURCES", "KERNEL_FORMAT", "KERNEL_SUFFIX", "canonical_json", "canonical_sha256", "source_digest"]
+           "DERIVATION_SOURCES", "KERNEL_FORMAT", "KERNEL_SUFFIX", "canonical_json", "canonical_sha256",
+           "source_digest"]
 
 # format tag and file extension of an emitted kernel (JSON data; see codegen/emit.py for the layout)
 KERNEL_FORMAT = "harmonicvesicle.kernel/1"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
 
@@ -75,10 +76,19 @@ def _cmd_spectral_sweep(args, spec) -> int:
           f"{' x '.join(f'{a.name}[{a.values.size}]' for a in spec.axes)} = {len(spec.points)} points; "
           f"{ss.flow_kind(spec)}", flush=True)
     t0 = time.perf_counter()
-    ds = ss.run_spectral_sweep(spec, out, resume=args.resume, overwrite=args.overwrite, workers=args.workers,
-                               scheduler=args.scheduler, progress=not args.quiet,
-                               retries=ss.DEFAULT_RETRIES if args.retries is None else args.retries,
-                               log=lambda m: print(m, flush=True))
+    try:
+        ds = ss.run_spectral_sweep(spec, out, resume=args.resume, overwrite=args.overwrite, workers=args.workers,
+                                   scheduler=args.scheduler, progress=not args.quiet,
+                                   retries=ss.DEFAULT_RETRIES if args.retries is None else args.retries,
+                                   log=lambda m: print(m, flush=True))
+    except KeyboardInterrupt:
+        if not ss.partial_dir(out).exists():
+            raise
+        again = " ".join(shlex.quote(str(a)) for a in ["harmonicvesicle", "sweep", args.sweep_file, "-o", out,
+                                                       "--resume"])
+        print(f"harmonicvesicle sweep: interrupted; the partial store {ss.partial_dir(out)} is kept (the finished "
+              f"points): continue it with {again}", file=sys.stderr)
+        return 130
     elapsed = time.perf_counter() - t0
     counts = ss.summary_counts(ds)
     failed = int(ds["point_failed"].values.sum())
@@ -111,7 +121,7 @@ def _cmd_run(args) -> int:
     from harmonicvesicle.runtime import RunFailedError, run_scene
     from harmonicvesicle.config import default_scene, load_scene, with_output
     from harmonicvesicle.sweeps import check_writable
-    from harmonicvesicle.io import partial_path, state_path
+    from harmonicvesicle.io import can_resume, partial_path, state_path
 
     if args.resume and args.overwrite:
         raise ParameterError("--resume", None, None, "--resume and --overwrite exclude each other: continue the "
@@ -135,6 +145,18 @@ def _cmd_run(args) -> int:
     try:
         path = run_scene(scene, resume=args.resume, overwrite=args.overwrite, progress=not args.quiet,
                          accept_partial=args.accept_partial)
+    except KeyboardInterrupt:
+        if not partial_path(out).exists():
+            raise
+        if not can_resume(out):
+            print(f"harmonicvesicle run: interrupted before the first chunk was stored; the partial file "
+                  f"{partial_path(out)} holds nothing to resume: start afresh with --overwrite", file=sys.stderr)
+            return 130
+        again = " ".join(shlex.quote(str(a)) for a in ["harmonicvesicle", "run", *([args.scene] if args.scene else []),
+                                                       "-o", out, "--resume"])
+        print(f"harmonicvesicle run: interrupted; the partial file {partial_path(out)} is kept: continue it with "
+              f"{again}", file=sys.stderr)
+        return 130
     except RunFailedError as e:
         print(f"harmonicvesicle run: failed: {e}", file=sys.stderr)
         return e.exit_status

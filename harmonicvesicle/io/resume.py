@@ -8,7 +8,7 @@ valid. This module encodes and decodes it, checks the record file against it, na
 differ, and cuts the record file back to the state's record count.
 
 Stage: io. Imports :mod:`harmonicvesicle.io.files` (atomic writes), :mod:`harmonicvesicle.io.errors` and
-:mod:`harmonicvesicle.io.schema` (the format version).
+:mod:`harmonicvesicle.io.schema` (the format version) and :mod:`harmonicvesicle.io.paths` (the partial files' names).
 """
 
 from __future__ import annotations
@@ -26,10 +26,11 @@ import numpy as np
 
 from harmonicvesicle.io.errors import CorruptPartialFileError, SceneMismatchError, WriterError
 from harmonicvesicle.io.files import atomic_write_bytes
+from harmonicvesicle.io.paths import partial_path, state_path
 from harmonicvesicle.io.schema import WRITER_FORMAT_VERSION
 
 __all__ = ["ResumeState", "encode_json_value", "decode_json_value", "sha256", "canonical", "differences",
-           "field_differences", "briefly", "short_value",
+           "field_differences", "briefly", "short_value", "can_resume",
            "check_scene", "write_state", "read_state", "numrecs", "chunk_digest", "verify_records", "cut_records",
            "resume_state_of"]
 
@@ -132,34 +133,35 @@ def short_value(value, width: int = 40) -> str:
     return text if len(text) <= width else text[:width - 3] + "..."
 
 
-def _json_fields(name: str, value) -> dict:
-    """An attribute as {dotted name: value}: a JSON text of a table or a list is flattened under ``name.``
-    (the scene's own fields without a prefix: ``run.seed``), any other value stays whole."""
+def _json_fields(name: str, value, bare: bool) -> dict:
+    """An entry as {dotted name: value}: a table, a list, or a JSON text of one, is flattened under ``name.``
+    (without the prefix where ``bare``: the run's scene fields are ``run.seed``), any other value stays whole."""
+    parsed = value if isinstance(value, (dict, list)) else None
     if isinstance(value, str) and value[:1] in "{[":
         try:
             parsed = json.loads(value)
         except ValueError:
             parsed = None
-        if isinstance(parsed, (dict, list)):
-            flat = _flat(parsed)
-            return flat if name == "scene" else {f"{name}.{k}" if not k.startswith("[") else f"{name}{k}": v
-                                                 for k, v in flat.items()}
+    if isinstance(parsed, (dict, list)) and parsed:
+        flat = _flat(parsed)
+        return flat if bare else {f"{name}.{k}" if not k.startswith("[") else f"{name}{k}": v for k, v in flat.items()}
     return {name: value}
 
 
 def field_differences(stored: dict, wanted: dict, *, stored_as: str = "in the file", wanted_as: str = "now",
-                      first: tuple = ("scene",)) -> list[str]:
+                      first: tuple = ("scene",), bare: tuple = ("scene",)) -> list[str]:
     """The fields that differ between two dicts of values, one ``"dotted.name: old in the file, new now"`` each
-    (values cut short, :func:`short_value`). A JSON text of a table is compared field by field under its name
-    (``scene``'s fields without a prefix); the fields of the entries named in ``first`` come first (the scene:
-    what the user wrote), the others (derived from it) after, each group sorted by name (the flow's rates,
-    derived from the vesicle's and the medium's fields, after the other fields of their entry)."""
+    (values cut short, :func:`short_value`). A table, or a JSON text of one, is compared field by field under
+    its name (the fields of the entries in ``bare`` without the prefix: the run's ``scene``); the fields of
+    the entries named in ``first`` come first (the scene: what the user wrote), the others (derived from it)
+    after, each group sorted by name (the flow's rates, derived from the vesicle's and the medium's fields,
+    after the other fields of their entry)."""
     out_first, out_rest = [], []
     for name in sorted(set(stored) | set(wanted)):
         a, b = stored.get(name), wanted.get(name)
         if canonical(encode_json_value(a)) == canonical(encode_json_value(b)):
             continue
-        fa, fb = _json_fields(name, a), _json_fields(name, b)
+        fa, fb = _json_fields(name, a, name in bare), _json_fields(name, b, name in bare)
         lines = [f"{k}: {short_value(fa.get(k))} {stored_as}, {short_value(fb.get(k))} {wanted_as}"
                  for k in sorted(set(fa) | set(fb), key=lambda k: (k.startswith("flow["), k))   # rates: derived
                  if canonical(encode_json_value(fa.get(k))) != canonical(encode_json_value(fb.get(k)))]
@@ -220,6 +222,15 @@ def read_state(spath: Path, part: Path) -> dict:
         raise CorruptPartialFileError(f"{str(spath)!r} was written by writer format {state.get('writer_format')}, "
                                       f"this version reads {WRITER_FORMAT_VERSION}")
     return state
+
+
+def can_resume(path) -> bool:
+    """Whether the output ``path`` has a partial file with a readable state and at least one stored chunk
+    (what ``--resume`` needs; the chunks' checksums are not read)."""
+    try:
+        return read_state(state_path(path), partial_path(path)).get("resume") is not None
+    except (WriterError, OSError):
+        return False
 
 
 def resume_state_of(state: dict, n_keep: int) -> ResumeState:

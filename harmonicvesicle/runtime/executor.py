@@ -9,7 +9,8 @@ dask.distributed are imported only where used (in the workers, with a scheduler 
 * Local pool: ``multiprocessing.Pool`` of spawned workers (``numba_threads`` numba threads each). Every
   task sends a start notice (its index, its attempt, the worker's pid) before it runs; the pool replaces a
   worker that dies, and the task it was running (known from the notice) is submitted again, up to
-  ``retries`` times, as is a task that raised.
+  ``retries`` times, as is a task that raised. The workers ignore SIGINT (the parent handles Ctrl-C) and
+  exit quietly when the parent is gone (a watch thread; no broken-pipe tracebacks).
 * dask.distributed (a scheduler address): ``Client.submit(..., retries=retries)``; a task whose worker
   died is rescheduled by the scheduler (``distributed.scheduler.allowed-failures``).
 """
@@ -17,6 +18,8 @@ dask.distributed are imported only where used (in the workers, with a scheduler 
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 
 from harmonicvesicle.errors import ParameterError
@@ -73,17 +76,43 @@ def _set_numba_threads(n):
 
 def _pool_init(queue, numba_threads):
     _set_numba_threads(numba_threads)
-    global _START_QUEUE
+    global _START_QUEUE, _PARENT
     _START_QUEUE = queue
+    _PARENT = os.getppid()
+    # Ctrl-C reaches the whole process group: the parent handles it (and terminates the pool); a worker
+    # that raised KeyboardInterrupt would print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, daemon=True, name="hv-parent-watch").start()
 
 
 _START_QUEUE = None
+_PARENT = None
+PARENT_POLL_S = 0.2
+
+
+def _parent_gone() -> bool:
+    return _PARENT is not None and os.getppid() != _PARENT       # reparented: the parent died
+
+
+def _exit_with_parent():
+    """A worker's watch: when the parent is gone (killed), exit at once and quietly (its result could only
+    be written into a broken pipe, with a traceback)."""
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if _parent_gone():
+            os._exit(0)
 
 
 def _pool_task(fn, i, attempt, task):
     if _START_QUEUE is not None:
-        _START_QUEUE.put((i, attempt, os.getpid()))
-    return fn(task)
+        try:
+            _START_QUEUE.put((i, attempt, os.getpid()))
+        except OSError:             # the parent is gone (broken pipe)
+            os._exit(0)
+    result = fn(task)
+    if _parent_gone():
+        os._exit(0)
+    return result
 
 
 def _dask_task(fn, task, numba_threads):
@@ -110,7 +139,7 @@ class TaskFailedError(RuntimeError):
 
 
 # ------------------------------------------------------------------ the executor
-def run_tasks(fn, tasks: list, on_result, *, workers: int = 1, scheduler: str | None = None, retries: int = 0,
+def run_tasks(fn, tasks: list, on_result, *, workers: int = 1, scheduler=None, retries: int = 0,
               raise_errors: bool = False, progress: bool = False, unit: str = "task", desc: str = "run",
               scheduler_timeout: float = SCHEDULER_TIMEOUT_S, stop_after: int | None = None, dask_key=None,
               numba_threads: int | None = 1):
@@ -122,8 +151,12 @@ def run_tasks(fn, tasks: list, on_result, *, workers: int = 1, scheduler: str | 
     many results (the rest cancelled). ``dask_key(i, task)``: the dask key of a task (default: dask's).
     ``numba_threads``: numba threads of each pool or dask worker (None: left as they are). A scheduler
     address where none answers within ``scheduler_timeout`` s raises :class:`ParameterError` before any
-    task is sent."""
-    client = connect_scheduler(scheduler, scheduler_timeout) if scheduler else None    # fails before any work
+    task is sent; ``scheduler`` may also be a Client made by :func:`connect_scheduler` beforehand (a caller
+    that must know the scheduler answers before it creates anything; the Client is closed at the end)."""
+    if isinstance(scheduler, (str, os.PathLike)):
+        client = connect_scheduler(str(scheduler), scheduler_timeout) if scheduler else None   # before any work
+    else:
+        client = scheduler
     from harmonicvesicle.runtime.progress import progress_bar
 
     bar = progress_bar(progress, len(tasks), unit, desc)

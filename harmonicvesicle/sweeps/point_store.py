@@ -10,12 +10,14 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 from harmonicvesicle import __version__
 from harmonicvesicle.errors import ParameterError
+from harmonicvesicle.io import briefly, field_differences
 from harmonicvesicle.observe import UNDETERMINED
 from harmonicvesicle.sweeps.spectral_spec import Q_REPORT, ST_FAILED, SpectralSweep
 
@@ -47,6 +49,15 @@ def _template(sw: SpectralSweep) -> dict:
             "t_end": nan, "n_steps": np.int64(0), "point_wall_s": nan, "point_failed": np.int8(1)}
 
 
+def _plain(v):
+    """A NumPy scalar or array (or a read-only mapping) of the sweep's description as plain JSON."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    return dict(v) if hasattr(v, "items") else str(v)
+
+
 def partial_dir(out) -> Path:
     out = Path(out)
     return out.with_name(out.name + ".part")
@@ -61,7 +72,16 @@ class PointStore:
 
     def identity(self) -> dict:
         return {"identity": self.sw.identity, "n_points": len(self.sw.points), "harmonicvesicle_version": __version__,
-                "axes": [a.name for a in self.sw.axes]}
+                "axes": [a.name for a in self.sw.axes], "sweep": self.description()}
+
+    def description(self) -> dict:
+        """What the sweep file said (the base scene, fixed values, axes, duration, numerics), for naming what
+        differs when a resume is refused (the identity, a digest, cannot)."""
+        sw = self.sw
+        d = {"scene": sw.base, "fixed": sw.fixed, "axes": {a.name: np.asarray(a.values).tolist() for a in sw.axes},
+             "flow": sw.flow, "duration": sw.duration, "noise": sw.noise,
+             "numerics": None if sw.noise else {f.name: getattr(sw.search, f.name) for f in fields(sw.search)}}
+        return json.loads(json.dumps(d, sort_keys=True, default=_plain))
 
     def exists(self) -> bool:
         return self.dir.exists()
@@ -83,11 +103,13 @@ class PointStore:
         want = self.identity()
         diff = [k for k in ("identity", "n_points", "axes") if got.get(k) != want.get(k)]
         if diff:
+            named = field_differences(got["sweep"], want["sweep"], stored_as="in the store", wanted_as="now",
+                                      first=("scene", "fixed", "axes"), bare=()) \
+                if isinstance(got.get("sweep"), dict) else []
+            what = briefly(named) if named else f"its {', '.join(diff)} differ: other points, scenes or numerics"
             raise ParameterError("--resume", str(self.dir), None,
-                                 f"the partial store {self.dir} belongs to another sweep (its {', '.join(diff)} "
-                                 "differ: "
-                                 "other points, scenes or numerics); run it with its own sweep file, or pass "
-                                 "--overwrite to discard it")
+                                 f"the partial store {self.dir} belongs to another sweep ({what}); run it with its "
+                                 "own sweep file, or pass --overwrite to discard it")
 
     def path(self, k: int) -> Path:
         return self.dir / f"point_{k:07d}.npz"

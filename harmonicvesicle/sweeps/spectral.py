@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.runtime import run_tasks
+from harmonicvesicle.runtime import connect_scheduler, run_tasks
 from harmonicvesicle.sweeps.common import check_writable, write_atomic
 from harmonicvesicle.sweeps.noisy_point import noisy_point
 from harmonicvesicle.sweeps.point_store import PointStore, failed_record
@@ -138,6 +138,7 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
         lock.acquire()
     except PathBusyError as e:
         raise ParameterError("-o", str(out), None, str(e)) from None
+    client = None
     try:
         if store.exists():
             if resume:
@@ -156,6 +157,7 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
         if out.exists() and not overwrite:
             raise ParameterError("-o", str(out), None, f"{out} exists; pass --overwrite to replace it")
         ensure_kernels(sw)
+        client = connect_scheduler(scheduler) if scheduler else None    # before the store: a failed start leaves none
         if not store.exists():
             store.create()
         done = store.done()
@@ -178,7 +180,7 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
                 f"computing {len(tasks)}")
         keys = [t["k"] for t in tasks]
         run_tasks(compute_point, tasks, lambda i, rec, msg: on_result(keys[i], rec, msg),
-                  workers=workers or os.cpu_count() or 1, scheduler=scheduler, retries=retries, progress=progress,
+                  workers=workers or os.cpu_count() or 1, scheduler=client, retries=retries, progress=progress,
                   unit="point", desc="sweep", stop_after=stop_after_points,
                   dask_key=lambda i, t: f"hv-point-{t['k']}-{t['token']}")
         if len(done) < len(sw.points):
@@ -188,4 +190,6 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
         store.remove()
         return ds
     finally:
+        if client is not None:
+            client.close()          # closed by run_tasks already, unless something failed before it
         lock.release()
