@@ -10,7 +10,8 @@ fluctuation spectra, periods, intermittency) and writes a file with the layout o
 Frames without a vesicle
 ------------------------
 A frame without a closed contour that the rule accepts (no vesicle, the vesicle cut by the frame
-border, not star-shaped, an unreadable frame) is **recorded as missing**: its theta and A_q are NaN,
+border, not star-shaped, an unreadable frame, a contour-file frame with too many missing points) is
+**recorded as missing**: its theta and A_q are NaN,
 ``frame_missing`` is 1 and ``frame_status`` says why. It is never dropped nor interpolated. The
 statistics of a segment use its finite frames; the period (winding of theta, spectral test),
 which needs uniform sampling, uses the longest stretch of consecutive finite frames
@@ -40,12 +41,14 @@ from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise
 from harmonicvesicle.measured.output import EXTRA_RECORDS, write_measured
 from harmonicvesicle.measured.pipeline import analyse_input
 from harmonicvesicle.measured.records import MeasuredRecords, polar_radius
-from harmonicvesicle.measured.settings import (FRAME_OK, FRAME_STATUS, IMAGE_SUFFIXES, NO_CONTOUR, NO_POINTS,
-                                               NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE, DetectionSettings)
+from harmonicvesicle.measured.settings import (FRAME_OK, FRAME_STATUS, IMAGE_SUFFIXES, MISSING_POINTS, NO_CONTOUR,
+                                               NO_POINTS, NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE,
+                                               DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 
 __all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
-           'FRAME_OK', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'IMAGE_SUFFIXES',
+           'FRAME_OK', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
+           'IMAGE_SUFFIXES',
            'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',
            'analyse_frames', 'analyse_contours', 'read_contour_file', 'write_measured', 'EXTRA_RECORDS',
            'estimate_noise_floor', 'predicted_noise_floor', 'contour_length_factor']

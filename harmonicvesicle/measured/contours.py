@@ -2,18 +2,24 @@
 
 Stage: measured. Owns :func:`read_contour_file` (the points of each frame in um, a frame without points a
 missing record) and :func:`analyse_contours` (their radius about the centroid, the frame interval from the
-file's times or the user's). Imports errors and the measured package's own modules only.
+file's times or the user's; a frame with missing points analysed on the points it has, or marked
+``missing_points``). Imports errors and the measured package's own modules only.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.measured.records import MeasuredRecords, _check_positive, _check_radius, polar_radius
-from harmonicvesicle.measured.settings import MAX_RADIUS_UM, MIN_RADIUS_UM, NO_POINTS, NOT_STAR_SHAPED
+from harmonicvesicle.measured.settings import (MAX_GAP_FRACTION, MAX_RADIUS_UM, MIN_POINTS_FRACTION, MIN_RADIUS_UM,
+                                               MISSING_POINTS, NO_POINTS, NOT_STAR_SHAPED)
+
+#: a coordinate written as one of these (any case), or empty, is a missing point
+MISSING_TOKENS = ("", "nan", "na", "n/a", "null", "none")
 
 
 def read_contour_file(path, *, pixel_size_um=None):
@@ -22,9 +28,13 @@ def read_contour_file(path, *, pixel_size_um=None):
 
     CSV: a header row naming the columns ``frame`` and either ``x_um, y_um`` or ``x_px, y_px`` (pixels:
     give --pixel-size), optionally ``time_s``; one row per contour point, the points of a frame in order
-    along the contour. A frame listed with empty coordinates, or a frame index skipped between the first
-    and the last, is a frame without a contour (missing). netCDF: variables ``x`` and ``y`` of dims
-    (frame, point), NaN-padded, with ``units`` "um" or "pixel", optionally ``time`` (frame) in s.
+    along the contour. A frame listed with empty coordinates only, or a frame index skipped between the
+    first and the last, is a frame without a contour (missing). A point of a frame that has others, given
+    as NaN, NA, inf or an empty coordinate, is a **missing point**: it is kept as a NaN row, in its place
+    along the contour (:func:`analyse_contours` decides whether the frame can be analysed). netCDF:
+    variables ``x`` and ``y`` of dims (frame, point), NaN-padded at the end, with ``units`` "um" or
+    "pixel", optionally ``time`` (frame) in s; a NaN before a frame's last finite point is a missing point.
+    A frame without 3 finite points and without missing points is None.
     """
     path = Path(path)
     if not path.exists():
@@ -36,7 +46,7 @@ def read_contour_file(path, *, pixel_size_um=None):
         frames, times, in_px = _read_netcdf_contours(path)
     else:
         frames, times, in_px = _read_csv_contours(path)
-    if all(v is None for v in frames.values()):
+    if all(v is None or np.isfinite(v).all(axis=1).sum() < 3 for v in frames.values()):
         raise ParameterError("INPUT", str(path), None, f"{path}: no frame has a contour (3 points or more)")
     if in_px:
         px = _check_positive("--pixel-size", pixel_size_um, "pixel size in um per pixel; > 0")
@@ -78,7 +88,12 @@ def _read_netcdf_contours(path: Path):
                              f"(got {X.shape} and {Y.shape})")
     for i in range(X.shape[0]):
         ok = np.isfinite(X[i]) & np.isfinite(Y[i])
-        frames[i] = np.stack([X[i, ok], Y[i, ok]], axis=1) if ok.sum() >= 3 else None
+        last = int(np.nonzero(ok)[0][-1]) + 1 if ok.any() else 0        # the NaN after it are padding
+        if ok[:last].all():
+            frames[i] = np.stack([X[i, ok], Y[i, ok]], axis=1) if ok.sum() >= 3 else None
+        else:                                   # missing points inside the contour: NaN rows in their place
+            frames[i] = np.stack([np.where(ok[:last], X[i, :last], np.nan),
+                                  np.where(ok[:last], Y[i, :last], np.nan)], axis=1)
     in_px = units in ("pixel", "pixels", "px")
     return frames, times, in_px
 
@@ -120,20 +135,63 @@ def _read_csv_contours(path: Path):
                     from None
         xs = r[ix].strip() if len(r) > ix else ""
         ys = r[iy].strip() if len(r) > iy else ""
-        if not xs and not ys:
-            continue
         try:
-            pts[fr].append((float(xs), float(ys)))
+            xy = tuple(math.nan if c.lower() in MISSING_TOKENS else float(c) for c in (xs, ys))
         except ValueError:
             raise ParameterError("INPUT", str(path), None,
                                  f"{path}: line {ln}: the coordinates are not numbers ({xs!r}, {ys!r})") from None
+        pts[fr].append(xy if math.isfinite(xy[0]) and math.isfinite(xy[1]) else (math.nan, math.nan))
     if not pts:
         raise ParameterError("INPUT", str(path), None, f"{path}: the contour file holds no contour points "
                              "(only a header)")
     for fr in range(min(pts), max(pts) + 1):
-        p = pts.get(fr, [])
-        frames[fr] = np.asarray(p, dtype=float) if len(p) >= 3 else None
+        p = np.asarray(pts.get(fr, []), dtype=float).reshape(-1, 2)
+        n_ok = int(np.isfinite(p[:, 0]).sum())
+        frames[fr] = p if n_ok >= 3 or 0 < n_ok < len(p) else None
     return frames, times, in_px
+
+
+def longest_gap(missing: np.ndarray) -> int:
+    """The longest run of consecutive True in a closed contour's missing-point mask (cyclic: a run may wrap
+    from the last point to the first)."""
+    m = np.asarray(missing, dtype=bool)
+    if m.all():
+        return int(m.size)
+    if not m.any():
+        return 0
+    m = np.roll(m, -int(np.argmin(m)))          # start on a present point, so that no run wraps
+    edges = np.diff(np.r_[0, m.astype(np.int8), 0])
+    return int((np.nonzero(edges < 0)[0] - np.nonzero(edges > 0)[0]).max())
+
+
+def usable_points(p: np.ndarray):
+    """A contour-file frame's listed points (K, 2), NaN rows for missing points -> (the finite points in
+    order, the number missing, the longest gap, whether they may be analysed: at least MIN_POINTS_FRACTION
+    of the K points there, 3 at least, and no gap longer than MAX_GAP_FRACTION of K, one point at least)."""
+    miss = ~np.all(np.isfinite(p), axis=1)
+    k, n_miss, gap = len(p), int(miss.sum()), longest_gap(miss)
+    ok = (k - n_miss >= 3 and k - n_miss >= MIN_POINTS_FRACTION * k
+          and gap <= max(1, int(MAX_GAP_FRACTION * k)))
+    return p[~miss], n_miss, gap, ok
+
+
+def _missing_points_note(path, dropped: dict, refused: dict) -> str | None:
+    """One line on the missing points of a contour file: the points dropped from the frames analysed, the
+    frames refused (``missing_points``); None when no point is missing."""
+    if not dropped and not refused:
+        return None
+    parts = []
+    if dropped:
+        parts.append(f"{sum(dropped.values())} missing point(s) dropped from {len(dropped)} frame(s) analysed on "
+                     f"the points they have (at most {max(dropped.values())} in a frame; first: frame "
+                     f"{min(dropped)})")
+    if refused:
+        first = min(refused)
+        n_miss, k, gap = refused[first]
+        parts.append(f"{len(refused)} frame(s) recorded as missing_points, with fewer than "
+                     f"{MIN_POINTS_FRACTION:.0%} of their points or a gap longer than 1/{round(1 / MAX_GAP_FRACTION)} "
+                     f"of the contour (first: frame {first}, {n_miss} of {k} points missing, longest gap {gap})")
+    return f"{path}: " + "; ".join(parts)
 
 
 def analyse_contours(path, *, pixel_size_um=None, frame_interval_s=None, n_phi: int = 256,
@@ -165,11 +223,19 @@ def analyse_contours(path, *, pixel_size_um=None, frame_interval_s=None, n_phi: 
     status = np.zeros(n, dtype=np.int32)
     radius = np.full((n, n_phi), np.nan)
     cen = np.full((n, 2), np.nan)
+    dropped, refused = {}, {}
     for k, i in enumerate(idx):
         p = frames[i]
         if p is None:
             status[k] = NO_POINTS
             continue
+        p, n_miss, gap, ok = usable_points(p)
+        if not ok:
+            status[k] = MISSING_POINTS
+            refused[i] = (n_miss, len(p) + n_miss, gap)
+            continue
+        if n_miss:
+            dropped[i] = n_miss
         rad, c = polar_radius(p, n_phi)
         if rad is None:
             status[k] = NOT_STAR_SHAPED
@@ -185,5 +251,8 @@ def analyse_contours(path, *, pixel_size_um=None, frame_interval_s=None, n_phi: 
                 raise ParameterError("INPUT", str(path), None,
                                      f"{path}: the contours are {req:.4g} um in radius, outside the plausible "
                                      f"{MIN_RADIUS_UM:g} .. {MAX_RADIUS_UM:g} um: are x_um, y_um in um?")
+    note = _missing_points_note(path, dropped, refused)
     return MeasuredRecords(t, status, radius, cen, str(path), pixel_size_um, float(dt), "contours",
-                           {"n_phi": n_phi, "coordinates": unit})
+                           {"n_phi": n_phi, "coordinates": unit,
+                            "min_points_fraction": MIN_POINTS_FRACTION, "max_gap_fraction": MAX_GAP_FRACTION},
+                           notes=[note] if note else [])

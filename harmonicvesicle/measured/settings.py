@@ -13,9 +13,16 @@ from dataclasses import dataclass
 
 from harmonicvesicle.errors import ParameterError
 
-FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS = 0, 1, 2, 3, 4, 5
+FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS, MISSING_POINTS = 0, 1, 2, 3, 4, 5, 6
 FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
-                UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points"}
+                UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points",
+                MISSING_POINTS: "missing_points"}
+#: a contour-file frame with missing points (NaN, NA or empty coordinates) is analysed on the points it has when
+#: at least this fraction of its listed points is there ...
+MIN_POINTS_FRACTION = 0.75
+#: ... and no run of consecutive missing points is longer than this fraction of its listed points (at least one
+#: point): the chord that bridges a gap of angle dphi lies R dphi^2/8 inside the contour, 0.5 % of R at 1/32
+MAX_GAP_FRACTION = 1.0 / 32.0
 IMAGE_SUFFIXES = (".tif", ".tiff", ".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".gif")
 MIN_RADIUS_UM, MAX_RADIUS_UM = 0.5, 500.0      # plausible equivalent radii of a (giant) vesicle
 
