@@ -283,45 +283,111 @@ def _flag_names(var) -> dict:
     return {int(v): n for v, n in zip(vals, names)}
 
 
-def summary_text(ds) -> str:
-    scene = json.loads(ds.attrs.get("scene", "{}"))
-    n_real = ds.sizes.get("realization", 1)
-    lines = [f"harmonicvesicle run report: {scene.get('name') or ds.attrs.get('title', '')}",
-             f"complete: {'yes' if int(ds.attrs.get('complete', 0)) else 'NO (partial file)'}",
-             f"vesicle: r0 = {scene.get('vesicle', {}).get('radius_um')} um, excess area "
-             f"{scene.get('vesicle', {}).get('excess_area')}, lambda = {scene.get('vesicle', {}).get('viscosity_contrast')}, "
-             f"kappa = {scene.get('vesicle', {}).get('bending_rigidity_kT')} kT; "
-             f"q_max = {scene.get('model', {}).get('q_max')}, noise = {scene.get('model', {}).get('noise')}, "
-             f"{n_real} realisation(s); sample interval {scene.get('run', {}).get('sample_interval_s')} s", "",
-             "per realisation (period: TU one revolution from the winding of theta, TR the significant spectral "
-             "peak; fractions of time in TT/TR/TU from the rule on windows of "
-             f"{scene.get('run', {}).get('regime_window_periods', 2)} flow periods)"]
+#: what the report's tables print where a value is not known (NaN in the file); a legend below says why
+NOT_KNOWN = "--"
+
+
+def _num(x, spec: str, width: int) -> str:
+    """A number of the report's tables, or NOT_KNOWN right-aligned where it is None or NaN."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return f"{NOT_KNOWN:>{width}}"
+    return f"{v:{width}{spec}}" if math.isfinite(v) else f"{NOT_KNOWN:>{width}}"
+
+
+def _given(value, unit: str = "") -> str:
+    """A scene value of the report's header, or "not given" where the file does not say (None or NaN)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "not given"
+    return f"{value}{unit}"
+
+
+def is_measured(ds) -> bool:
+    """Whether the file is a measurement (``harmonicvesicle analyse``), not a run."""
+    return ds.attrs.get("source") == "harmonicvesicle analyse"
+
+
+def _flow_given(ds) -> bool:
+    """Whether any segment has a finite S or Lambda (a measurement's are NaN: the flow is not known)."""
+    return bool(np.any(np.isfinite(ds["segment_S"].values)) or np.any(np.isfinite(ds["segment_Lambda"].values)))
+
+
+def _header(ds, scene: dict, n_real: int) -> list:
+    """The report's opening lines: what was run (the scene) or what was measured (the analysis attributes),
+    an unknown value said to be unknown, never printed as None or nan."""
+    ves, run = scene.get("vesicle", {}), scene.get("run", {})
+    name = scene.get('name') or ds.attrs.get('title', '')
+    complete = f"complete: {'yes' if int(ds.attrs.get('complete', 0)) else 'NO (partial file)'}"
+    if not is_measured(ds):
+        model = scene.get("model", {})
+        return [f"harmonicvesicle run report: {name}", complete,
+                f"vesicle: r0 = {_given(ves.get('radius_um'), ' um')}, excess area {_given(ves.get('excess_area'))}, "
+                f"lambda = {_given(ves.get('viscosity_contrast'))}, "
+                f"kappa = {_given(ves.get('bending_rigidity_kT'), ' kT')}; q_max = {_given(model.get('q_max'))}, "
+                f"noise = {_given(model.get('noise'))}, {n_real} realisation(s); "
+                f"sample interval {_given(run.get('sample_interval_s'), ' s')}"]
+    px = ds.attrs.get("pixel_size_um")
+    lines = [f"harmonicvesicle measured report: {name}", complete,
+             f"measured: {ds.attrs.get('measured_input', '?')} ({ds.attrs.get('measured_kind', '?')}), "
+             f"{_given(ds.attrs.get('frames'))} frame(s), {_given(ds.attrs.get('frames_missing'))} missing "
+             f"({ds.attrs.get('frame_status_counts', 'status not given')}); frame interval "
+             f"{_given(run.get('sample_interval_s'), ' s')}"
+             + (f", pixel size {float(px):.4g} um" if px is not None else ""),
+             f"vesicle: equivalent radius {_given(ves.get('radius_um'), ' um')}; excess area, viscosity contrast "
+             "and bending rigidity: not measured"]
+    if not _flow_given(ds):
+        lines.append("flow: not given (the strain rate, vorticity, S and Lambda of each segment are unknown)")
+    return lines
+
+
+def _legend(unknown: dict) -> list:
+    """The line that says why a table printed NOT_KNOWN: {column: reason} of the columns that did."""
+    if not unknown:
+        return []
+    return [f"({NOT_KNOWN}: not known: " + "; ".join(f"{k}: {v}" for k, v in unknown.items()) + ")"]
+
+
+def _realisation_rows(ds, n_real: int, unknown: dict) -> list:
+    """The per-realisation table of :func:`summary_text` (its rows; the columns that printed NOT_KNOWN noted
+    in ``unknown``)."""
     reasons = _flag_names(ds["period_reason"])
     methods = _flag_names(ds["period_method"])
-    header = f"{'segment':>7} {'t [s]':>15} {'S':>8} {'Lambda':>7} {'real.':>5} {'regime':>12} " \
-             f"{'<theta>':>8} {'rms':>7} {'period [s]':>11} {'spread':>8} {'how / why':>20} " \
-             f"{'TT/TR/TU':>14} {'switches':>8}"
-    lines.append(header)
+    lines = []
     neg = ds["steady_negative_inclination"].values if "steady_negative_inclination" in ds else None
     fr = ds["regime_fraction"].values
     for j, (a, b) in enumerate(_segments(ds)):
+        S, Lam = float(ds['segment_S'].values[j]), float(ds['segment_Lambda'].values[j])
+        if not (math.isfinite(S) and math.isfinite(Lam)):
+            unknown["S, Lambda"] = "the flow was not given"
         for e in range(n_real):
             reg = int(ds["regime"].values[e, j])
             name = REGIME_NAMES.get(reg, str(reg)) + ("-" if neg is not None and neg[e, j] else "")
             rc, mc = int(ds["period_reason"].values[e, j]), int(ds["period_method"].values[e, j])
             how = methods.get(mc, "?") if rc == 0 else reasons.get(rc, "?")
             f = fr[e, j]
-            fr_txt = "/".join("--" if not math.isfinite(x) else f"{x:.2f}" for x in f)
-            lines.append(f"{j:>7} {a:7.1f}-{b:<7.1f} {float(ds['segment_S'].values[j]):8.3g} "
-                         f"{float(ds['segment_Lambda'].values[j]):7.3g} {e:>5} {name:>12} "
-                         f"{float(ds['theta_mean'].values[e, j]):8.3f} {float(ds['theta_rms'].values[e, j]):7.3f} "
-                         f"{float(ds['period'].values[e, j]):11.4g} {float(ds['period_spread'].values[e, j]):8.3g} "
-                         f"{how:>20} {fr_txt:>14} {int(ds['regime_switches'].values[e, j]):>8}")
+            fr_txt = "/".join(NOT_KNOWN if not math.isfinite(x) else f"{x:.2f}" for x in f)
+            th, rms = float(ds['theta_mean'].values[e, j]), float(ds['theta_rms'].values[e, j])
+            per, spread = float(ds['period'].values[e, j]), float(ds['period_spread'].values[e, j])
+            if not (math.isfinite(th) and math.isfinite(rms)):
+                unknown["<theta>, rms"] = "not determined (see how / why)"
+            if not (math.isfinite(per) and math.isfinite(spread)):
+                unknown["period, spread"] = "no period (see how / why; a steady TT or TR has none)"
+            if not np.all(np.isfinite(f)):
+                unknown["TT/TR/TU"] = "the segment is shorter than one regime window"
+            lines.append(f"{j:>7} {a:7.1f}-{b:<7.1f} {_num(S, '.3g', 8)} {_num(Lam, '.3g', 7)} {e:>5} {name:>12} "
+                         f"{_num(th, '.3f', 8)} {_num(rms, '.3f', 7)} {_num(per, '.4g', 11)} "
+                         f"{_num(spread, '.3g', 8)} {how:>20} {fr_txt:>14} "
+                         f"{int(ds['regime_switches'].values[e, j]):>8}")
     if neg is not None and np.any(neg):
         lines.append("(a '-' after TR: steady negative inclination, mean < -rms and no significant oscillation)")
-    lines += ["", "per regime (means over the realisations in that regime; never pooled across regimes)",
-              f"{'segment':>7} {'regime':>8} {'n':>3} {'<theta>':>8} {'rms':>7} {'period [s]':>11} "
-              f"{'std':>8} {'time frac.':>10} {'dwell [s]':>10}"]
+    return lines
+
+
+def _regime_rows(ds, unknown: dict) -> list:
+    """The per-regime table of :func:`summary_text` (its rows; the columns that printed NOT_KNOWN noted in
+    ``unknown``)."""
+    lines = []
     classes = _classes(ds)
     for j in range(len(_segments(ds))):
         for k, c in enumerate(classes):
@@ -330,11 +396,45 @@ def summary_text(ds) -> str:
             if n == 0 and not frac > 0:
                 continue
             dwell = float(ds["ensemble_dwell_mean"].values[j, k]) if "ensemble_dwell_mean" in ds else math.nan
-            lines.append(f"{j:>7} {REGIME_NAMES.get(c, c):>8} {n:>3} "
-                         f"{float(ds['ensemble_theta_mean'].values[j, k]):8.3f} "
-                         f"{float(ds['ensemble_theta_rms'].values[j, k]):7.3f} "
-                         f"{float(ds['ensemble_period'].values[j, k]):11.4g} "
-                         f"{float(ds['ensemble_period_std'].values[j, k]):8.3g} {frac:10.2f} {dwell:10.4g}")
+            vals = [float(ds[v].values[j, k]) for v in ("ensemble_theta_mean", "ensemble_theta_rms",
+                                                        "ensemble_period", "ensemble_period_std")]
+            if not math.isfinite(vals[2]):
+                unknown["period"] = "no realisation of the regime has one"
+            if not math.isfinite(vals[3]):
+                unknown["std"] = "fewer than two periods"
+            if not math.isfinite(dwell):
+                unknown["dwell"] = "no completed stay in the regime (a stay must start and end within the segment)"
+            if not math.isfinite(frac):
+                unknown["time frac."] = "the segment is shorter than one regime window"
+            lines.append(f"{j:>7} {REGIME_NAMES.get(c, c):>8} {n:>3} {_num(vals[0], '.3f', 8)} "
+                         f"{_num(vals[1], '.3f', 7)} {_num(vals[2], '.4g', 11)} {_num(vals[3], '.3g', 8)} "
+                         f"{_num(frac, '.2f', 10)} {_num(dwell, '.4g', 10)}")
+    return lines
+
+
+def summary_text(ds) -> str:
+    """The text summary of a run or measured file: what was run or measured, then per realisation and per
+    regime tables; a value the file does not know is printed NOT_KNOWN ("--") with a legend saying why, a
+    header field it does not have as "not given" (never None or nan)."""
+    scene = json.loads(ds.attrs.get("scene", "{}"))
+    n_real = ds.sizes.get("realization", 1)
+    lines = _header(ds, scene, n_real) + [
+        "", "per realisation (period: TU one revolution from the winding of theta, TR the significant spectral "
+        "peak; fractions of time in TT/TR/TU from the rule on windows of "
+        f"{scene.get('run', {}).get('regime_window_periods', 2)} flow periods)"]
+    header = f"{'segment':>7} {'t [s]':>15} {'S':>8} {'Lambda':>7} {'real.':>5} {'regime':>12} " \
+             f"{'<theta>':>8} {'rms':>7} {'period [s]':>11} {'spread':>8} {'how / why':>20} " \
+             f"{'TT/TR/TU':>14} {'switches':>8}"
+    lines.append(header)
+    unknown: dict = {}
+    lines += _realisation_rows(ds, n_real, unknown)
+    lines += _legend(unknown)
+    lines += ["", "per regime (means over the realisations in that regime; never pooled across regimes)",
+              f"{'segment':>7} {'regime':>8} {'n':>3} {'<theta>':>8} {'rms':>7} {'period [s]':>11} "
+              f"{'std':>8} {'time frac.':>10} {'dwell [s]':>10}"]
+    unknown = {}
+    lines += _regime_rows(ds, unknown)
+    lines += _legend(unknown)
     if "realization_status" in ds:
         st = ds["realization_status"].values
         if np.any(st != 0):
@@ -364,9 +464,19 @@ def _regime(ds, j: int, realization: int | None = None) -> str:
     return ", ".join(f"{REGIME_NAMES.get(int(c), '?')} {int(n)}" for c, n in zip(codes, counts))
 
 
+def _flow_label(ds, j: int, spec: str = ".3g", with_s: bool = True) -> str:
+    """A segment's flow for a figure: "S = 30, Lambda = 0.57", or "flow not given" where they are NaN."""
+    S, Lam = float(ds['segment_S'].values[j]), float(ds['segment_Lambda'].values[j])
+    if not (math.isfinite(S) or math.isfinite(Lam)):
+        return "flow not given"
+    lam = f"Lambda = {_num(Lam, spec, 0).strip() if math.isfinite(Lam) else 'not given'}"
+    if not with_s:
+        return lam
+    return f"S = {_num(S, '.3g', 0).strip() if math.isfinite(S) else 'not given'}, {lam}"
+
+
 def _segment_title(ds, j: int, realization: int | None = None) -> str:
-    return (f"segment {j}: {_regime(ds, j, realization)} (S = {float(ds['segment_S'].values[j]):.3g}, "
-            f"Lambda = {float(ds['segment_Lambda'].values[j]):.3g})")
+    return f"segment {j}: {_regime(ds, j, realization)} ({_flow_label(ds, j)})"
 
 
 def timeline_figure(ds):
@@ -392,7 +502,7 @@ def timeline_figure(ds):
         for ax in axs:
             ax.axvspan(a, b, color=SEGMENT_COLORS[j % len(SEGMENT_COLORS)], lw=0)
         axs[0].text(0.5 * (a + b), math.pi / 2 + 0.28,
-                    f"{_regime(ds, j, 0)}  (Lambda = {float(ds['segment_Lambda'].values[j]):.2f})",
+                    f"{_regime(ds, j, 0)}  ({_flow_label(ds, j, '.2f', with_s=False)})",
                     ha="center", va="center", fontsize=10)
     for ax in axs:
         ax.tick_params(labelsize=10)
