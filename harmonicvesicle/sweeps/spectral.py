@@ -156,8 +156,8 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
             raise ParameterError("--resume", str(out), None, f"nothing to resume: no partial store {store.dir}")
         if out.exists() and not overwrite:
             raise ParameterError("-o", str(out), None, f"{out} exists; pass --overwrite to replace it")
+        client = connect_scheduler(scheduler) if scheduler else None    # before any work: a failed start leaves none
         ensure_kernels(sw)
-        client = connect_scheduler(scheduler) if scheduler else None    # before the store: a failed start leaves none
         if not store.exists():
             store.create()
         done = store.done()
