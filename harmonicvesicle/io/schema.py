@@ -259,3 +259,67 @@ def define_partial(nc, *, n_real, lm, q_obs, write_modes, seg_table, attrs, r0_u
     var = _variable_maker(nc)
     _define_coordinates(var, n_real=n_real, lm=lm, q_obs=q_obs, write_modes=write_modes, seg_table=seg_table)
     _define_records(var, write_modes=write_modes, r0_um=r0_um, extra_records=extra_records)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# the record layout of a classic netCDF file, read from its header
+
+
+def record_layout(path) -> tuple[int, int]:
+    """(offset of the first record, bytes per record) of a classic (CDF-1) or 64-bit-offset (CDF-2) netCDF file,
+    from its header: the smallest ``begin`` of the record variables and the sum of their ``vsize`` (a lone
+    record variable is not padded). The library may place the record section anywhere after the header and
+    the fixed-size variables, so the writer reads it rather than assuming the file's length."""
+    import struct
+
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if data[:3] != b"CDF" or data[3] not in (1, 2):
+        raise ValueError(f"{path}: not a classic netCDF file")
+    offset_size = 4 if data[3] == 1 else 8
+    pos = 8
+
+    def u32():
+        nonlocal pos
+        (v,) = struct.unpack(">I", data[pos:pos + 4])
+        pos += 4
+        return v
+
+    def name():
+        nonlocal pos
+        n = u32()
+        pos += n + (-n) % 4
+
+    sizes = {1: 1, 2: 1, 3: 2, 4: 4, 5: 4, 6: 8, 7: 1, 8: 2, 9: 4, 10: 8, 11: 8}
+
+    def attributes():
+        nonlocal pos
+        u32()
+        for _ in range(u32()):
+            name()
+            t, n = u32(), u32()
+            b = n * sizes[t]
+            pos += b + (-b) % 4
+
+    u32()
+    dims = []
+    for _ in range(u32()):
+        name()
+        dims.append(u32())
+    attributes()
+    u32()
+    begins, vsizes = [], []
+    for _ in range(u32()):
+        name()
+        ids = [u32() for _ in range(u32())]
+        attributes()
+        u32()
+        vsize = u32()
+        (begin,) = struct.unpack(">I" if offset_size == 4 else ">Q", data[pos:pos + offset_size])
+        pos += offset_size
+        if ids and dims[ids[0]] == 0:            # the unlimited dimension: a record variable
+            begins.append(begin)
+            vsizes.append(vsize)
+    if not begins:
+        raise ValueError(f"{path}: no record variable")
+    return min(begins), sum(vsizes)

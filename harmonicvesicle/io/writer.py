@@ -63,7 +63,8 @@ from harmonicvesicle.io.paths import (PARTIAL_SUFFIX, STATE_SUFFIX, TEMPORARY_SU
 from harmonicvesicle.io.resume import (ResumeState, check_scene, chunk_digest, cut_records, encode_json_value,
                                        read_state, resume_state_of, sha256, verify_records, write_state)
 from harmonicvesicle.io.schema import (N_STATUS_FIELDS, PARTIAL_FORMAT, WRITER_FORMAT_VERSION, as_float_array,
-                                       check_extra_records, define_partial, record_bytes, validate_create)
+                                       check_extra_records, define_partial, record_bytes, record_layout,
+                                       validate_create)
 
 __all__ = ["RunWriter", "ResumeState", "WriterError", "NothingToResumeError", "AlreadyCompleteError",
            "CorruptPartialFileError", "SceneMismatchError", "OutputBusyError", "partial_path", "state_path",
@@ -90,7 +91,12 @@ def _start_partial(part: Path, spath: Path, *, n_real, lm, q_obs, write_modes, s
         nc.sync()
         if fsync:
             _fsync_file(part)
-        begin = part.stat().st_size
+        # where the records start, from the header (the library may have written past it, e.g. a long
+        # header's padding: the file's length is not the record section's start)
+        begin, size = record_layout(part)
+        if size != record_bytes(n_real, q_obs, int(lm.shape[0]), bool(write_modes), len(extra_records)):
+            raise WriterError(f"{str(part)!r}: the netCDF library laid out {size} bytes per record, the writer "
+                              "expects another size")
         with open(part, "rb") as fh:
             head = fh.read(begin)
         state = {

@@ -15,8 +15,58 @@ from harmonicvesicle.observe import regime_from_inclination, section_observables
 from harmonicvesicle.solvers import STEPPERS, FlowProtocol, max_stable_step
 
 
+PILOT_MAX_RECORDS = 20_000       # the pilots' records (their interval a multiple of the run's beyond this)
+NOISY_PILOT_REALIZATIONS = 8     # the noisy pilot's ensemble
+NOISY_PILOT_HALVINGS = 4         # at most this many halvings for the noisy pilot's stability
+
+
 def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
                   tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10):
+    """The step of a segment for the run as it will run: chosen by accuracy (:func:`_accurate_step`), then,
+    for a noisy run, halved until a short noisy pilot of the same scheme loses no realisation to a numerical
+    failure (:func:`_stable_with_noise`). Returns (step, what was measured)."""
+    h, info = _accurate_step(problem, strain_rate, vorticity, record_dt=record_dt, stepper=stepper,
+                             tol_theta=tol_theta, tol_relative=tol_relative, q_obs=q_obs, max_halvings=max_halvings)
+    if problem.thermal > 0:
+        h, info["noisy_pilot"] = _stable_with_noise(problem, h, strain_rate, vorticity, record_dt, stepper)
+    return h, info
+
+
+def _pilot_records(strain_rate: float, record_dt: float) -> tuple[int, float]:
+    """The pilots' record count and interval: 20 strain times 1/s (at least 40 records), at most
+    PILOT_MAX_RECORDS records (the interval then a multiple of the run's)."""
+    n_rec = max(40, math.ceil(20.0 / max(strain_rate, 1e-12) / record_dt)) if strain_rate > 0 else 40
+    m = math.ceil(n_rec / PILOT_MAX_RECORDS)
+    return math.ceil(n_rec / m), record_dt * m
+
+
+def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, record_dt: float, stepper: str):
+    """Halve ``h`` until NOISY_PILOT_REALIZATIONS noisy realisations of the run's scheme, from the run's initial
+    state over the pilot's records, have no numerical failure (runtime.loop.numerical_failure; at most
+    NOISY_PILOT_HALVINGS halvings). Returns the step and the pilot's record."""
+    from harmonicvesicle.runtime.loop import numerical_failure
+    from harmonicvesicle.solvers import DEFAULT_MAX_DEFORMATION, realization_streams
+
+    n_rec, rec_dt = _pilot_records(strain_rate, record_dt)
+    flow = FlowProtocol.constant(strain_rate, vorticity)
+    u0 = np.repeat(sphere_state(problem)[None], NOISY_PILOT_REALIZATIONS, axis=0)
+    failures = []
+    for halvings in range(NOISY_PILOT_HALVINGS + 1):
+        step = h / 2 ** halvings
+        r = STEPPERS[stepper].advance(problem, u0.copy(), t0=0.0, record_dt=rec_dt, n_records=n_rec, flow=flow,
+                                      streams=realization_streams(2 ** 31 - 1, NOISY_PILOT_REALIZATIONS),
+                                      status=np.zeros((NOISY_PILOT_REALIZATIONS, 3)),
+                                      max_deformation=DEFAULT_MAX_DEFORMATION, step=step)
+        n_bad = sum(numerical_failure(row, DEFAULT_MAX_DEFORMATION) for row in r.status)
+        failures.append(int(n_bad))
+        if n_bad == 0:
+            break
+    return step, {"realizations": NOISY_PILOT_REALIZATIONS, "records": n_rec, "halvings": halvings,
+                  "failures": failures}
+
+
+def _accurate_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
+                   tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10):
     """The step of a segment chosen by accuracy, not by stability alone (times in t_kappa).
 
     Start from the largest stable step (``max_stable_step`` at the segment's flow, fitted into the
@@ -39,7 +89,8 @@ def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: f
         return h / 4, {"rule": "a quarter of the stability limit (no flow: the fixed-area law's O(h) bias)",
                        "stable_step": h}
     quiet = problem.with_thermal(0.0)
-    n_rec = max(40, math.ceil(20.0 / max(strain_rate, 1e-12) / record_dt))
+    n_rec, record_dt_run = _pilot_records(strain_rate, record_dt)
+    record_dt = record_dt_run                       # the run's interval, or a multiple of it for long pilots
     flow = FlowProtocol.constant(strain_rate, vorticity)
     u0 = sphere_state(quiet)[None]
 

@@ -106,3 +106,18 @@ def test_run_scene_raises_the_partial_ensemble_error(tmp_path, cache):
     with pytest.raises(PartialEnsembleError) as e:
         run_scene(sc, cache_dir=cache)
     assert e.value.exit_status == 3 and (tmp_path / "p.nc").exists()
+
+
+def test_the_default_step_is_stable_with_noise(tmp_path, capsys, cache):
+    """The step chosen for the run as it will run: the noise-free accuracy pilot keeps the stability limit
+    (1.25 s) here, where 3 of 8 noisy pilot realisations fail; the noisy pilot halves it (recorded in
+    step_choice), and the run at the default step then needs no retry and loses nothing."""
+    import json
+
+    sc = with_output(load_scene(_scene(tmp_path, 900.0)), str(tmp_path / "d.nc"))
+    out = run_scene(sc, cache_dir=cache)
+    assert "started again" not in capsys.readouterr().err
+    with xr.open_dataset(out) as ds:
+        pilot = json.loads(ds.attrs["step_choice"])[0]["noisy_pilot"]
+        assert pilot["halvings"] >= 1 and pilot["failures"][0] > 0 and pilot["failures"][-1] == 0
+        assert np.all(ds["realization_status"].values == 0) and np.all(ds["step_halvings"].values == 0)

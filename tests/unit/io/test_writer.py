@@ -560,3 +560,32 @@ def test_segment_without_strain_stores_missing_lambda(tmp_path):
     with pytest.raises(ParameterError, match="segments\\[0\\].start_s"):
         RunWriter.create(tmp_path / "b.nc", n_realizations=1, mode_lm=MODE_LM, q_obs=2, write_modes=False,
                          segments=[dict(SEGMENTS[0], start_s=math.nan)], attrs={}, r0_um=5.0)
+
+
+@pytest.mark.parametrize("attr_chars", [1_000, 7_000, 30_000])
+def test_long_header_attributes_do_not_move_the_records(tmp_path, attr_chars):
+    """The resume state's record offset is the header's own (the first record variable's begin), not the file's
+    length after the header is written: with global attributes of a few to tens of kB (a long step_choice, a
+    scene with many segments) netCDF may write past the start of the record section, and a writer that took
+    the file's length for it refused its own first chunk ("shorter than its records"). The file is complete
+    and each record reads back."""
+    from harmonicvesicle.io.schema import record_bytes, record_layout
+
+    part = tmp_path / "p.nc"
+    writer = RunWriter.create(part, n_realizations=N_REAL, mode_lm=MODE_LM, q_obs=Q_OBS, write_modes=True,
+                              segments=SEGMENTS, attrs={**ATTRS, "notes": "x" * attr_chars}, r0_um=10.0)
+    begin, size = record_layout(writer.partial_path)
+    u = np.zeros((N_REAL, N_MODES))
+    for chunk in range(2):
+        steps = np.arange(chunk * K + 1, (chunk + 1) * K + 1)
+        recs = [_records(u, int(st)) for st in steps]
+        writer.append(steps * DT, np.stack([r[0] for r in recs], axis=1), np.stack([r[1] for r in recs], axis=1),
+                      np.stack([r[2] for r in recs], axis=1), np.zeros(K, dtype=np.int32),
+                      np.repeat(u[:, None], K, axis=1), step=int(steps[-1]), u=u,
+                      rng_states=[np.random.default_rng(0).bit_generator.state] * N_REAL,
+                      status=np.zeros((N_REAL, 3)))
+    writer.close()
+    resumed, state = RunWriter.resume(part)
+    assert state.n_records == 2 * K
+    resumed.close()
+    assert size == record_bytes(N_REAL, Q_OBS, N_MODES, True, 0) and begin >= 8
