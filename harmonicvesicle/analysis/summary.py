@@ -374,6 +374,9 @@ def summary_variables(spec: AnalysisSpec, rec: dict, status: np.ndarray) -> dict
     r = _stretches(spec, rec)
     out = {**_realisation_variables(spec, r), **_window_variables(spec, r, _dwell_tables(r, n_real, n_seg)),
            **_ensemble_variables(_ensemble_summaries(spec, r, nq))}
+    out["ensemble_realizations"] = (("segment",), np.sum(np.isfinite(r["th_mean"]), axis=0).astype(np.int32), {
+        "long_name": "realisations the segment's statistics rest on (finite records over its analysis window; a "
+                     "realisation lost before or during the window is left out)", "units": "1"})
     codes = dict(spec.status_codes)
     out["realization_status"] = (("realization",), status[:, 0].astype(np.int32),
                                  {"long_name": "how the realisation's integration ended", "units": "1",

@@ -144,8 +144,11 @@ def _file_attrs(scene: Scene, q: SceneQuantities, kernel, problem, stepper, step
     }
 
 
-def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) -> RunPlan:
-    """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes."""
+def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
+              check_size_in: Path | None = None) -> RunPlan:
+    """The run plan of a scene: truncation, kernel, stepper (chosen here, recorded from here), step, sizes.
+    With ``check_size_in`` (the output's directory) a run whose files would exceed output.max_size_gb or the
+    free space there is refused before any pilot runs."""
     q = scene.quantities()               # everything the scene implies, computed once
     key = truncation or q.truncation
     kernel = kernel_for(key, cache_dir)
@@ -156,16 +159,21 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
                                  [s.vorticity_per_s * tk for s in scene.flow])
     dt = scene.run.sample_interval_s / tk
     stepper = choose_stepper(scene.model.noise, scene.model.q_max)
-    steps, choice = _choose_steps(scene, tk, problem, flow, stepper, dt)
     n_real = scene.run.ensemble if scene.model.noise else 1
     n_samples = int(round(q.duration_s / scene.run.sample_interval_s))
+    n_extra = len(EXTRA_RECORDS)
+    sizes = (n_samples * record_bytes(n_real, scene.output.q_obs, problem.n_modes, True, n_extra),
+             n_samples * record_bytes(n_real, scene.output.q_obs, problem.n_modes, scene.output.modes, n_extra))
+    if check_size_in is not None:           # before the pilots: a run too large is refused at once
+        _refuse_oversized(*sizes, n_samples, n_real, scene.output.max_size_gb, Path(scene.output.path),
+                          check_size_in)
+    steps, choice = _choose_steps(scene, tk, problem, flow, stepper, dt)
     segs = q.segments
     monitor = EnergyMonitor(geometry=monitor_geometry, kappa_kT=scene.vesicle.bending_rigidity_kT,
                             bound_kT=scene.run.max_energy_error_kT,
                             action="none" if problem.exact else scene.run.energy_error_action,
                             energy_order=scene.model.energy_order, t_kappa_s=tk)
-    n_modes, q_obs = problem.n_modes, scene.output.q_obs
-    n_extra = len(EXTRA_RECORDS)
+    q_obs = scene.output.q_obs
     return RunPlan(
         key=key, kernel=kernel, problem=problem, flow=flow, stepper=stepper, steps=steps, step_choice=choice,
         sample_dt=dt, sample_interval_s=scene.run.sample_interval_s, n_samples=n_samples,
@@ -176,24 +184,28 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None) ->
         output_path=Path(scene.output.path), q_obs=q_obs, keep_modes=scene.output.modes,
         max_size_gb=scene.output.max_size_gb,
         attrs=_file_attrs(scene, q, kernel, problem, stepper, steps, choice, monitor_geometry),
-        bytes_partial=n_samples * record_bytes(n_real, q_obs, n_modes, True, n_extra),
-        bytes_final=n_samples * record_bytes(n_real, q_obs, n_modes, scene.output.modes, n_extra))
+        bytes_partial=sizes[0], bytes_final=sizes[1])
 
 
 def check_output_size(plan: RunPlan, directory: Path) -> None:
     """Refuse, before anything starts, a run whose files would exceed output.max_size_gb or the free space."""
+    _refuse_oversized(plan.bytes_partial, plan.bytes_final, plan.n_samples, plan.n_realizations, plan.max_size_gb,
+                      plan.output_path, directory)
+
+
+def _refuse_oversized(bytes_partial: int, bytes_final: int, n_samples: int, n_real: int, limit: float, path: Path,
+                      directory: Path) -> None:
     gb = 1e9
-    need = plan.bytes_total
-    what = (f"about {need / gb:.3g} GB ({plan.bytes_partial / gb:.3g} GB of records while running, up to "
-            f"{plan.bytes_final / gb:.3g} GB final; {plan.n_samples} samples x {plan.n_realizations} realisation(s))")
+    need = bytes_partial + bytes_final
+    what = (f"about {need / gb:.3g} GB ({bytes_partial / gb:.3g} GB of records while running, up to "
+            f"{bytes_final / gb:.3g} GB final; {n_samples} samples x {n_real} realisation(s))")
     advice = "shorten the run, raise run.sample_interval_s, or lower run.ensemble or output.q_obs"
-    limit = plan.max_size_gb
     if need > limit * gb:
         raise ParameterError("output.max_size_gb", limit, None,
                              f"the run would write {what}, more than output.max_size_gb = {limit:g}; {advice} "
                              "(or raise output.max_size_gb)")
     free = shutil.disk_usage(directory).free
     if need > free:
-        raise ParameterError("output.path", str(plan.output_path), None,
+        raise ParameterError("output.path", str(path), None,
                              f"the run would write {what}, but only {free / gb:.3g} GB are free in {directory}; "
                              f"{advice}")

@@ -21,7 +21,7 @@ from harmonicvesicle.config import Scene
 from harmonicvesicle.io import RunWriter
 from harmonicvesicle.runtime.loop import Chunk, LoopState, RecordBuffer, run_loop
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS
-from harmonicvesicle.runtime.plan import RunPlan, check_output_size, make_plan
+from harmonicvesicle.runtime.plan import RunPlan, make_plan
 from harmonicvesicle.runtime.progress import progress_bar
 from harmonicvesicle.solvers import OK, status_message
 
@@ -114,10 +114,9 @@ def run_scene(scene: Scene, *, resume: bool = False, overwrite: bool = False, pr
     it) when some were lost, unless ``accept_partial``; a failed realisation is first retried at smaller
     steps (:mod:`.loop`), and every loss is reported on stderr, one line per kind of failure.
     """
-    plan = make_plan(scene, truncation=truncation, cache_dir=cache_dir)
-    path = plan.output_path
-    if not resume:
-        check_output_size(plan, path.parent if str(path.parent) else Path("."))
+    out_dir = Path(scene.output.path).parent
+    plan = make_plan(scene, truncation=truncation, cache_dir=cache_dir,
+                     check_size_in=None if resume else (out_dir if str(out_dir) else Path(".")))
     writer, state, records = _open(plan, resume=resume, overwrite=overwrite)
     bar = progress_bar(progress, plan.n_samples, "sample", "run", initial=state.done)
     consumers = [records, _append_to(writer), _notices] + ([lambda chunk, _: bar.update(chunk.size)] if bar else [])

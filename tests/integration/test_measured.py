@@ -319,7 +319,7 @@ def test_the_measured_file_has_the_run_layout(e2e, run_file):
     only a simulation has (the modes and their projections, the energy monitor)."""
     run = xr.load_dataset(run_file)
     ds = e2e["levels"][0.02]["ds"]
-    simulation_only = {"mode", "mode_l", "mode_m", "modes", "eps_projected_simulated",
+    simulation_only = {"mode", "mode_l", "mode_m", "modes", "eps_projected_simulated", "step_halvings",
                        "ensemble_eps_projected_simulated", "energy_expansion_error", "area_expansion_error",
                        "energy_expansion_error_max"}
     missing = set(run.variables) - set(ds.variables) - simulation_only

@@ -96,6 +96,7 @@ def test_lost_realisations_exit_3_with_the_count_and_the_reason(tmp_path, capsys
     with xr.open_dataset(out) as ds:
         lost = int(np.sum(ds["realization_status"].values != 0))
         assert 0 < lost < 8 and f"{lost} of 8 realisation(s)" in line
+        assert ds["ensemble_realizations"].values.tolist() == [8 - lost]      # what the statistics rest on
     assert main(["run", str(scene), "-o", str(out), "-q", "--overwrite", "--accept-partial"]) == 0
 
 

@@ -381,3 +381,20 @@ def test_two_runs_on_one_path(tmp_path, cache):
     ref = run_scene(with_output(load_scene(p), str(tmp_path / "alone.nc")), cache_dir=cache)
     with xr.open_dataset(ref) as a, xr.open_dataset(out) as b:
         assert np.array_equal(a["theta"].values, b["theta"].values, equal_nan=True)
+
+
+def test_a_tiny_sample_interval_is_refused_before_the_pilots(tmp_path, capsys, monkeypatch):
+    """run.sample_interval_s = 1e-6 on a 400 s scene would write terabytes: refused with the estimate before
+    the step's pilots run (they would otherwise be sized by it); nothing is written."""
+    import harmonicvesicle.runtime.plan as plan_module
+
+    def no_pilot(*args, **kwargs):
+        raise AssertionError("the pilots ran before the size check")
+
+    monkeypatch.setattr(plan_module, "accuracy_step", no_pilot)
+    text = SMALL.replace("sample_interval_s = 1.0", "sample_interval_s = 1e-6")
+    p = _scene(tmp_path, text, name="tiny.toml")
+    assert main(["run", str(p), "-o", str(tmp_path / "tiny.nc"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "would write about" in err and "output.max_size_gb = 20" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "tiny.nc").exists() and not (tmp_path / "tiny.nc.part").exists()
