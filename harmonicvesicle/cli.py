@@ -12,6 +12,8 @@ import shlex
 import sys
 import time
 
+import numpy as np
+
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.observe import regime_name
 
@@ -102,7 +104,27 @@ def _cmd_spectral_sweep(args, spec) -> int:
         print(f"harmonicvesicle sweep: failed: {failed} point(s) failed after every retry (point_failed, "
               f"attribute failed_points in {out})", file=sys.stderr)
         return 1
-    return 0
+    return _lost_realisations(ds, out, args.accept_partial)
+
+
+def _lost_realisations(ds, out, accept_partial: bool) -> int:
+    """A noisy sweep's points that lost realisations: one line each (up to 5, then a count) and exit status 3,
+    or 0 with --accept-partial."""
+    if "n_stopped" not in ds:
+        return 0
+    stopped = ds["n_stopped"].values.ravel()
+    lost = np.nonzero(stopped > 0)[0]
+    if lost.size == 0:
+        return 0
+    n_real = ds["n_realizations"].values.ravel()
+    for k in lost[:5]:
+        print(f"harmonicvesicle sweep: point {int(k)} lost {int(stopped[k])} of {int(n_real[k])} realisation(s) "
+              "(n_stopped)", file=sys.stderr)
+    if lost.size > 5:
+        print(f"harmonicvesicle sweep: and {lost.size - 5} more point(s)", file=sys.stderr)
+    print(f"harmonicvesicle sweep: {lost.size} point(s) rest on partial ensembles (n_stopped in {out})"
+          + ("" if accept_partial else "; pass --accept-partial to accept them"), file=sys.stderr)
+    return 0 if accept_partial else 3
 
 
 def _check_not_busy(out) -> None:
@@ -274,6 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dividers", action="store_true",
                    help="spectral sweeps: draw the experiments' TT/TR and TR/TU lines on an (S, Lambda) plot")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--accept-partial", action="store_true",
+                   help="exit 0 although points lost realisations (without it: exit status 3; n_stopped says which)")
     s.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("run", help="run a scene (default: TT -> TR -> TU with noise) and write netCDF")
     r.add_argument("scene", nargs="?", help="scene file (TOML); without it the documented default scene runs")
@@ -350,6 +374,10 @@ def main(argv=None) -> int:
         return _cmd_codegen(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
+    quiet = getattr(args, "quiet", False)      # -q also silences the notices of a cold start (kernels, workers)
+    before = os.environ.get("HARMONICVESICLE_QUIET")
+    if quiet:
+        os.environ["HARMONICVESICLE_QUIET"] = "1"
     try:
         return args.func(args)
     except _user_errors() as e:
@@ -364,6 +392,9 @@ def main(argv=None) -> int:
         print(f"harmonicvesicle {args.command}: internal error: {type(e).__name__}: {_one_line(e)} "
               "(set HARMONICVESICLE_TRACEBACK=1 to see where)", file=sys.stderr)
         return 1
+    finally:
+        if quiet and before is None:
+            os.environ.pop("HARMONICVESICLE_QUIET", None)
 
 
 def _one_line(e: BaseException) -> str:

@@ -122,3 +122,41 @@ def test_the_default_step_is_stable_with_noise(tmp_path, capsys, cache):
         pilot = json.loads(ds.attrs["step_choice"])[0]["noisy_pilot"]
         assert pilot["halvings"] >= 1 and pilot["failures"][0] > 0 and pilot["failures"][-1] == 0
         assert np.all(ds["realization_status"].values == 0) and np.all(ds["step_halvings"].values == 0)
+
+
+SWEEP = """
+model = "spectral"
+[scene.vesicle]
+radius_um = 10.0
+excess_area = 0.15
+[scene.medium]
+viscosity_mPa_s = 1.1
+[scene.model]
+q_max = 4
+[scene.run]
+ensemble = 8
+seed = 11
+max_deformation = 0.2
+[fixed]
+S = 10.0
+[axes]
+Lambda = [0.6, 2.5]
+[duration]
+flow_periods = 2
+"""
+
+
+def test_a_sweep_with_lost_realisations_says_so_per_point_and_exits_3(tmp_path, capsys, cache):
+    """A noisy spectral sweep whose points lose realisations (max_deformation 0.2 at excess area 0.15) reports
+    each such point with its count and exits 3; --accept-partial exits 0. The file is written either way."""
+    (tmp_path / "s.toml").write_text(textwrap.dedent(SWEEP))
+    out = tmp_path / "s.nc"
+    code = main(["sweep", str(tmp_path / "s.toml"), "-o", str(out), "-q"])
+    err = capsys.readouterr().err
+    with xr.open_dataset(out) as ds:
+        stopped = ds["n_stopped"].values.ravel()
+    assert np.any(stopped > 0), "the sweep should lose realisations at this bound"
+    assert code == 3 and "point(s) rest on partial ensembles" in err and "--accept-partial" in err
+    k = int(np.nonzero(stopped > 0)[0][0])
+    assert f"point {k} lost {int(stopped[k])} of 8 realisation(s)" in err
+    assert main(["sweep", str(tmp_path / "s.toml"), "-o", str(out), "-q", "--overwrite", "--accept-partial"]) == 0
