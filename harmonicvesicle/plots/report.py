@@ -435,12 +435,30 @@ def summary_text(ds) -> str:
     unknown = {}
     lines += _regime_rows(ds, unknown)
     lines += _legend(unknown)
-    if "realization_status" in ds:
-        st = ds["realization_status"].values
-        if np.any(st != 0):
-            lines += ["", f"realisations that stopped early (status): {[int(x) for x in st]}",
-                      ds.attrs.get("status", "")]
+    lines += _stopped_realisations(ds)
     return "\n".join(lines) + "\n"
+
+
+def _stopped_realisations(ds) -> list:
+    """The realisations that stopped early, in words (the status names of the file), and those retried."""
+    lines = []
+    if "realization_status" in ds:
+        var = ds["realization_status"]
+        st = var.values.astype(int)
+        names = dict(zip([int(v) for v in np.atleast_1d(var.attrs.get("flag_values", []))],
+                         str(var.attrs.get("flag_meanings", "")).split()))
+        stopped = [(e, int(c)) for e, c in enumerate(st) if c != 0]
+        if stopped:
+            words = ", ".join(f"realisation {e}: {names.get(c, f'status {c}').replace('_', ' ')}" for e, c in stopped)
+            lines += ["", f"{len(stopped)} of {st.size} realisations stopped early, the statistics rest on the "
+                          f"others: {words}", ds.attrs.get("status", "")]
+    if "step_halvings" in ds:
+        h = ds["step_halvings"].transpose("realization", "time").values
+        retried = [e for e in range(h.shape[0]) if np.nanmax(h[e], initial=0) > 0]
+        if retried:
+            lines += ["", f"{len(retried)} realisation(s) retried at a smaller step after a numerical failure: "
+                          + ", ".join(f"{e} (step halved {int(np.nanmax(h[e]))} times)" for e in retried)]
+    return lines
 
 
 # ------------------------------------------------------------------ figures

@@ -97,6 +97,10 @@ def test_lost_realisations_exit_3_with_the_count_and_the_reason(tmp_path, capsys
         lost = int(np.sum(ds["realization_status"].values != 0))
         assert 0 < lost < 8 and f"{lost} of 8 realisation(s)" in line
         assert ds["ensemble_realizations"].values.tolist() == [8 - lost]      # what the statistics rest on
+        from harmonicvesicle.plots.report import summary_text
+
+        text = summary_text(ds)                       # the report says it in words, not as status codes
+        assert f"{lost} of 8 realisations stopped early" in text and "left small deformation" in text
     assert main(["run", str(scene), "-o", str(out), "-q", "--overwrite", "--accept-partial"]) == 0
 
 
