@@ -22,8 +22,8 @@ from harmonicvesicle.analysis import AnalysisSpec
 from harmonicvesicle.config import Scene, SceneQuantities
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.io import record_bytes
-from harmonicvesicle.kernels import kernel_for
-from harmonicvesicle.model import geometry_tables, problem_from_kernel
+from harmonicvesicle.kernels import announce_compilation, kernel_for
+from harmonicvesicle.model import functional, geometry_tables, model_drift, problem_from_kernel
 from harmonicvesicle.model.spectral import exact_grid
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor
 from harmonicvesicle.runtime.step_choice import accuracy_step
@@ -152,6 +152,7 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
     q = scene.quantities()               # everything the scene implies, computed once
     key = truncation or q.truncation
     kernel = kernel_for(key, cache_dir)
+    announce_compilation([model_drift, functional])   # numba's first compilation in a fresh install: say so
     problem, monitor_geometry = _bind_model(scene, q, kernel)
     tk = q.t_kappa_s
     flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
