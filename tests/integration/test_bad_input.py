@@ -23,40 +23,9 @@ from harmonicvesicle.io import PathLock, can_resume
 from harmonicvesicle.runtime import run_scene
 from harmonicvesicle.sweeps import load_sweep, partial_dir, run_spectral_sweep
 
-# tests/integration/test_run.py's SMALL with its fixed step (no accuracy pilots)
-SMALL = """
-name = "small"
-[vesicle]
-radius_um = 10.0
-excess_area = 0.64
-viscosity_contrast = 1.0
-bending_rigidity_kT = 25.0
-[medium]
-viscosity_mPa_s = 10.0
-temperature_K = 295.0
-[[flow]]
-duration_s = 200.0
-S = 30.0
-Lambda = 0.57
-[[flow]]
-duration_s = 200.0
-S = 30.0
-Lambda = 3.0
-[model]
-q_max = 4
-odd_modes = true
-noise = true
-[run]
-ensemble = 2
-seed = 3
-sample_interval_s = 1.0
-chunk_samples = 50
-step_s = 0.25
-[output]
-path = "small.nc"
-modes = true
-q_obs = 8
-"""
+# tests/integration/test_run.py's small scene with its fixed step (no accuracy pilots)
+from test_run import SMALL_FIXED_STEP as SMALL  # noqa: E402
+
 
 # noise free, q_max = 2: four points of an attractor search (tests/integration/test_spectral_sweep.py's LTV_LIKE)
 SWEEP = """
