@@ -167,8 +167,11 @@ def test_resume_with_another_sweep_names_what_differs(cache, tmp_path, capsys):
 
 # ------------------------------------------------------------------ 5. Ctrl-C
 def _interrupt(cmd, ready, timeout=120):
-    """Start ``cmd``, send SIGINT once ``ready()``; returns (exit status, stderr)."""
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    """Start ``cmd`` as from a terminal, send SIGINT once ``ready()``; returns (exit status, stderr). The child
+    gets SIGINT's default disposition: a pytest-xdist worker ignores SIGINT, and an ignored signal stays
+    ignored across exec (as for a job a shell starts in the background)."""
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.time()
     while not ready():
         if p.poll() is not None or time.time() - t0 > timeout:
