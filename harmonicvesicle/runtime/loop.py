@@ -153,19 +153,19 @@ def advance_chunk(plan, state: LoopState, k: int, step: float) -> Chunk:
     dt = plan.sample_dt
     t0 = state.done * dt
     u, sigma, rows, n_steps, notices = _advance_with_retries(plan, state, k, step, t0)
-    r = _ChunkResult(u, sigma)
     for e in range(plan.n_realizations):
         if rows[e, 0] != OK and state.status[e, 0] == OK:
             state.status[e] = _absolute_row(rows[e], t0, step / 2.0 ** state.halvings[e])
-    de, da = expansion_errors(plan.problem, plan.monitor, r.u, r.sigma)
-    messages = apply_energy_monitor(plan.monitor, r, t0, dt, plan.max_deformation, state.status, de, state.warned)
+    de, da = expansion_errors(plan.problem, plan.monitor, u, sigma)
+    messages = apply_energy_monitor(plan.monitor, u, sigma, t0, dt, plan.max_deformation, state.status, de,
+                                    state.warned)
     da[~np.isfinite(de)] = np.nan
-    theta, amps = observe_records(plan, r.u)
+    theta, amps = observe_records(plan, u)
     t_s = (t0 + dt * (np.arange(k) + 1)) * plan.t_kappa_s
     state.n_steps += n_steps
     extras = {"energy_expansion_error": de, "area_expansion_error": da,
               "step_halvings": np.repeat(state.halvings[:, None].astype(float), k, axis=1)}
-    chunk = Chunk(state.done, t_s, theta, amps, r.sigma, segment_index(plan, t_s), r.u, extras,
+    chunk = Chunk(state.done, t_s, theta, amps, sigma, segment_index(plan, t_s), u, extras,
                   tuple(notices) + tuple(messages))
     state.done += k
     return chunk
@@ -178,14 +178,6 @@ def _absolute_row(row: np.ndarray, t0: float, step: float) -> np.ndarray:
     if np.isfinite(step):
         return np.array([row[0], t0 + (row[1] + 1) * step, row[2]])
     return np.array([row[0], row[2], np.nan])
-
-
-@dataclass
-class _ChunkResult:
-    """The records the energy monitor may cut (NaN from a stop on)."""
-
-    u: np.ndarray
-    sigma: np.ndarray
 
 
 def run_loop(plan, state: LoopState, consumers: Iterable[Callable[[Chunk, LoopState], None]], *,

@@ -71,7 +71,8 @@ def _expansion_errors(P, monitor, u, sigma):
     return de, da
 
 
-def apply_energy_monitor(monitor: EnergyMonitor, r, t0: float, sample_dt: float, max_deformation: float,
+def apply_energy_monitor(monitor: EnergyMonitor, u: np.ndarray, sigma: np.ndarray, t0: float, sample_dt: float,
+                         max_deformation: float,
                          status: np.ndarray, de: np.ndarray, warned: set | None = None) -> list[str]:
     """The energy monitor on a chunk: with the expanded energy, a realisation whose |energy_expansion_error|
     (:func:`expansion_errors`) exceeds the bound at a sample stops there (action "stop": that record and the
@@ -97,7 +98,7 @@ def apply_energy_monitor(monitor: EnergyMonitor, r, t0: float, sample_dt: float,
         msgs.append(msg)
         if monitor.action == "stop":
             status[e] = row
-            r.u[e, j:] = np.nan
-            r.sigma[e, j:] = np.nan
+            u[e, j:] = np.nan
+            sigma[e, j:] = np.nan
             de[e, j:] = np.nan
     return msgs

@@ -188,12 +188,6 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
         bytes_partial=sizes[0], bytes_final=sizes[1])
 
 
-def check_output_size(plan: RunPlan, directory: Path) -> None:
-    """Refuse, before anything starts, a run whose files would exceed output.max_size_gb or the free space."""
-    _refuse_oversized(plan.bytes_partial, plan.bytes_final, plan.n_samples, plan.n_realizations, plan.max_size_gb,
-                      plan.output_path, directory)
-
-
 def _refuse_oversized(bytes_partial: int, bytes_final: int, n_samples: int, n_real: int, limit: float, path: Path,
                       directory: Path) -> None:
     gb = 1e9
