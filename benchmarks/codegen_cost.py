@@ -75,7 +75,7 @@ if hy is not None:     # the second-order drift (shape-linear mobility and strai
 from harmonicvesicle.model.spectral import model_drift, problem_from_kernel, sphere_state
 P = problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.0, excess_area=0.64, energy="exact")
 ue = sphere_state(P)
-args_e = (1.0, 1.0, P.strain_coefficient, P.gamma, *P.tables(), P.geometry, *P.flow_tables(), P.hydro)
+args_e = (1.0, 1.0, P.strain_coefficient, P.gamma, *P.tables, P.geometry, *P.flow_tables, P.hydro)
 from harmonicvesicle.model.exact_compiled import single_thread_blas
 with single_thread_blas():                  # as the integrators run it
     model_drift(ue, *args_e, out)

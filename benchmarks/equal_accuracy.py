@@ -194,7 +194,7 @@ def run_jitcsde(sde, P, K, n_real, T, burn, starts, seed, fixed=None, tol=None):
             cpu += time.process_time() - c0
             if not np.all(np.isfinite(y)):
                 raise RuntimeError("jitcsde state not finite")
-            max_area_dev = max(max_area_dev, abs(functional(np.ascontiguousarray(y), *P.tables(), 1,
+            max_area_dev = max(max_area_dev, abs(functional(np.ascontiguousarray(y), *P.tables, 1,
                                                             P.area_constant) - P.area0))
             x[e] = acc / times.size
     finally:

@@ -44,7 +44,7 @@ GRID = np.linspace(-14.0, 14.0, 281)
 
 def ray_polynomials(problem, U):
     """a2, a3, a4, f2, f3, f4 (homogeneous parts of A and F along the rays through the states U (N, n))."""
-    quad, ci, cc, qi, qc = problem.tables()
+    quad, ci, cc, qi, qc = problem.tables
     U2 = U * U
     a2, f2 = U2 @ quad[:, 1], U2 @ quad[:, 0]
     m3 = U[:, ci[:, 0]] * U[:, ci[:, 1]] * U[:, ci[:, 2]]
@@ -171,8 +171,8 @@ def check_soft_expressions(problem, u, K):
     vals = np.asarray(lam(list(u) + [K]), dtype=float).ravel()
     n = P.n_modes
     ge, ga = np.empty(n), np.empty(n)
-    gradients(np.ascontiguousarray(u), *P.tables(), ge, ga)
-    pen = K * (functional(np.ascontiguousarray(u), *P.tables(), 1, P.area_constant) - P.area0)
+    gradients(np.ascontiguousarray(u), *P.tables, ge, ga)
+    pen = K * (functional(np.ascontiguousarray(u), *P.tables, 1, P.area_constant) - P.area0)
     got_e, got_a, got_p = vals[0:2 * n:2], vals[1:2 * n:2], vals[2 * n]
     rel = max(float(np.max(np.abs(got_e - ge)) / np.max(np.abs(ge))),
               float(np.max(np.abs(got_a - ga)) / np.max(np.abs(ga))),

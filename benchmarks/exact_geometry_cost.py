@@ -170,7 +170,7 @@ def timings(qs, tol):
         t_cub = math.nan
         n_cubic = ""
         if P is not None:
-            t_cub = best_time(lambda: gradients(u, *P.tables(), ge, ga))
+            t_cub = best_time(lambda: gradients(u, *P.tables, ge, ga))
             n_cubic = str(P.cubic_index.shape[0])
         rows.append(dict(q=q, n=len(modes), grid_d=grid_d, grid_c=grid_c, t_choose=t_choose, t_d=t_d, t_c=t_c,
                          t_c0=t_c0, t_np=t_np, t_cub=t_cub, n_cubic=n_cubic, why=why))

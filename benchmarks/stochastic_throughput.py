@@ -216,7 +216,7 @@ def verify_jitcsde(sde, P, u0):
     and the step control: n full steps of exactly h, one half step, nothing rejected."""
     jitcsde_fixed_step(sde, u0, 0.0, 1)
     got = sde.integrate(STEP)
-    args = (STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, *P.tables(), *P.flow_tables())
+    args = (STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, *P.tables, *P.flow_tables)
     k1 = np.empty_like(u0)
     k2 = np.empty_like(u0)
     drift(u0, *args, k1)
@@ -247,7 +247,7 @@ def jitcsde_throughput(sde, P, u0, seconds, repeats, segment=SEGMENT):
             final = sde.integrate((segment + 0.5) * STEP)
             wall += time.perf_counter() - t0
             steps += segment + 1           # segment full steps and the half step (verified)
-            area = functional(np.ascontiguousarray(final), *P.tables(), 1, P.area_constant)
+            area = functional(np.ascontiguousarray(final), *P.tables, 1, P.area_constant)
             dev = (area - P.area0) / (P.area0 - P.area_constant)
             worst = dev if abs(dev) > abs(worst) else worst
             finite = finite and bool(np.all(np.isfinite(final)))
@@ -307,7 +307,7 @@ def cost_breakdown(P, reps_target=0.3):
     U0 = sphere_state(P)[None, :]
     _, r = our_run(P, U0, 1000, 7)
     u = np.ascontiguousarray(r.u[0, -1])
-    tabs = P.tables()
+    tabs = P.tables
     amp = np.sqrt(2.0 * P.thermal * P.gamma)
     work = np.empty((5, n))
     rng = np.random.default_rng(3)
@@ -336,13 +336,13 @@ def cost_breakdown(P, reps_target=0.3):
     xi = rng.standard_normal((max(50, reps // 4), n))
     uu = u.copy()
     _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs, P.geometry,
-               *P.flow_tables(), P.area_constant, P.area0, xi[:2], work)
+               *P.flow_tables, P.area_constant, P.area0, xi[:2], work)
     t_step = math.inf
     for _ in range(3):
         uu = u.copy()
         t0 = time.perf_counter()
         _time_step(uu, STEP, STRAIN_RATE, VORTICITY, P.strain_coefficient, P.gamma, amp, P.thermal, *tabs, P.geometry,
-                   *P.flow_tables(), P.area_constant, P.area0, xi, work)
+                   *P.flow_tables, P.area_constant, P.area0, xi, work)
         t_step = min(t_step, (time.perf_counter() - t0) / xi.shape[0] * 1e6)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     return dict(step=t_step, grad=t_grad, fun=t_fun, hess=t_hess, line=t_line)

@@ -405,7 +405,7 @@ def ray_mcmc(problem, *, n_chains: int = 32, n_steps: int = 20000, n_burn: int =
     delta = problem.area0 - problem.area_constant
     beta = 1.0 / problem.thermal
     scales = np.ascontiguousarray(default_scales(problem) if scales is None else scales, dtype=np.float64)
-    tabs = problem.tables()
+    tabs = problem.tables
     degs = np.unique(problem.degrees)
     deg_of_mode = np.searchsorted(degs, problem.degrees).astype(np.int64)
     nd = degs.size
@@ -502,7 +502,7 @@ def area_polynomial_roots(a2, a3, a4, delta) -> np.ndarray:
 # ------------------------------------------------------------------ vectorised functionals (for checks)
 def functional_batch(problem, U: np.ndarray, col: int) -> np.ndarray:
     """F/kappa (col 0) or A/r0^2 (col 1) of the states U (m, n) from the tables, vectorised."""
-    quad, ci, cc, qi, qc = problem.tables()
+    quad, ci, cc, qi, qc = problem.tables
     const = problem.energy_constant if col == 0 else problem.area_constant
     s = const + (U ** 2) @ quad[:, col]
     if ci.shape[0]:

@@ -63,7 +63,7 @@ class Spectral:
         P = problem_from_kernel(self.kernel, viscosity_contrast=lam, thermal=0.0, excess_area=DELTA)
         s = w = CHI / 2
         tau = S_of() * Lam / (2 * w)
-        args = (s, w, P.strain_coefficient, P.gamma, *P.tables(), P.geometry, *P.flow_tables(), P.hydro)
+        args = (s, w, P.strain_coefficient, P.gamma, *P.tables, P.geometry, *P.flow_tables, P.hydro)
         return P, args, tau
 
     @staticmethod
@@ -91,7 +91,7 @@ class Spectral:
 
         def g(u):
             v = f(u)
-            return np.concatenate([v[:2], [model_values(np.ascontiguousarray(u), *P.tables(), P.geometry,
+            return np.concatenate([v[:2], [model_values(np.ascontiguousarray(u), *P.tables, P.geometry,
                                                          P.area_constant, P.energy_constant)[0] - P.area0]])
         sol = root(g, guess, tol=1e-14)
         J = np.empty((n, n))

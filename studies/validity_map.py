@@ -168,7 +168,7 @@ class ExpandedModel:
     def __init__(self, problem):
         self.problem = problem
         self.modes = problem.modes
-        self.tabs = problem.tables()
+        self.tabs = problem.tables
 
     def all(self, u):
         u = np.ascontiguousarray(u, dtype=np.float64)

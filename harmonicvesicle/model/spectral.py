@@ -37,7 +37,7 @@ EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
 EMPTY_HYDRO = (np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int64), np.zeros(0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SpectralProblem:
     """Everything the integrators need of a truncation and a vesicle (dimensionless)."""
 
@@ -65,28 +65,22 @@ class SpectralProblem:
     # rates s V1 u and the shape-linear mobility M1(u); empty tables: the leading order
     hydro: tuple = field(default_factory=lambda: EMPTY_HYDRO)
 
-    @property
-    def exact(self) -> bool:
-        return self.geometry[0].shape[1] > 0
+    # derived once from the tables above (plain attributes: the integrators read them on every call)
+    exact: bool = field(init=False)          # exact geometry set
+    second_order: bool = field(init=False)   # second-order hydrodynamics tables set
+    n_modes: int = field(init=False)
+    degrees: np.ndarray = field(init=False)  # l of every mode
+    tables: tuple = field(init=False)        # (quad, ci, cc, qi, qc): the order the compiled functions take
+    flow_tables: tuple = field(init=False)   # (rot_index, rot_coef, strain_index, strain_value)
 
-    @property
-    def second_order(self) -> bool:
-        return self.hydro[0].shape[0] > 0 or self.hydro[2].shape[0] > 0
-
-    @property
-    def n_modes(self) -> int:
-        return int(self.modes.shape[0])
-
-    @property
-    def degrees(self) -> np.ndarray:
-        return self.modes[:, 0]
-
-    def tables(self):
-        """The arrays in the order the compiled functions take them."""
-        return (self.quad, self.cubic_index, self.cubic_coef, self.quartic_index, self.quartic_coef)
-
-    def flow_tables(self):
-        return (self.rot_index, self.rot_coef, self.strain_index, self.strain_value)
+    def __post_init__(self):
+        put = object.__setattr__
+        put(self, "exact", bool(self.geometry[0].shape[1] > 0))
+        put(self, "second_order", bool(self.hydro[0].shape[0] > 0 or self.hydro[2].shape[0] > 0))
+        put(self, "n_modes", int(self.modes.shape[0]))
+        put(self, "degrees", self.modes[:, 0])
+        put(self, "tables", (self.quad, self.cubic_index, self.cubic_coef, self.quartic_index, self.quartic_coef))
+        put(self, "flow_tables", (self.rot_index, self.rot_coef, self.strain_index, self.strain_value))
 
     def with_energy(self, *, cubic_energy: bool = True, cubic_area: bool = True,
                     effective_cubic: bool = False) -> "SpectralProblem":
@@ -579,9 +573,9 @@ def onto_area(problem: SpectralProblem, u: np.ndarray) -> np.ndarray:
     in place, returned."""
     a2 = float(np.sum(problem.quad[:, 1] * u * u))
     u *= math.sqrt((problem.area0 - problem.area_constant) / a2)
-    project_to_area(u, u.copy(), *problem.tables(), problem.area_constant, problem.area0, 1e-15)
+    project_to_area(u, u.copy(), *problem.tables, problem.area_constant, problem.area0, 1e-15)
     if problem.exact:
-        model_project(u, u.copy(), *problem.tables(), problem.geometry, problem.area_constant, problem.area0, 1e-15)
+        model_project(u, u.copy(), *problem.tables, problem.geometry, problem.area_constant, problem.area0, 1e-15)
     return u
 
 

@@ -55,7 +55,7 @@ def expansion_errors(problem, monitor: EnergyMonitor, u: np.ndarray, sigma: np.n
 
 
 def _expansion_errors(P, monitor, u, sigma):
-    tabs = P.tables()
+    tabs = P.tables
     geo = monitor.geometry
     de = np.full(u.shape[:2], np.nan)
     da = np.full(u.shape[:2], np.nan)

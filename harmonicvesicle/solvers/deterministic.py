@@ -37,7 +37,7 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
     flow = flow or FlowProtocol.constant(0.0, 0.0)
     u = np.array(u0, dtype=np.float64, copy=True)
     t_out = np.ascontiguousarray(t_out, dtype=np.float64)
-    tabs = problem.tables() + (problem.geometry,)
+    tabs = problem.tables + (problem.geometry,)
     ge = np.empty(u.size)
     g = np.empty(u.size)
     model_gradients(u, *tabs, ge, g)
@@ -53,7 +53,7 @@ def integrate_deterministic(problem: SpectralProblem, u0: np.ndarray, t_out: np.
         counters = np.zeros(2, dtype=np.int64)
         h0 = 1e-3 * (t_out[-1] - min(t_out[0], 0.0) if t_out.size else 1.0) or 1e-6
         _lawson_run(u, t0, t_out, flow.starts, flow.strain_rate, flow.vorticity, problem.strain_coefficient,
-                    problem.gamma, *tabs, *problem.flow_tables(), problem.hydro, problem.area_constant, problem.area0,
+                    problem.gamma, *tabs, *problem.flow_tables, problem.hydro, problem.area_constant, problem.area0,
                     rtol, atol, h0, max_steps, ygrid, max_deformation, rec_u, rec_s, status, counters)
         steps, evals = int(counters[0]), 7 * int(counters[0] + counters[1])
     msg = _deterministic_message(status, max_deformation)

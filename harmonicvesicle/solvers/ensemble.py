@@ -53,7 +53,7 @@ def _initial_states(problem, u0, constrained):
     n_real, n = U.shape
     if n != problem.n_modes:
         raise ValueError(f"u0 has {n} modes; the truncation has {problem.n_modes}")
-    tabs = problem.tables() + (problem.geometry,)
+    tabs = problem.tables + (problem.geometry,)
     for e in range(n_real if constrained else 0):
         g = np.empty(n)
         ge = np.empty(n)
@@ -86,7 +86,7 @@ def _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, *, n_steps, step, t0, re
         running = STATUS[:, 0] == OK
         args = (U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                 problem.strain_coefficient, problem.gamma, amp, problem.thermal, correction, ito_full, constrained,
-                *tabs, *problem.flow_tables(), problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u,
+                *tabs, *problem.flow_tables, problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u,
                 sub_s, STATUS)
         args = args[:14] + (heun,) + args[14:]
         if use_batch:

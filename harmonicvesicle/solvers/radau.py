@@ -44,8 +44,8 @@ def _integrate_radau(problem, u, t_out, flow, rtol, atol, max_deformation, ygrid
     from scipy.integrate import solve_ivp
 
     n = problem.n_modes
-    tabs = problem.tables() + (problem.geometry,)
-    ftabs = problem.flow_tables()
+    tabs = problem.tables + (problem.geometry,)
+    ftabs = problem.flow_tables
     rec_u = np.full((t_out.size, n), np.nan)
     rec_s = np.full(t_out.size, np.nan)
     status = np.zeros(3)

@@ -30,8 +30,8 @@ def explicit_spectral_radius(problem: SpectralProblem, strain_rate: float, vorti
     J = np.empty((n, n))
     a = np.empty(n)
     b = np.empty(n)
-    args = (strain_rate, vorticity, problem.strain_coefficient, problem.gamma, *problem.tables(), problem.geometry,
-            *problem.flow_tables(), problem.hydro)
+    args = (strain_rate, vorticity, problem.strain_coefficient, problem.gamma, *problem.tables, problem.geometry,
+            *problem.flow_tables, problem.hydro)
     eps = 1e-7 * max(1.0, float(np.max(np.abs(u))))
     for j in range(n):
         up = u.copy()

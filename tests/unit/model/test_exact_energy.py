@@ -41,20 +41,20 @@ def test_model_functions_are_the_exact_geometry(cache):
     l = P.modes[:, 0]
     u = sphere_state(P) + rng.normal(size=P.n_modes) * 0.03 / (l * l)
     ge, ga = np.empty(P.n_modes), np.empty(P.n_modes)
-    model_gradients(u, *P.tables(), P.geometry, ge, ga)
+    model_gradients(u, *P.tables, P.geometry, ge, ga)
     r = g.evaluate(u)
     assert np.max(np.abs(ge - r.grad_energy)) < 1e-12 * np.max(np.abs(r.grad_energy))
     assert np.max(np.abs(ga - r.grad_area)) < 1e-12 * np.max(np.abs(r.grad_area))
-    A, F = model_values(u, *P.tables(), P.geometry, P.area_constant, P.energy_constant)
+    A, F = model_values(u, *P.tables, P.geometry, P.area_constant, P.energy_constant)
     assert abs(A - r.area) < 1e-13 * r.area and abs(F - r.energy) < 1e-13 * r.energy
     v = rng.normal(size=P.n_modes)
     hv = np.empty(P.n_modes)
-    model_area_hessian_times(u, v, *P.tables(), P.geometry, hv)
+    model_area_hessian_times(u, v, *P.tables, P.geometry, hv)
     h = 1e-5
     fd = (g.evaluate(u + h * v).grad_area - g.evaluate(u - h * v).grad_area) / (2 * h)
     assert np.max(np.abs(hv - fd)) < 1e-7 * np.max(np.abs(fd))
     x = u.copy()
-    res = model_project(x, P.gamma * ga, *P.tables(), P.geometry, P.area_constant, P.area0, 1e-15)
+    res = model_project(x, P.gamma * ga, *P.tables, P.geometry, P.area_constant, P.area0, 1e-15)
     assert abs(res) < 1e-13 * P.area0 and abs(g.evaluate(x).area - P.area0) < 1e-13 * P.area0
 
 
@@ -112,7 +112,7 @@ def ground_states(cache):
         r = integrate_deterministic(P, u0, np.array([0.0, 40.0, 80.0]))
         assert r.ok, r.message
         u = r.u[0, -1]
-        A, F = model_values(u, *P.tables(), P.geometry, P.area_constant, P.energy_constant)
+        A, F = model_values(u, *P.tables, P.geometry, P.area_constant, P.energy_constant)
         out[q] = dict(P=P, u=u, sigma=r.sigma[0, -1], F=F, A=A, u4=_u4(P, u),
                       change=max(abs(r.sigma[0, -1] - r.sigma[0, -2]), float(np.max(np.abs(r.u[0, -1] - r.u[0, -2])))))
         prev = (P, u)

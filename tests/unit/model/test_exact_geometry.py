@@ -121,8 +121,8 @@ def problems(tmp_path_factory):
 
 def _expanded(P, u):
     ge, ga = np.zeros_like(u), np.zeros_like(u)
-    gradients(u, *P.tables(), ge, ga)
-    return (functional(u, *P.tables(), 1, P.area_constant), functional(u, *P.tables(), 0, P.energy_constant), ga, ge)
+    gradients(u, *P.tables, ge, ga)
+    return (functional(u, *P.tables, 1, P.area_constant), functional(u, *P.tables, 0, P.energy_constant), ga, ge)
 
 
 @pytest.mark.parametrize("order", [3, 4])

@@ -83,7 +83,7 @@ def test_output_ordered_tables_give_the_gradients(problem):
     _gradients_b(U, P.quad, p3, i3, c3, p4, i4, c4, ge, ga, 5, np.empty(5), np.empty(5))
     for e in range(5):
         g1, g2 = np.empty(P.n_modes), np.empty(P.n_modes)
-        gradients(np.ascontiguousarray(U[:, e]), *P.tables(), g1, g2)
+        gradients(np.ascontiguousarray(U[:, e]), *P.tables, g1, g2)
         assert np.array_equal(g1, ge[:, e]) and np.array_equal(g2, ga[:, e])
 
 

@@ -67,7 +67,7 @@ def test_area_polynomial_roots_against_numpy():
 def _check_functional_batch(P):
     U = np.random.default_rng(1).normal(size=(6, P.n_modes)) * 0.2
     for col, const in ((0, P.energy_constant), (1, P.area_constant)):
-        want = [functional(u, *P.tables(), col, const) for u in U]
+        want = [functional(u, *P.tables, col, const) for u in U]
         assert np.allclose(functional_batch(P, U, col), want, rtol=1e-13, atol=1e-13)
 
 
@@ -141,7 +141,7 @@ def test_chain_jacobian_of_the_cubic_area_against_a_windowed_delta(kernels):
     assert extra["edge"] < 0.9                          # the window lies inside the bracket of l = 2 radii
     assert abs(c_chain - c_thin) < 4 * math.hypot(c_se, c_thin_se), (c_chain, c_se, c_thin, c_thin_se)
     assert abs(est.mean[0] - m[0]) < 4 * math.hypot(est.se[0], se[0]), (est.mean[0], est.se[0], m[0], se[0])
-    quad, ci, cc, _, _ = P.tables()
+    quad, ci, cc, _, _ = P.tables
     a2 = (U ** 2) @ quad[:, 1]
     a3 = (U[:, ci[:, 0]] * U[:, ci[:, 1]] * U[:, ci[:, 2]]) @ cc[:, 1]
     w = (2 * a2 + 3 * a3) / (2 * a2)                    # p_quadratic-Jacobian / p (at t = 1 in u units)

@@ -346,7 +346,7 @@ def test_validity_monitor_stops_with_a_clear_message(kernels):
 def _check_sane(P, r):
     """No NaN, the area held to 1e-10 relative, the bending energy bounded: finite and not growing
     (the largest energy of the second half of the run is below 1.5 times that of the first half)."""
-    tabs = P.tables()
+    tabs = P.tables
     for e in range(r.u.shape[0]):
         n_rec = r.n_valid(e)           # records stop where the monitor stopped the run; then NaN
         uu = r.u[e, :n_rec]
@@ -445,13 +445,13 @@ def test_deterministic_accuracy(kernels, method):
     assert r.ok and r.stepper == method, r.message
     u = r.u[0]
     for x in u:
-        assert abs(functional(x, *P.tables(), 1, P.area_constant) - P.area0) < 1e-10 * P.area0
+        assert abs(functional(x, *P.tables, 1, P.area_constant) - P.area0) < 1e-10 * P.area0
     out = np.empty(P.n_modes)
     ref = [u[0]]
     x0 = u[0]
     for (t0, t1, w) in ((0.0, 1.0, s), (1.0, 2.0, 2 * s)):
         def f(t, x, w=w):
-            drift(x, s, w, P.strain_coefficient, P.gamma, *P.tables(), *P.flow_tables(), out)
+            drift(x, s, w, P.strain_coefficient, P.gamma, *P.tables, *P.flow_tables, out)
             return out.copy()
         te = t_out[(t_out > t0) & (t_out <= t1)]
         r = solve_ivp(f, (t0, t1), x0, method="DOP853", rtol=1e-12, atol=1e-15, t_eval=te)
