@@ -26,7 +26,13 @@ Layout (one JSON object; top-level keys in this order, body keys sorted)::
                     force_index [[i, j, k]], force_geometric [G_ijk], force_coupling [index into couplings],
                     strain_couplings [{"l": [li, lj], ...}], shape_strain_index [[i, j]],
                     shape_strain_geometric [G_ijk e_k], shape_strain_coupling [index into strain_couplings]:
-                    du_i/dt += R(lambda) G u_j g_k (force: M1_ik = -sum_j R G u_j) and s R_s G e u_j
+                    du_i/dt += R(lambda) G u_j g_k (force: M1_ik = -sum_j R G u_j) and s R_s G e u_j;
+                    the spin: spin_couplings [{"l": [l], ...}] (pi S_F per degree), spin_strain_couplings
+                    [{"l": [2], ...}] (pi S_s), generator_index [[i, k]], generator_axis [a],
+                    generator_geometric [D^a_ik], generator_spin_coupling [index into spin_couplings],
+                    spin_strain_index [j], spin_strain_axis [a], spin_strain_geometric [D^a_jk* e_k*],
+                    spin_strain_coupling [index into spin_strain_couplings]:
+                    Omega_a = s S_s D e u_j + S_F D u_j g_k, du_i/dt -= Omega_a D^a_ik u_k
 
 Floats are the correctly rounded doubles of the exact surds, written with ``repr`` (json's
 float format), so they round-trip exactly. A rational function of lambda is
@@ -140,6 +146,26 @@ def _second_order_fields(model: SpectralModel) -> dict:
         "shape_strain_index": [[i, j] for (i, j, _, _) in model.shape_strain],
         "shape_strain_geometric": [g.to_float() for (_, _, g, _) in model.shape_strain],
         "shape_strain_coupling": [pos_s[ls] for (_, _, _, ls) in model.shape_strain],
+        **_spin_fields(model),
+    }
+
+
+def _spin_fields(model: SpectralModel) -> dict:
+    """The spin (hydro2.membrane_spin): rotation generators of the truncation and the rotation per degree."""
+    degrees = sorted(model.spin_couplings)
+    pos = {l: n for n, l in enumerate(degrees)}
+    return {
+        # pi S: the spin is a rational function of lambda over pi (the loader divides by pi)
+        "spin_couplings": [dict(l=[l], **_rational_function(sp.pi * model.spin_couplings[l])) for l in degrees],
+        "spin_strain_couplings": [dict(l=[2], **_rational_function(sp.pi * model.spin_strain_coupling))],
+        "generator_index": [[i, k] for (_, i, k, _, _) in model.generator],
+        "generator_axis": [a for (a, _, _, _, _) in model.generator],
+        "generator_geometric": [d.to_float() for (_, _, _, d, _) in model.generator],
+        "generator_spin_coupling": [pos[l] for (_, _, _, _, l) in model.generator],
+        "spin_strain_index": [j for (_, j, _) in model.spin_strain],
+        "spin_strain_axis": [a for (a, _, _) in model.spin_strain],
+        "spin_strain_geometric": [c.to_float() for (_, _, c) in model.spin_strain],
+        "spin_strain_coupling": [0 for _ in model.spin_strain],
     }
 
 

@@ -41,7 +41,8 @@ import sympy as sp
 from .hydro import _r, _traction, lamb_fields, viscosity_contrast
 
 __all__ = ["leading_fields", "jump_response", "angular_factors", "velocity_jump", "incompressibility_source",
-           "traction_jump", "shape_coupling", "drop_shape_coupling", "membrane_spin"]
+           "traction_jump", "shape_coupling", "drop_shape_coupling", "membrane_spin", "interior_spin",
+           "rotation_generator"]
 
 lam = viscosity_contrast
 _AW, _AV, _C, _BN, _BS = sp.symbols("a_w a_v c b_n b_s")
@@ -212,25 +213,99 @@ def drop_shape_coupling(li: int, lj: int, lk: int, source: str = "force"):
 
 
 
-@lru_cache(maxsize=None)
-def membrane_spin(l: int, source: str = "strain"):
-    """S(lambda): the O(f) angular velocity of the inner fluid about z, Omega_z = sum S D_jk u_j x_k.
-
-    D_jk = int Y_j d/dphi Y_k (nonzero only for l_j = l_k = l, m_j = -m_k). It is the degree-1
-    toroidal part of the O(f) inner field, a rigid rotation (no stress for any lambda); for
-    lambda -> infinity the inner fluid is rigid and this is the body's rotation (Jeffery's law).
-    Toroidal data on T = e_r x grad Y_10 = -c1 R (R = e_z x x, R . grad = d/dphi, c1^2 = 3/(4 pi)):
-    int Y_a grad Y_b . T = -c1 D_ab and int T . (grad grad Y_k) . grad Y_j = -c1 (L_j - 1) D_jk
-    (R is a Killing field: grad_a R_b = z eps_ab, and int z eps(grad Y_j, grad Y_k) = D_jk).
-    The degree-1 toroidal problem: z_i = -C_i r, z_e = -C_e / r^2, z_e - z_i = a_z,
-    [mu (z' - z)] = b_t, so C_i = a_z + b_t / 3 and Omega_z = c1 C_i. C_e = b_t / 3 is the torque
-    on the outer fluid: it vanishes for the strain source and, summed over a rotation-invariant
-    energy's gradient, for the force (a consistency check of the traction transfer, tested).
-    """
+def _toroidal_data(l: int, source: str):
+    """(profiles, bracket of b_t): the degree-1 toroidal traction jump per unit c1 D_jk / 2 (see interior_spin)."""
     fields = leading_fields(l, source)
     pr = _profiles(fields)
     Lj = l * (l + 1)
-    s0, gamma = fields["s0"], fields["gamma"]
-    # b_t = (c1 D / 2) ([t_s'] + [ttP] - (L - 1) [ttH] - gamma - 3 s0); a_z = (c1 D / 2) [v']
-    bracket = pr["jump_dv"] + (pr["jump_dts"] + pr["jump_ttP"] - (Lj - 1) * pr["jump_ttH"] - gamma - 3 * s0) / 3
-    return sp.factor(sp.cancel(sp.Rational(3, 8) / sp.pi * bracket))
+    bt = pr["jump_dts"] + pr["jump_ttP"] - (Lj - 1) * pr["jump_ttH"] - fields["gamma"] - 3 * fields["s0"]
+    return pr, bt
+
+
+@lru_cache(maxsize=None)
+def interior_spin(l: int, source: str = "strain"):
+    """S_i(lambda): the O(f) rigid rotation of the inner fluid, Omega_a = sum S_i D^a_jk u_j x_k.
+
+    D^a_jk = int Y_j (R_a . grad) Y_k, R_a = e_a x x (:func:`rotation_generator`; for a = z, R . grad = d/dphi;
+    nonzero only for l_j = l_k = l). It is the degree-1 toroidal part of the O(f) inner field, a rigid rotation
+    (no stress for any lambda). Toroidal data on T = e_r x grad Y_10 = -c1 R (c1^2 = 3/(4 pi)):
+    int Y_a grad Y_b . T = -c1 D_ab and int T . (grad grad Y_k) . grad Y_j = -c1 (L_j - 1) D_jk
+    (R is a Killing field: grad_a R_b = z eps_ab, and int z eps(grad Y_j, grad Y_k) = D_jk); the same for
+    every axis by rotational covariance. The degree-1 toroidal problem: z_i = -C_i r, z_e = -C_e / r^2,
+    z_e - z_i = a_z, [mu (z' - z)] = b_t, so C_i = a_z + b_t / 3 and Omega = c1 C_i. C_e = b_t / 3 is the
+    torque on the outer fluid: zero for the strain source; for a unit force the bracket of b_t is -1 for
+    every degree, so it cancels over the gradient of any rotation-invariant energy (tested).
+    """
+    pr, bt = _toroidal_data(l, source)
+    return sp.factor(sp.cancel(sp.Rational(3, 8) / sp.pi * (pr["jump_dv"] + bt / 3)))
+
+
+@lru_cache(maxsize=None)
+def membrane_spin(l: int, source: str = "strain"):
+    """S(lambda): the O(f) rigid rotation of the membrane, the one that turns the shape (used by the drift).
+
+    The membrane moves with the fluid at r = 1 + f: U1 = u1(1) + f d_r u0(1) (the same from either side, by
+    the velocity jump condition). Its rigid rotation is its degree-1 toroidal part,
+    Omega = (3/(8 pi)) int e_r x U1 dOmega (the least-squares rotation on the sphere; poloidal fields and
+    toroidal fields of degree >= 2 integrate to zero). From outside: u1_e is the rotlet C_e = b_t / 3, and
+    f d_r u0_e = Y_j (w_e' Y_k e_r + v_e' grad Y_k) adds (3/(8 pi)) v_e'(1) D_jk (int Y_j (e_r x grad Y_k) . e_a
+    = D^a_jk). So
+
+        Omega_a = sum_jk S D^a_jk u_j x_k,   S = (3/(8 pi)) (v_e'(1) + b_t / 3),
+
+    and the kinematic condition's O(f^2) term -U1_t . grad f holds the rigid turn of the shape,
+    du/dt = -sum_a Omega_a L_a u, (L_a u)_i = sum_k D^a_ik u_k. It differs from the inner fluid's rotation
+    (:func:`interior_spin`) by (3/(8 pi)) v_i'(1) D = O(1/lambda); both tend to the rigid body's as
+    lambda -> infinity (strain: 15/(16 pi), Jeffery's law; force: -1/(8 pi), the rotlet of a rigid sphere).
+    """
+    pr, bt = _toroidal_data(l, source)
+    return sp.factor(sp.cancel(sp.Rational(3, 8) / sp.pi * (pr["jump_dv"] + pr["dv_i"] + bt / 3)))
+
+
+def rotation_generator(l: int) -> dict:
+    """Exact D^a_jk = int Y_{l,mj} (R_a . grad) Y_{l,mk} of the real harmonics of degree l, R_a = e_a x x.
+
+    Returns {(a, mj, mk): (sign, q)} with D = sign sqrt(q) (q rational), a = 0, 1, 2 for x, y, z; zero entries
+    omitted. (R_a . grad) f is the rate of f under the rigid rotation -e_a x x, so a rotation with angular
+    velocity Omega turns f at df/dt = -sum_a Omega_a (R_a . grad) f. From R_z . grad = d/dphi (Y_{l,m} ->
+    -m Y_{l,-m}), R_x . grad = i L_x = (i/2)(L_+ + L_-) and R_y . grad = i L_y = (1/2)(L_+ - L_-), with
+    L_+- Y_l^m = c_+-(m) Y_l^(m+-1), c_+-(m) = sqrt((l -+ m)(l +- m + 1)), and the real harmonics' relation to
+    the complex ones (basis.py); the matrices are antisymmetric (R_a is a Killing field). Checked against
+    quadrature in the tests.
+    """
+    from fractions import Fraction
+
+    out = {}
+
+    def put(a, mo, mi, sign, q):
+        if q:
+            out[(a, mo, mi)] = (sign, Fraction(q))
+
+    def cp(m):
+        return (l - m) * (l + m + 1)
+
+    def cm(m):
+        return (l + m) * (l - m + 1)
+
+    for m in range(-l, l + 1):
+        if m:
+            put(2, -m, m, -1 if m > 0 else 1, m * m)
+    # m = 0: R_y C0 = (c/sqrt2) C1, R_x C0 = -(c/sqrt2) S1
+    put(1, 1, 0, 1, Fraction(cp(0), 2))
+    put(0, -1, 0, -1, Fraction(cp(0), 2))
+    for m in range(1, l + 1):
+        k_low = 2 if m == 1 else 1          # (1/2) c_- times sqrt(kappa^2): kappa = sqrt2 towards C0
+        # R_y C_m = (1/2)(c_+ C_{m+1} - c_- kappa C_{m-1}); R_y S_m = (1/2)(c_+ S_{m+1} - c_- S_{m-1}), S_0 = 0
+        if m < l:
+            put(1, m + 1, m, 1, Fraction(cp(m), 4))
+            put(1, -(m + 1), -m, 1, Fraction(cp(m), 4))
+            put(0, -(m + 1), m, -1, Fraction(cp(m), 4))
+            put(0, m + 1, -m, 1, Fraction(cp(m), 4))
+        put(1, m - 1, m, -1, Fraction(cm(m) * k_low, 4))
+        # R_x C_m = -(1/2)(c_+ S_{m+1} + c_- S_{m-1}); R_x S_m = (1/2)(c_+ C_{m+1} + c_- kappa C_{m-1})
+        put(0, m - 1, -m, 1, Fraction(cm(m) * k_low, 4))
+        if m > 1:
+            put(1, -(m - 1), -m, -1, Fraction(cm(m), 4))
+            put(0, -(m - 1), m, -1, Fraction(cm(m), 4))
+    # D^a_jk = coefficient of Y_j in (R_a . grad) Y_k
+    return {(a, mo, mi): v for (a, mo, mi), v in out.items()}

@@ -12,9 +12,15 @@ A~ = A/r0^2, mobility factor m = kappa/(eta r0^3))::
 
 and with second-order hydrodynamics (``hydro2.py``; keys.hydrodynamics = "second")::
 
-    da/dt = omega R a + s [c e + V1 a] - m M(a) [gF + sigma_bar gA],  M(a) = Gamma + M1(a),
+    da/dt = omega R a + s [c e + V1 a] - sum_a Omega_a L_a a - m M(a) [gF + sigma_bar gA],  M(a) = Gamma + M1(a),
     (V1 a)_i = sum_j R_s(l_i, l_j) G_ij,k* e_k* a_j,   M1(a)_ik = -sum_j R(l_i, l_j, l_k) G_ijk a_j,
-    sigma_bar = [gA . v - m gA . M gF] / [m gA . M gA]
+    Omega_a = s S_s sum_j D^a_jk* e_k* a_j + m sum_jk S_F(l) D^a_jk a_j [gF + sigma_bar gA]_k   (the spin),
+    sigma_bar = [gA . v - m gA . K gF] / [m gA . K gA],   K g = M g + sum_a (L_a a) sum_jk S_F D^a_jk a_j g_k
+
+  with (L_a a)_i = sum_k D^a_ik a_k, D^a_ik = int Y_i (e_a x x) . grad Y_k (hydro2.rotation_generator) and
+  S_s, S_F the membrane's O(f) rotation per unit strain and force (hydro2.membrane_spin). The spin turns the
+  shape rigidly (tangent to every rotation-invariant constraint, so sigma_bar does not see it on the expanded
+  area); v = omega R a + s [c e + V1 a] - s S_s (...) L a holds its strain part.
 
 * rotation: the membrane turns with the imposed angular velocity Omega_z
   (hydro.rotation_rate = 1), the shape is advected, da/dt = -Omega_z d/dphi f.
@@ -48,7 +54,7 @@ from itertools import permutations
 import sympy as sp
 
 from .keys import TruncationError, TruncationKey
-from .basis import Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
+from .basis import Mode, Surd, cubic_couplings, degree_eigenvalue, mode_table, phi_derivative, strain_projection
 from .geometry import L, L1, L2, L3, expand_functional, quartic_coefficients
 from .hydro import mobility, rotation_rate, strain_coefficient, viscosity_contrast
 
@@ -80,6 +86,14 @@ class SpectralModel:
     shape_strain: list = field(default_factory=list)
     couplings: dict = field(default_factory=dict)
     strain_couplings: dict = field(default_factory=dict)
+    # the O(f) spin (hydro2.membrane_spin): the membrane's rigid rotation Omega_a = s sum S_s D^a_jk* e_k* u_j
+    # + sum S_F(l) D^a_jk u_j g_k turns the whole shape, da/dt = -sum_a Omega_a (L_a a), (L_a a)_i = sum_k D^a_ik a_k
+    # generator: [(a, i, k, D^a_ik: Surd, l)] (a = 0, 1, 2: x, y, z; i, k of one degree l; D antisymmetric)
+    # spin_strain: [(a, j, D^a_jk* e_k*: Surd)]; spin_couplings: {l: S_F(lambda)}; spin_strain_coupling: S_s
+    generator: list = field(default_factory=list)
+    spin_strain: list = field(default_factory=list)
+    spin_couplings: dict = field(default_factory=dict)
+    spin_strain_coupling: sp.Expr = sp.Integer(0)
 
     @property
     def degrees(self):
@@ -161,6 +175,27 @@ def _second_order(model: SpectralModel) -> None:
                 if model.strain_couplings[lsj] != 0:
                     model.shape_strain.append((i, j, g * e, lsj))
     model.shape_strain.sort()
+    _spin(model, ks, e)
+
+
+def _spin(model: SpectralModel, ks: int, e: Surd) -> None:
+    """Fill the spin tables: the rotation generators of the truncation and the membrane spin per degree."""
+    from .hydro2 import membrane_spin, rotation_generator
+
+    modes = model.modes
+    index = {m: n for n, m in enumerate(modes)}
+    for l in model.degrees:
+        model.spin_couplings[l] = membrane_spin(l, "force")
+        for (a, mo, mi), (sign, q) in sorted(rotation_generator(l).items()):
+            i, k = index.get(Mode(l, mo)), index.get(Mode(l, mi))
+            if i is not None and k is not None:
+                model.generator.append((a, i, k, Surd(sign, q, Fraction(0)), l))
+    model.generator.sort(key=lambda r: r[:3])
+    model.spin_strain_coupling = membrane_spin(2, "strain")
+    for (a, i, k, d, l) in model.generator:
+        if k == ks:         # Omega_a = s S_s sum_j D^a_{j,ks} e_ks u_j
+            model.spin_strain.append((a, i, d * e))
+    model.spin_strain.sort(key=lambda r: r[:2])
 
 
 def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta=1, r0=1, *, contrast=None,
@@ -203,17 +238,36 @@ def symbolic_drift(model: SpectralModel, a, strain_rate, vorticity, kappa=1, eta
         v0[i] += strain_rate * at_contrast(model.strain_coef) * coef(e)
     m = sp.sympify(kappa) / (sp.sympify(eta) * sp.sympify(r0) ** 3)
     Gam = [at_contrast(model.mobility_by_degree[md.l]) for md in model.modes]
-    # second order: strain x shape in the unconstrained rates, the shape-linear mobility M1 (symmetric)
+    # second order: strain x shape in the unconstrained rates, the shape-linear mobility M1 (symmetric), and the
+    # spin (a rotation of the shape, tangent to every rotation-invariant constraint)
     for (i, j, c, ls) in model.shape_strain:
         v0[i] += strain_rate * at_contrast(model.strain_couplings[ls]) * coef(c) * a[j]
     M1 = {}
     for (i, j, k, g, ls) in model.shape_force:
         M1[(i, k)] = M1.get((i, k), 0) - at_contrast(model.couplings[ls]) * coef(g) * a[j]
 
+    # the spin: Omega = s sum S_s D e u (in v0) + m sum S_F D u g, and the shape turns by -Omega . L a
+    La = [[sp.Integer(0)] * n for _ in range(3)]
+    for (ax, i, k, d, l) in model.generator:
+        La[ax][i] += coef(d) * a[k]
+    Om = [sp.Integer(0)] * 3
+    for (ax, j, c) in model.spin_strain:
+        Om[ax] += strain_rate * at_contrast(model.spin_strain_coupling) * coef(c) * a[j]
+    for ax in range(3):
+        for i in range(n):
+            v0[i] -= Om[ax] * La[ax][i]
+
     def mob(x):
         out = [Gam[i] * x[i] for i in range(n)]
         for (i, k), c in M1.items():
             out[i] += c * x[k]
+        # the spin's force part as an operator on x: sum_a (L_a a) sum_jk S_F D^a_jk a_j x_k (not symmetric)
+        om = [sp.Integer(0)] * 3
+        for (ax, j, k, d, l) in model.generator:
+            om[ax] += at_contrast(model.spin_couplings[l]) * coef(d) * a[j] * x[k]
+        for ax in range(3):
+            for i in range(n):
+                out[i] += om[ax] * La[ax][i]
         return out
 
     MgF, MgA = mob(gF), mob(gA)

@@ -58,7 +58,17 @@ BODY_FIELDS = ("q_max", "energy_order", "n_modes", "n_cubic", "n_quartic", "area
                "strain_value", "mobility", "strain_coefficient")
 QUARTIC_FIELDS = ("quartic_index", "quartic_coef")
 SECOND_ORDER_FIELDS = ("couplings", "force_index", "force_geometric", "force_coupling", "strain_couplings",
-                       "shape_strain_index", "shape_strain_geometric", "shape_strain_coupling")
+                       "shape_strain_index", "shape_strain_geometric", "shape_strain_coupling",
+                       "spin_couplings", "generator_index", "generator_axis", "generator_geometric",
+                       "generator_spin_coupling", "spin_strain_couplings", "spin_strain_index", "spin_strain_axis",
+                       "spin_strain_geometric", "spin_strain_coupling")
+# (rational functions, coupling index, index table, geometric factor, degrees per function, index width)
+_SECOND_ORDER_TABLES = (("couplings", "force_coupling", "force_index", "force_geometric", 3, 3),
+                        ("strain_couplings", "shape_strain_coupling", "shape_strain_index", "shape_strain_geometric",
+                         2, 2),
+                        ("spin_couplings", "generator_spin_coupling", "generator_index", "generator_geometric", 1, 2),
+                        ("spin_strain_couplings", "spin_strain_coupling", "spin_strain_index",
+                         "spin_strain_geometric", 1, 0))
 
 _LITERALS = re.compile(r"true|false|null")
 _FRACTION = re.compile(r"-?(0|[1-9][0-9]{0,99})/[1-9][0-9]{0,99}\Z")
@@ -336,17 +346,15 @@ def _check_body(body: dict, inputs: dict) -> dict:
 
 def _check_second_order(body: dict, out: dict, n: int) -> None:
     """Second-order hydrodynamics tables (see emit.py): index tables, factors and rational functions."""
-    for name, cname, iname, gname, width in (("couplings", "force_coupling", "force_index", "force_geometric", 3),
-                                              ("strain_couplings", "shape_strain_coupling", "shape_strain_index",
-                                               "shape_strain_geometric", 2)):
+    for name, cname, iname, gname, nl, width in _SECOND_ORDER_TABLES:
         funcs = body[name]
         if not isinstance(funcs, list):
             raise ValueError(f"{name} is not a list")
         rf = []
         for e in funcs:
             ls = e.get("l") if isinstance(e, dict) else None
-            if not (isinstance(ls, list) and len(ls) == width and all(type(x) is int and x >= 2 for x in ls)):
-                raise ValueError(f"{name} has an entry without {width} degrees l >= 2")
+            if not (isinstance(ls, list) and len(ls) == nl and all(type(x) is int and x >= 2 for x in ls)):
+                raise ValueError(f"{name} has an entry without {nl} degrees l >= 2")
             rf.append(_rational({k: v for k, v in e.items() if k != "l"}, f"{name}[l={ls}]"))
         idx = body[iname]
         nrow = len(idx) if isinstance(idx, list) else -1
@@ -357,6 +365,11 @@ def _check_second_order(body: dict, out: dict, n: int) -> None:
             raise ValueError(f"{cname} points outside {name}")
         out[cname] = which
         out[name] = rf
+    for iname, aname in (("generator_index", "generator_axis"), ("spin_strain_index", "spin_strain_axis")):
+        axis = _array(body[aname], aname, "i", 0, out[iname].shape[0])
+        if axis.size and (axis.min() < 0 or axis.max() > 2):
+            raise ValueError(f"{aname} has an axis outside 0..2")
+        out[aname] = axis
 
 
 def read_kernel_file(path: str) -> tuple[dict, dict]:
@@ -426,19 +439,32 @@ class KernelData:
 
     def second_order(self, viscosity_contrast):
         """Second-order hydrodynamics tables at a viscosity contrast, or None for the leading order:
-        (force_index (nf,3), force_coef (nf,), shape_strain_index (ns,2), shape_strain_coef (ns,)) with
-        du_i/dt += force_coef u_j g_k and s shape_strain_coef u_j (R(lambda) evaluated exactly, times G)."""
+        (force_index (nf,3), force_coef (nf,), shape_strain_index (ns,2), shape_strain_coef (ns,),
+        generator_index (ng,3) [a, i, k], generator_coef (ng,), spin_force_coef (ng,), spin_strain_index (nw,2)
+        [a, j], spin_strain_coef (nw,)) with du_i/dt += force_coef u_j g_k and s shape_strain_coef u_j
+        (R(lambda) evaluated exactly, times G), and the spin Omega_a = s sum spin_strain_coef u_j +
+        sum spin_force_coef u_i g_k turning the shape, du_i/dt -= Omega_a generator_coef u_k (the file holds
+        pi S(lambda) as the rational function; divided by pi here)."""
         b = self._body
         if "couplings" not in b:
             return None
         lam = viscosity_contrast
-        rf = np.array([f(lam) for f in b["couplings"]], dtype=np.float64)
-        rs = np.array([f(lam) for f in b["strain_couplings"]], dtype=np.float64)
-        fc = rf[b["force_coupling"]] * b["force_geometric"] if len(rf) else np.zeros(0)
-        sc = rs[b["shape_strain_coupling"]] * b["shape_strain_geometric"] if len(rs) else np.zeros(0)
-        return (np.ascontiguousarray(b["force_index"], dtype=np.int64), np.ascontiguousarray(fc, dtype=np.float64),
+
+        def at(funcs, which, geometric, scale=1.0):
+            r = np.array([f(lam) * scale for f in b[funcs]], dtype=np.float64)
+            return np.ascontiguousarray(r[b[which]] * b[geometric] if len(r) else np.zeros(0), dtype=np.float64)
+
+        def with_axis(index, axis):
+            return np.ascontiguousarray(np.column_stack([b[axis], b[index]]), dtype=np.int64)
+        return (np.ascontiguousarray(b["force_index"], dtype=np.int64),
+                at("couplings", "force_coupling", "force_geometric"),
                 np.ascontiguousarray(b["shape_strain_index"], dtype=np.int64),
-                np.ascontiguousarray(sc, dtype=np.float64))
+                at("strain_couplings", "shape_strain_coupling", "shape_strain_geometric"),
+                with_axis("generator_index", "generator_axis"),
+                np.ascontiguousarray(b["generator_geometric"], dtype=np.float64),
+                at("spin_couplings", "generator_spin_coupling", "generator_geometric", 1.0 / math.pi),
+                with_axis("spin_strain_index", "spin_strain_axis"),
+                at("spin_strain_couplings", "spin_strain_coupling", "spin_strain_geometric", 1.0 / math.pi))
 
     def rational_functions(self) -> dict:
         """{"mobility": {l: RationalFunction}, "strain_coefficient": RationalFunction} (exact coefficients)."""

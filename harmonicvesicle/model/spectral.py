@@ -13,8 +13,13 @@ In these units the drift of physics.md section 3 reads
 
 and with second-order hydrodynamics (noise free only)
 
-    du/dt = omega R u + s [c e + V1 u] - M(u) (grad F + sigma_bar grad A),  M(u) = Gamma + M1(u),
-    sigma_bar = grad A . (v - M grad F) / (grad A . M grad A),
+    du/dt = omega R u + s [c e + V1 u] - Omega . L u - M(u) (grad F + sigma_bar grad A),  M(u) = Gamma + M1(u),
+    Omega_a = -(L_a u) . [s S_s e + S_F (grad F + sigma_bar grad A)]      (the spin),
+    sigma_bar = grad A . (v - K grad F) / (grad A . K grad A),   K = M(u) + N(u),
+
+with (L_a u)_i = sum_k D^a_ik u_k the rotation generators (a = x, y, z), the spin Omega the membrane's O(f)
+rigid rotation (codegen/hydro2.py membrane_spin) and N(u) its force part written as an operator on the force
+(N g = -sum_a (L_a u) (L_a u) . S_F g; not symmetric where S_F differs between degrees),
 
 with s, omega the strain rate and vorticity times t_kappa, and sigma_bar the
 Lagrange multiplier that keeps the area at A0 = 4 pi + Delta.
@@ -33,8 +38,12 @@ from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_evaluate
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
 # second-order hydrodynamics tables (force_index (nf,3), force_coef (nf,), shape_strain_index (ns,2),
-# shape_strain_coef (ns,)); empty: the leading order
-EMPTY_HYDRO = (np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int64), np.zeros(0))
+# shape_strain_coef (ns,), then the spin: generator_index (ng,3) [a, i, k], generator_coef (ng,) = D^a_ik,
+# spin_force_coef (ng,) = S_F(l) D^a_ik, spin_strain_index (nw,2) [a, j], spin_strain_coef (nw,)); empty: the
+# leading order (Kernel.second_order documents the layout)
+EMPTY_HYDRO = (np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros((0, 2), dtype=np.int64), np.zeros(0),
+               np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 2), dtype=np.int64),
+               np.zeros(0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,10 +155,10 @@ def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, ex
     second = getattr(mod, "second_order", None)
     hy = second(float(viscosity_contrast)) if second is not None else None
     if hy is not None:
-        if thermal:
-            raise ValueError("thermal noise with second-order hydrodynamics is not built: the mobility M(u) "
-                             "depends on the shape, and the fluctuation-dissipation theorem needs noise of "
-                             "covariance 2 kT M(u) and the drift kT div M(u); run it noise free")
+        if thermal:      # the noise of covariance 2 kT M(u) exists where M(u) stays positive definite
+            from harmonicvesicle.model.mobility import check_mobility_valid
+
+            check_mobility_valid(int(np.max(kernel.modes, axis=0)[0]), float(excess_area))
         problem = _replace(problem, hydro=hy)
     if energy == "exact":
         return with_exact_geometry(problem, grid)
@@ -520,10 +529,42 @@ def apply_mobility(u, g, gamma, hy, out):
 
 
 @njit(cache=True)
+def spin_turn(u, omega, hy, out):
+    """out -= sum_a omega_a (L_a u): the shape turned rigidly at the angular velocity omega (3,)."""
+    gi, gc = hy[4], hy[5]
+    for t in range(gi.shape[0]):
+        out[gi[t, 1]] -= omega[gi[t, 0]] * gc[t] * u[gi[t, 2]]
+
+
+@njit(cache=True)
+def apply_spin_mobility(u, g, hy, out):
+    """out += N(u) g = sum_a (L_a u) sum_ik S_F D^a_ik u_i g_k: the force part of the spin as an operator on g.
+
+    Not symmetric (S_F depends on the degree); on a torque-free g only its degree dependence acts."""
+    gi, sf = hy[4], hy[6]
+    om = np.zeros(3)
+    for t in range(gi.shape[0]):
+        om[gi[t, 0]] -= sf[t] * u[gi[t, 1]] * g[gi[t, 2]]
+    spin_turn(u, om, hy, out)
+
+
+@njit(cache=True)
+def strain_spin(u, s, hy, out):
+    """out -= sum_a Omega_a (L_a u), Omega_a = s sum spin_strain_coef u_j: the strain part of the spin."""
+    wi, wc = hy[7], hy[8]
+    om = np.zeros(3)
+    for t in range(wi.shape[0]):
+        om[wi[t, 0]] += s * wc[t] * u[wi[t, 1]]
+    spin_turn(u, om, hy, out)
+
+
+@njit(cache=True)
 def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, out):
     """Deterministic du/dt (units 1/t_kappa) into out; returns sigma_bar (as :func:`drift`, either energy).
 
-    ``hy``: the second-order hydrodynamics tables (spectral.EMPTY_HYDRO: the leading order)."""
+    ``hy``: the second-order hydrodynamics tables (spectral.EMPTY_HYDRO: the leading order). With them,
+    du/dt = v - K (gF + sigma gA), v = omega R u + s [c e + V1 u] - Omega_s . L u, K = M(u) + N(u) (the mobility
+    and the spin's force part), sigma = gA . (v - K gF) / (gA . K gA)."""
     n = u.shape[0]
     ge = np.empty(n)
     ga = np.empty(n)
@@ -537,10 +578,13 @@ def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si,
     hsi, hsc = hy[2], hy[3]
     for t in range(hsi.shape[0]):
         out[hsi[t, 0]] += s * hsc[t] * u[hsi[t, 1]]
+    strain_spin(u, s, hy, out)
     mf = np.empty(n)
     ma = np.empty(n)
     apply_mobility(u, ge, gamma, hy, mf)
     apply_mobility(u, ga, gamma, hy, ma)
+    apply_spin_mobility(u, ge, hy, mf)
+    apply_spin_mobility(u, ga, hy, ma)
     num = 0.0
     den = 0.0
     for i in range(n):

@@ -19,8 +19,8 @@ import sympy as sp
 
 from codegen.basis import mode_table, phi_derivative, real_harmonic_numeric, strain_projection
 from codegen.hydro import mobility, strain_coefficient
-from codegen.hydro2 import (angular_factors, jump_response, leading_fields, lam, membrane_spin, shape_coupling,
-                            _profiles)
+from codegen.hydro2 import (angular_factors, interior_spin, jump_response, leading_fields, lam, membrane_spin,
+                            shape_coupling, _profiles)
 from codegen.keys import TruncationKey
 from codegen.model import build_model, symbolic_drift
 
@@ -146,7 +146,7 @@ def test_rigid_limit_is_jeffery():
 def test_membrane_spin_at_finite_lambda_is_not_rigid():
     """For finite lambda the same coefficient is 15 (23 lambda + 12)/(16 pi (23 lambda + 32)) (the inner fluid
     turns, the shape does not follow it); a regression of the derivation's closed form."""
-    assert sp.simplify(membrane_spin(2) - 15 * (23 * lam + 12) / (16 * sp.pi * (23 * lam + 32))) == 0
+    assert sp.simplify(interior_spin(2) - 15 * (23 * lam + 12) / (16 * sp.pi * (23 * lam + 32))) == 0
 
 
 @pytest.mark.parametrize("q_max", [2, 3, 4])
