@@ -202,3 +202,34 @@ def dbpvm_corrections(contrast=None):
     L2 = 10 * sp.sqrt(10) / (7 * sp.sqrt(sp.pi)) * (lam - 2) / (23 * lam + 32)
     return {"psi": S / 2 * sp.cos(2 * psi) * sp.tan(Theta) * L2,
             "Theta": S * sp.sin(2 * psi) * (L1 * (sp.cos(4 * Theta) + sp.cos(2 * Theta)) + L2 * sp.cos(2 * Theta))}
+
+
+def spin_column(contrast=None):
+    """The spin's own column of the reduction (tau dpsi/dt; tau dTheta/dt gets none: the spin turns about z).
+
+    From the generated q_max = 2 second-order model's spin tables: tau psi' = tau Omega_z, with
+    Omega_z = s S_s sum_j (D^z e)_j a_j on the constraint's a = rho (unit), rho = eps + O(eps^2); the force part
+    sum S_F D^z a g vanishes identically at q_max 2 (one degree: it is the torque of a rotation-invariant
+    gradient). Returns {"J": J(lambda), "psi": the term, "psi_fixed_lambda": the same in this module's
+    bookkeeping} with
+
+        tau psi' = (S/2) sqrt(Delta) Lambda (s/omega) J(lambda) cos Theta cos 2psi        (any flow),
+        J(lambda) = sqrt(15/(8 pi)) 23 lambda/(23 lambda + 32)    (J(oo) = sqrt(15/(8 pi))),
+
+    and with omega = 8 sqrt(30 pi) s Lambda/((23 lambda + 32) eps) (lambda = O(1), reduced_equations' ordering)
+    the term is 23 lambda eps^2 S cos Theta cos 2psi/(64 pi): O(eps^2) at fixed lambda, O(eps) in shear where
+    lambda ~ 1/eps (docs/codegen.md, ordering).
+    """
+    model = build_model(TruncationKey(2, symmetric_only=True, hydrodynamics="second"))
+    lam = viscosity_contrast if contrast is None else sp.sympify(contrast)
+    r = sp.sqrt(2) / 2
+    unit = [r * sp.cos(Theta) * sp.sin(2 * psi), -r * sp.sin(Theta), r * sp.cos(Theta) * sp.cos(2 * psi)]
+    S_s = model.spin_strain_coupling.subs(viscosity_contrast, lam)
+    om = sum(S_s * c.to_sympy() * unit[j] for (a, j, c) in model.spin_strain if a == 2)    # per unit s and rho
+    assert all(a == 2 for (a, _, _, _, _) in model.generator)       # the symmetric subspace turns about z only
+    J = sp.simplify(om / (sp.cos(Theta) * sp.cos(2 * psi)))
+    s_over_w, sqrtD = sp.symbols("s_over_omega sqrt_Delta", positive=True)
+    term = S / 2 * sqrtD * Lam * s_over_w * J * sp.cos(Theta) * sp.cos(2 * psi)
+    w_over_s = 8 * sp.sqrt(30 * sp.pi) * Lam / ((23 * lam + 32) * eps)
+    fixed = sp.simplify(term.subs({s_over_w: 1 / w_over_s, sqrtD: eps}))
+    return {"J": J, "psi": term, "psi_fixed_lambda": fixed}
