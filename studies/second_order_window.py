@@ -15,6 +15,9 @@ Per model, the same two rules:
 
 The reduced models (LTV, KFM, DBPVM) go through the same two rules on their (Theta, psi) equations.
 
+The second order includes the spin (the membrane's O(f) rigid rotation, Jeffery's term), which moves its
+Hopf point to 1.78, 2.03, 2.88 at Delta 0.2, 0.43, 1.0; the committed result files predate it.
+
 Run: ``python studies/second_order_window.py`` (about a minute on 2 cores); writes
 ``studies/results/second_order_window/window.md`` and ``window.csv``.
 """
@@ -201,9 +204,10 @@ def main(argv=None):
     rows = []
     for hyd in ("leading", "second"):
         m = Spectral(hyd)
-        h, cache = hopf(m, 1.15, 1.60)
+        # the second order's spin (Jeffery's term) moves the edges up by 0.4-1.5 (docs/codegen.md)
+        h, cache = hopf(m, 1.15, 1.60) if hyd == "leading" else hopf(m, 1.30, 3.50)
         x = cache[min(cache, key=lambda L: abs(L - h))][0]
-        up = upper_edge(m, h + 0.02, 2.10)
+        up = upper_edge(m, h + 0.02, 2.10 if hyd == "leading" else 4.0)
         rows.append(dict(model=m.name, hopf_Lambda=h, tumbling_Lambda=up, width=up - h,
                          psi_at_hopf=float(m.psi(x)), lam_hopf=contrast_of(h), lam_tumbling=contrast_of(up)))
         print(rows[-1], flush=True)
