@@ -4,7 +4,8 @@ random streams of the realisations (:func:`realization_streams`).
 Stage: solvers. Checks the arguments, projects the initial states, draws the noise chunk by chunk and runs
 the compiled ensemble loop (single-realisation path :mod:`~harmonicvesicle.solvers.exponential` or batched
 path :mod:`~harmonicvesicle.solvers.batched`). May import: harmonicvesicle.model (through the package), the
-registry, flow, core, exponential and batched modules.
+registry, flow, core, exponential, batched and second_order_noise modules (a problem with second-order
+hydrodynamics goes to the latter: the mobility M(u)).
 
 Random numbers: every realisation has its own ``numpy.random.Generator``
 (``SeedSequence(seed).spawn``); noise blocks are drawn outside the compiled
@@ -25,6 +26,7 @@ from harmonicvesicle.solvers.core import AREA_TOL, DEFAULT_MAX_DEFORMATION, _one
 from harmonicvesicle.solvers.exponential import _exp_euler_ensemble
 from harmonicvesicle.solvers.flow import FlowProtocol
 from harmonicvesicle.solvers.registry import OK, SolverResult, status_message
+from harmonicvesicle.solvers.second_order_noise import run_second_order_chunks
 
 
 def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
@@ -32,17 +34,18 @@ def realization_streams(seed: int, n: int) -> list[np.random.Generator]:
     return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
-def _check_arguments(problem, step, record_every, ito_tension, scheme):
+def _check_arguments(problem, step, record_every, ito_tension, scheme, constrained):
     """simulate_ensemble's argument checks, in its order."""
     if not (step > 0 and math.isfinite(step)):
         raise ValueError(f"step = {step!r} must be a finite number > 0")
-    if ito_tension not in ("full", "quadratic"):
-        raise ValueError(f"ito_tension = {ito_tension!r}; allowed: full, quadratic (the scheme before the fix)")
+    allowed = ("full", "frozen_mobility") if problem.second_order else ("full", "quadratic")
+    if ito_tension not in allowed:
+        raise ValueError(f"ito_tension = {ito_tension!r}; allowed: {', '.join(allowed)} ('quadratic': the "
+                         f"leading-order scheme before the fix; 'frozen_mobility': second order without div(P M))")
     if scheme not in ("exp_euler", "exp_heun"):
         raise ValueError(f"scheme = {scheme!r}; allowed: exp_euler, exp_heun")
-    if problem.second_order:
-        raise ValueError("the stochastic schemes exp_euler/exp_heun take the leading-order (diagonal) mobility; "
-                         "with second-order hydrodynamics use integrate_deterministic (lawson_dp5 or radau)")
+    if problem.second_order and not constrained:
+        raise ValueError("constrained = False is a leading-order test problem; second order is always constrained")
     if record_every < 1:
         raise ValueError(f"record_every = {record_every!r} must be an integer >= 1")
 
@@ -125,7 +128,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     tables per block; ``block_size`` realisations, default :func:`batch_block`); None chooses it for
     ensembles of at least BATCH_MIN_ENSEMBLE. Both paths give the same bits for the same streams.
     """
-    _check_arguments(problem, step, record_every, ito_tension, scheme)
+    _check_arguments(problem, step, record_every, ito_tension, scheme, constrained)
     ito_full = ito_tension == "full"
     heun = scheme == "exp_heun"
     flow = flow or FlowProtocol.constant(0.0, 0.0)
@@ -145,14 +148,21 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         streams = realization_streams(seed, n_real)
     chunk = max(record_every, (chunk_steps // record_every) * record_every)
     use_batch = n_real >= BATCH_MIN_ENSEMBLE if batched is None else bool(batched)
-    if problem.exact:
+    if problem.exact or problem.second_order:
         use_batch = False      # the batched tables are the expansion's; exact geometry takes the single path
     ordered = output_ordered_tables(problem) if use_batch else None
     block = batch_block(n_real, numba.get_num_threads()) if block_size is None else int(block_size)
-    _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, n_steps=n_steps, step=step, t0=t0, record_every=record_every,
-                chunk=chunk, flow=flow, amp=amp, correction=correction, ito_full=ito_full, heun=heun,
-                constrained=constrained, noise=noise, streams=streams, ygrid=ygrid, max_deformation=max_deformation,
-                use_batch=use_batch, ordered=ordered, block=block)
+    if problem.second_order:   # the mobility M(u): solvers.second_order_noise
+        run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, n_steps=n_steps, step=step, t0=t0,
+                                record_every=record_every, chunk=chunk, flow=flow, heun=heun,
+                                frozen_mobility=ito_tension == "frozen_mobility", ygrid=ygrid,
+                                max_deformation=max_deformation,
+                                noise_chunk=lambda done, k: _noise_chunk(problem, noise, streams, done, k, n_real, n))
+    else:
+        _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, n_steps=n_steps, step=step, t0=t0,
+                    record_every=record_every, chunk=chunk, flow=flow, amp=amp, correction=correction,
+                    ito_full=ito_full, heun=heun, constrained=constrained, noise=noise, streams=streams, ygrid=ygrid,
+                    max_deformation=max_deformation, use_batch=use_batch, ordered=ordered, block=block)
     t = t0 + step * record_every * (np.arange(n_rec) + 1)
     msgs = [status_message(STATUS[e], step, max_deformation, e, t0) for e in range(n_real)]
     taken = STATUS[:, 1].copy()

@@ -30,10 +30,11 @@ class Status(enum.IntEnum):
     STEP_SIZE_UNDERFLOW = 3
     CONSTRAINT_FAILED = 4
     ENERGY_EXPANSION_INVALID = 5    # set by the run stage's energy monitor (harmonicvesicle.runtime.run), not by a stepper
+    MOBILITY_NOT_POSITIVE = 6       # second-order noise: M(u) = Gamma + M1(u) not positive definite (the mobility monitor)
 
 
-OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED, ENERGY_EXPANSION_INVALID = \
-    (int(s) for s in Status)
+OK, LEFT_SMALL_DEFORMATION, NON_FINITE, STEP_SIZE_UNDERFLOW, CONSTRAINT_FAILED, ENERGY_EXPANSION_INVALID, \
+    MOBILITY_NOT_POSITIVE = (int(s) for s in Status)
 STATUS_NAMES = {int(s): s.name.lower() for s in Status}
 
 
@@ -143,6 +144,11 @@ def status_message(st, step, max_deformation, realization=0, t0=0.0, *, absolute
         return (f"realization {realization} stopped at {when}: the expanded energy differs from "
                 f"the exact one (at equal true area) by {st[2]:.3g} kT, beyond run.max_energy_error_kT (the "
                 f"expansion is not valid for this shape; {advice})")
+    if code == MOBILITY_NOT_POSITIVE:
+        return (f"realization {realization} stopped at {when}: the second-order mobility Gamma + M1(u) is not "
+                f"positive definite for this shape (smallest eigenvalue of Gamma^-1/2 M Gamma^-1/2 = {st[2]:.3g}; "
+                f"the O(f) hydrodynamics is not valid here: lower the excess area or the temperature, or use "
+                f"model.hydrodynamics = 'leading')")
     if code == CONSTRAINT_FAILED:
         return (f"realization {realization} stopped at {when}: no projection onto the area "
                 f"constraint exists (the step {step_text} is too large for this excess area and temperature; "

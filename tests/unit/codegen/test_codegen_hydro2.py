@@ -216,7 +216,7 @@ def test_second_order_noise_is_refused(tmp_path):
     assert scene_from_dict({**d, "model": {"hydrodynamics": "second", "noise": False}}).model.hydrodynamics == "second"
     key = TruncationKey(2, hydrodynamics="second")
     k = load_kernel(emit(key, str(tmp_path)), key)
-    with pytest.raises(ValueError, match="noise"):
-        problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.04, excess_area=0.1)
+    # the problem with noise is built within the mobility validity map (tests/unit/solvers/test_second_order_noise.py)
+    assert problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.04, excess_area=0.1).thermal == 0.04
     P = problem_from_kernel(k, viscosity_contrast=1.0, thermal=0.0, excess_area=0.1)
     assert P.second_order

@@ -1,0 +1,152 @@
+"""The shape-dependent mobility of second-order hydrodynamics, M(u) = Gamma + M1(u), as the noise needs it.
+
+Stage: model. Owns the dense relative mobility K(u) = Gamma^-1/2 M(u) Gamma^-1/2 (:func:`relative_mobility`),
+the dense M1(u) with the derivative contraction T (:func:`mobility_and_derivative`),
+its Cholesky factor (:func:`cholesky_in_place`), the constant divergence div M (:func:`mobility_divergence`),
+the smallest eigenvalue of K over states (:func:`smallest_relative_mobility`, the mobility monitor's
+quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`check_mobility_valid`).
+May import: the model's own modules, numpy and numba.
+
+M1 is linear in u: M1(u)_ik = -sum_j c_t u_j over the rows t = (i, j, k) of the ``hydro`` tables
+force_index / force_coef (positions 0 and 1 of ``problem.hydro``). Hence d_k M_ij = -sum over the rows
+(i, k, j), div M (sum_k d_k M_ik) is a constant vector (rows with j = k; zero for complete degree shells),
+and T w = M1(w) g for T_ik = sum_j d_k M_ij g_j. M1 is symmetric (the Lorentz reciprocal theorem; checked
+on the tables to 0.0 at q_max 2..8 in tests/unit/solvers/test_second_order_noise.py).
+
+Positive definiteness: K(0) = I, and K(u) = I + O(|u|) loses it at |u| of order 0.5 (the truncation of the
+hydrodynamics at O(f)); where it is lost the noise of covariance 2 kT M(u) does not exist and the model's
+dissipation changes sign. The validity map (studies/mobility_validity_map.py, docs/physics.md) gives the
+largest excess area per q_max at which K stays positive definite over the equilibrium ensemble.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# The mobility validity map (studies/mobility_validity_map.py at kappa = 25 kT, lambda = 1): the largest excess
+# area of the grid (0.05 .. 2.5) at which the smallest eigenvalue of K stays > 0 in every one of 1600 states of
+# the equilibrium ensemble, at it and every smaller excess area, per q_max (smallest eigenvalue there: q_max 2:
+# 0.40 at 2.5; 4: 0.059 at 2.0, -0.079 at 2.5; 6: 0.19 at 1.0, -0.055 at 1.5; 8: 0.26 at 0.64, -0.027 at 1.0).
+MOBILITY_VALID_DELTA: dict[int, float] = {2: 2.5, 4: 2.0, 6: 1.0, 8: 0.64}
+
+
+@njit(cache=True)
+def relative_mobility(u, gamma, hy, out):
+    """out = K(u) = Gamma^-1/2 (Gamma + M1(u)) Gamma^-1/2, dense (n, n)."""
+    n = u.shape[0]
+    for i in range(n):
+        for k in range(n):
+            out[i, k] = 0.0
+        out[i, i] = 1.0
+    fi, fc = hy[0], hy[1]
+    for t in range(fi.shape[0]):
+        i = fi[t, 0]
+        k = fi[t, 2]
+        out[i, k] -= fc[t] * u[fi[t, 1]] / math.sqrt(gamma[i] * gamma[k])
+
+
+@njit(cache=True)
+def mobility_and_derivative(u, g, hy, m1, tmat):
+    """One pass over the force rows: m1 = M1(u) and tmat = T (T_ij = sum_k d_j M_ik g_k, so T w = M1(w) g),
+    both dense (n, n)."""
+    n = u.shape[0]
+    for i in range(n):
+        for k in range(n):
+            m1[i, k] = 0.0
+            tmat[i, k] = 0.0
+    fi, fc = hy[0], hy[1]
+    for t in range(fi.shape[0]):
+        i = fi[t, 0]
+        j = fi[t, 1]
+        k = fi[t, 2]
+        c = fc[t]
+        m1[i, k] -= c * u[j]
+        tmat[i, j] -= c * g[k]
+
+
+@njit(cache=True)
+def cholesky_in_place(a):
+    """Lower Cholesky factor of the symmetric a in place (upper triangle zeroed); False where a pivot is
+    not positive (a is then not positive definite; its content is undefined)."""
+    n = a.shape[0]
+    for j in range(n):
+        d = a[j, j]
+        for k in range(j):
+            d -= a[j, k] * a[j, k]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+        for k in range(j + 1, n):
+            a[j, k] = 0.0
+    return True
+
+
+@njit(cache=True)
+def smallest_eigenvalue_of_relative_mobility(u, gamma, hy):
+    """The smallest eigenvalue of K(u) (1 at the sphere; <= 0 where M(u) is not positive definite)."""
+    n = u.shape[0]
+    k = np.empty((n, n))
+    relative_mobility(u, gamma, hy, k)
+    return np.linalg.eigvalsh(k)[0]
+
+
+def mobility_divergence(problem) -> np.ndarray:
+    """div M: (div M)_i = sum_k d M_ik / d u_k = -sum of force_coef over the rows (i, k, k) (constant)."""
+    fi, fc = problem.hydro[0], problem.hydro[1]
+    out = np.zeros(problem.n_modes)
+    same = fi[:, 1] == fi[:, 2]
+    np.add.at(out, fi[same, 0], -fc[same])
+    return out
+
+
+def mobility_tensor(problem) -> np.ndarray:
+    """dM1/du as a dense (n, n, n) array D[j, i, k] = d M_ik / d u_j (for checks and small truncations)."""
+    n = problem.n_modes
+    fi, fc = problem.hydro[0], problem.hydro[1]
+    d = np.zeros((n, n, n))
+    np.add.at(d, (fi[:, 1], fi[:, 0], fi[:, 2]), -fc)
+    return d
+
+
+def smallest_relative_mobility(problem, U: np.ndarray) -> np.ndarray:
+    """The mobility monitor's quantity: the smallest eigenvalue of K(u) for every state of U (..., n_modes);
+    NaN for non-finite states, 1 for a leading-order problem."""
+    U = np.asarray(U, dtype=np.float64)
+    flat = U.reshape(-1, U.shape[-1])
+    out = np.ones(flat.shape[0])
+    if problem.second_order:
+        for e in range(flat.shape[0]):
+            x = np.ascontiguousarray(flat[e])
+            out[e] = (smallest_eigenvalue_of_relative_mobility(x, problem.gamma, problem.hydro)
+                      if np.all(np.isfinite(x)) else math.nan)
+    return out.reshape(U.shape[:-1])
+
+
+def mobility_valid_excess_area(q_max: int) -> float | None:
+    """The largest excess area at which the second-order mobility stays positive definite over the
+    equilibrium ensemble at this q_max (the validity map; an odd q_max takes the bound of the next larger
+    mapped one: the bound falls with q_max), None beyond the map."""
+    above = [q for q in sorted(MOBILITY_VALID_DELTA) if q >= q_max]
+    return MOBILITY_VALID_DELTA[above[0]] if above else None
+
+
+def check_mobility_valid(q_max: int, excess_area: float) -> None:
+    """Raise a one-line ValueError naming the field and the allowed range where the mobility validity map
+    says the second-order mobility is not positive definite over the equilibrium ensemble (or has no row)."""
+    bound = mobility_valid_excess_area(q_max)
+    if bound is None:
+        raise ValueError(f"model.q_max = {q_max}: thermal noise with second-order hydrodynamics needs q_max <= "
+                         f"{max(MOBILITY_VALID_DELTA)} (the mobility validity map has no row beyond it)")
+    if excess_area > bound + 1e-12:
+        raise ValueError(f"vesicle.excess_area = {excess_area:g}: thermal noise with second-order hydrodynamics at "
+                         f"q_max {q_max} needs excess area <= {bound:g} (beyond it the mobility Gamma + M1(u) is not "
+                         f"positive definite over the equilibrium ensemble; mobility validity map)")

@@ -1,0 +1,72 @@
+"""The fixed-area law with the second-order mobility M(u) (solvers.second_order_noise), against the exact law.
+
+The target delta(A - A0) exp(-F/kT) does not depend on the mobility, so the reference is the leading-order
+tests' own Markov chain (studies/fixed_area_reference.ray_mcmc; tests/fixed_area_law_exact.ray_mcmc_exact for
+the exact energy) and the tolerance theirs (tests/unit/solvers/test_fixed_area_law.py: per degree 4 combined
+standard errors plus the scheme's O(h) bias measured on common Brownian paths at h and 2h). Zero flow,
+Delta 0.64, kappa = 25 kT, lambda 1, h = max_stable_step / 2. The same comparison gives the zero-flow variances
+per degree of second order against those of leading order (both against one law).
+
+Measured (q_max 4, expanded, 16 realisations over 200 t_kappa): exp_euler within 0.21, 0.10, 0.28 of the
+tolerance at l = 2, 3, 4, exp_heun within 0.29, 0.33, 0.00; ``frozen_mobility`` (M(u) without div(P M)'s shape
+derivatives) within 0.14, 0.04, 0.30 as well: its bias (l = 4: -0.49 % against a tolerance of 1.6 %) is not
+resolved at this statistics, so no test asserts that it fails.
+"""
+
+import sys
+import os
+
+import numpy as np
+import pytest
+
+from codegen.keys import TruncationKey
+from harmonicvesicle.kernels.cache import kernel_for
+from harmonicvesicle.model import problem_from_kernel
+from harmonicvesicle.solvers import max_stable_step
+from fixed_area_reference import ray_mcmc
+from test_fixed_area_law import _law_check, _report
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+DELTA, KT = 0.64, 0.04
+
+
+def _problem(q, energy="expanded", hydrodynamics="second"):
+    k = kernel_for(TruncationKey(q, hydrodynamics=hydrodynamics), notify=None)
+    return problem_from_kernel(k, viscosity_contrast=1.0, thermal=KT, excess_area=DELTA, energy=energy)
+
+
+def _reference(P):
+    if P.exact:
+        from fixed_area_law_exact import ray_mcmc_exact
+
+        return ray_mcmc_exact(P, n_chains=16, n_steps=8000, n_burn=4000, seed=51)
+    return ray_mcmc(P, n_chains=32, n_steps=40_000, n_burn=10_000, seed=21)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("q,energy", [(2, "expanded"), (4, "expanded"), (6, "expanded"), (4, "exact")])
+def test_second_order_noise_samples_the_fixed_area_law(q, energy):
+    """exp_euler and exp_heun with M(u): every degree within the leading-order tests' tolerance of the chain."""
+    P = _problem(q, energy)
+    assert P.second_order
+    ref = _reference(P)
+    assert np.all(np.abs(ref.drift_z) < 5), ref.drift_z
+    res = _law_check(P, ref, h=max_stable_step(P) / 2, settings=("full", "heun"), n_real=16, t_run=200.0, seed=22)
+    for s, r in res.items():
+        assert np.all(np.abs(r["dev"]) < r["tol"]), (s, _report(r))
+
+
+@pytest.mark.slow
+def test_zero_flow_variances_per_degree_equal_leading_order():
+    """q_max 4: the per-degree sum_m <u_lm^2> of second order and of leading order (exp_heun, independent noise)
+    agree within 4 combined standard errors plus both measured O(h) biases (same law, other mobility)."""
+    out = {}
+    for hyd in ("leading", "second"):
+        P = _problem(4, hydrodynamics=hyd)
+        ref = _reference(P)
+        out[hyd] = _law_check(P, ref, h=max_stable_step(P) / 2, settings=("heun",), n_real=16, t_run=200.0,
+                              seed=31 if hyd == "leading" else 32)["heun"]
+    a, b = out["leading"], out["second"]
+    diff = a["dev"] - b["dev"]
+    tol = 4 * np.hypot(a["se"], b["se"]) + np.abs(a["bias"]) + np.abs(b["bias"])
+    assert np.all(np.abs(diff) < tol), (diff, tol)
