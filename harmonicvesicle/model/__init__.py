@@ -1,16 +1,17 @@
 """Model stage: the spectral drift, tension and constraint, exact geometry. Imports kernels (tables) only."""
 
 from harmonicvesicle.model.exact_compiled import (exact_evaluate, geometry_tables, single_thread_blas)
-from harmonicvesicle.model.mobility import (check_mobility_valid, cholesky_in_place, mobility_and_derivative,
-                                            mobility_divergence, mobility_tensor, mobility_valid_excess_area, relative_mobility,
+from harmonicvesicle.model.mobility import (add_spin_mobility, check_mobility_valid, cholesky_in_place, mobility_and_derivative,
+                                            mobility_divergence, mobility_tensor, mobility_valid_excess_area, noise_mobility,
+                                            relative_mobility,
                                             smallest_eigenvalue_of_relative_mobility, smallest_relative_mobility)
 from harmonicvesicle.model.spectral import (EMPTY_COEF2, EMPTY_INDEX4, SpectralProblem, exact_grid, flow_rates,
                                             functional, hessian_diagonal, model_area_hessian_times, model_drift,
                                             apply_mobility, model_gradients, model_project, onto_area, problem_from_kernel,
                                             real_harmonics, sphere_state, tension)
 
-__all__ = ['EMPTY_COEF2', 'EMPTY_INDEX4', 'SpectralProblem', 'apply_mobility', 'check_mobility_valid',
-           'cholesky_in_place', 'mobility_and_derivative', 'mobility_divergence', 'mobility_tensor', 'mobility_valid_excess_area',
+__all__ = ['EMPTY_COEF2', 'EMPTY_INDEX4', 'SpectralProblem', 'add_spin_mobility', 'apply_mobility', 'check_mobility_valid',
+           'cholesky_in_place', 'mobility_and_derivative', 'mobility_divergence', 'mobility_tensor', 'mobility_valid_excess_area', 'noise_mobility',
            'relative_mobility', 'smallest_eigenvalue_of_relative_mobility', 'smallest_relative_mobility', 'exact_evaluate', 'exact_grid', 'flow_rates',
            'functional', 'geometry_tables', 'hessian_diagonal', 'model_area_hessian_times', 'model_drift',
            'model_gradients', 'model_project', 'onto_area', 'problem_from_kernel', 'real_harmonics',

@@ -7,6 +7,14 @@ the smallest eigenvalue of K over states (:func:`smallest_relative_mobility`, th
 quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`check_mobility_valid`).
 May import: the model's own modules, numpy and numba.
 
+The noise's mobility is the symmetric part of the drift's K = M(u) + N(u): M(u) = Gamma + M1(u) and the
+symmetric part N_s = -sum_a (x_a y_a^T + y_a x_a^T)/2 of the spin's force part N = -sum_a x_a y_a^T
+(x_a = L_a u, y_a = S_F L_a u; spectral.apply_spin_mobility; :func:`add_spin_mobility`). N_s is the shape's
+rotational diffusion: -S_F sum_a x_a x_a^T where S_F does not depend on the degree (the rigid limit:
+S_F = -1/(8 pi), the sphere's rotational mobility), and N's antisymmetric part (the degree dependence of S_F)
+has a drift that is a rigid rotation at a rate constant along it, divergence free at the fixed-area law, so it
+needs no noise (docs/physics.md, "The spin and the noise").
+
 M1 is linear in u: M1(u)_ik = -sum_j c_t u_j over the rows t = (i, j, k) of the ``hydro`` tables
 force_index / force_coef (positions 0 and 1 of ``problem.hydro``). Hence d_k M_ij = -sum over the rows
 (i, k, j), div M (sum_k d_k M_ik) is a constant vector (rows with j = k; zero for complete degree shells),
@@ -35,7 +43,7 @@ MOBILITY_VALID_DELTA: dict[int, float] = {2: 2.5, 4: 2.0, 6: 1.0, 8: 0.64}
 
 @njit(cache=True)
 def relative_mobility(u, gamma, hy, out):
-    """out = K(u) = Gamma^-1/2 (Gamma + M1(u)) Gamma^-1/2, dense (n, n)."""
+    """out = K(u) = Gamma^-1/2 (Gamma + M1(u) + N_s(u)) Gamma^-1/2, dense (n, n): the noise's mobility."""
     n = u.shape[0]
     for i in range(n):
         for k in range(n):
@@ -46,6 +54,14 @@ def relative_mobility(u, gamma, hy, out):
         i = fi[t, 0]
         k = fi[t, 2]
         out[i, k] -= fc[t] * u[fi[t, 1]] / math.sqrt(gamma[i] * gamma[k])
+    if hy[4].shape[0]:
+        x, y = spin_vectors(u, hy)
+        for i in range(n):
+            for k in range(n):
+                acc = 0.0
+                for a in range(3):
+                    acc += x[a, i] * y[a, k] + y[a, i] * x[a, k]
+                out[i, k] -= 0.5 * acc / math.sqrt(gamma[i] * gamma[k])
 
 
 @njit(cache=True)
@@ -65,6 +81,52 @@ def mobility_and_derivative(u, g, hy, m1, tmat):
         c = fc[t]
         m1[i, k] -= c * u[j]
         tmat[i, j] -= c * g[k]
+
+
+@njit(cache=True)
+def spin_vectors(u, hy):
+    """x_a = L_a u and y_a = S_F L_a u (a = x, y, z; rows of the ``hydro`` generator tables 4, 5, 6), (3, n) each."""
+    n = u.shape[0]
+    x = np.zeros((3, n))
+    y = np.zeros((3, n))
+    gi, gc, sf = hy[4], hy[5], hy[6]
+    for t in range(gi.shape[0]):
+        a, i, k = gi[t, 0], gi[t, 1], gi[t, 2]
+        x[a, i] += gc[t] * u[k]
+        y[a, i] += sf[t] * u[k]
+    return x, y
+
+
+@njit(cache=True)
+def add_spin_mobility(u, g, hy, m1, tmat, divm):
+    """Adds the symmetric part N_s of the spin's force part N = -sum_a x_a y_a^T (x_a = L_a u, y_a = S_F L_a u):
+    m1 += N_s = -(x y^T + y x^T)/2 summed over a, tmat += T_ik = sum_j d_k N_s,ij g_j, divm += div N_s
+    = -sum_a (D^a y_a + S_F D^a x_a)/2 (D^a antisymmetric: its diagonal is zero). Nothing without spin tables."""
+    gi, gc, sf = hy[4], hy[5], hy[6]
+    if gi.shape[0] == 0:
+        return
+    n = u.shape[0]
+    x, y = spin_vectors(u, hy)
+    dg = np.zeros((3, n))            # D^a g
+    dsg = np.zeros((3, n))           # D^a S g = S D^a g (D^a keeps the degree)
+    for t in range(gi.shape[0]):
+        a, i, k = gi[t, 0], gi[t, 1], gi[t, 2]
+        dg[a, i] += gc[t] * g[k]
+        dsg[a, i] += sf[t] * g[k]
+        divm[i] -= 0.5 * (gc[t] * y[a, k] + sf[t] * x[a, k])
+    for a in range(3):
+        xg = 0.0
+        yg = 0.0
+        for i in range(n):
+            xg += x[a, i] * g[i]
+            yg += y[a, i] * g[i]
+        for t in range(gi.shape[0]):
+            if gi[t, 0] == a:
+                tmat[gi[t, 1], gi[t, 2]] -= 0.5 * (yg * gc[t] + xg * sf[t])
+        for i in range(n):
+            for k in range(n):
+                m1[i, k] -= 0.5 * (x[a, i] * y[a, k] + y[a, i] * x[a, k])
+                tmat[i, k] += 0.5 * (x[a, i] * dsg[a, k] + y[a, i] * dg[a, k])
 
 
 @njit(cache=True)
@@ -115,6 +177,17 @@ def mobility_tensor(problem) -> np.ndarray:
     d = np.zeros((n, n, n))
     np.add.at(d, (fi[:, 1], fi[:, 0], fi[:, 2]), -fc)
     return d
+
+
+def noise_mobility(problem, u: np.ndarray, spin: bool = True) -> np.ndarray:
+    """The noise's mobility Gamma + M1(u) + N_s(u) at u, dense (n, n) (spin=False: Gamma + M1(u)); for checks."""
+    n = problem.n_modes
+    u = np.ascontiguousarray(u, dtype=np.float64)
+    m1, tmat, dm = np.zeros((n, n)), np.zeros((n, n)), np.zeros(n)
+    mobility_and_derivative(u, np.zeros(n), problem.hydro, m1, tmat)
+    if spin:
+        add_spin_mobility(u, np.zeros(n), problem.hydro, m1, tmat, dm)
+    return np.diag(problem.gamma) + m1
 
 
 def smallest_relative_mobility(problem, U: np.ndarray) -> np.ndarray:

@@ -12,6 +12,14 @@ Hessian, M = M(u), w = M g, gamma = g.w, P = I - w g^T / gamma,
     div(P M) = div M - [M H w + T w + w (tr(M H) + g.div M)]/gamma + w (2 w^T H w + g^T T w)/gamma^2,
     T_ik = sum_j d_k M_ij g_j   (T w = M1(w) g: M1 is linear in u).
 
+Here M(u) is the noise's mobility: Gamma + M1(u) + N_s(u), N_s the symmetric part of the spin's force part
+(model.mobility.add_spin_mobility; the shape's rotational diffusion, fluctuation-dissipation for the rotation
+that a torque drives); the drift is the model's own, with all of K = M + N, and what it has beyond the
+reversible -K_s (grad F + sigma grad A) is -N_a (grad F + sigma grad A), a rigid rotation at a rate constant
+along it: divergence free at the law, so it needs no noise (docs/physics.md, "The spin and the noise";
+tests/unit/solvers/test_second_order_noise_spin.py). T and div M below then include N_s's (div N_s is linear
+in u, not constant).
+
 The scheme is exp_euler's (exponential/exponential.py) with Gamma replaced by M(u) where it stands for
 the mobility, and the terms of M's shape dependence added:
 
@@ -53,8 +61,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model import (cholesky_in_place, mobility_and_derivative, model_area_hessian_times, model_drift,
-                                   model_gradients, smallest_eigenvalue_of_relative_mobility)
+from harmonicvesicle.model import (add_spin_mobility, cholesky_in_place, mobility_and_derivative,
+                                   model_area_hessian_times, model_drift, model_gradients,
+                                   smallest_eigenvalue_of_relative_mobility)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
 from harmonicvesicle.solvers.flow import _flow_at
@@ -122,10 +131,13 @@ def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, 
     eigenvalue of K where it is not). The tension is NaN where no projection onto the area exists."""
     n = u.shape[0]
     ge, ga, f, wv, hw, fdet, u0, Lk = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
-    phi2, y = work[10], work[11]
+    phi2, y, dm = work[10], work[11], work[12]
     sig = model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, f)
     model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
     mobility_and_derivative(u, ga, hy, m1, tmat)
+    for i in range(n):
+        dm[i] = divm[i]
+    add_spin_mobility(u, ga, hy, m1, tmat, dm)             # M1 + N_s, its T and div: the noise's mobility
     gam = 0.0
     for i in range(n):
         acc = gamma[i] * ga[i]                             # w = M grad A
@@ -136,7 +148,7 @@ def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, 
         fdet[i] = f[i]
     sig_ref = sig
     if thermal > 0.0 and gam > 0.0:
-        sig_ref = sig + _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, divm, m1,
+        sig_ref = sig + _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, dm, m1,
                                    tmat, work)
     if thermal > 0.0:
         if not _noise_increment(m1, gamma, xi, kmat, y):
@@ -168,7 +180,7 @@ def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, am
             qi, qc, geo, ri, rc, si, sv, hy, divm, area_constant, area0, xi, ygrid, max_def, rec_u, rec_sigma, status):
     """n_steps steps from t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
-    work = np.empty((12, n))
+    work = np.empty((13, n))
     m1 = np.empty((n, n))
     tmat = np.empty((n, n))
     kmat = np.empty((n, n))
@@ -259,13 +271,15 @@ def ito_drift(problem, u: np.ndarray, frozen_mobility: bool = False) -> np.ndarr
 
     n = problem.n_modes
     u = np.ascontiguousarray(u, dtype=np.float64)
-    work = np.zeros((12, n))
+    work = np.zeros((13, n))
     m1, tmat = np.empty((n, n)), np.empty((n, n))
     ge, ga = np.empty(n), np.empty(n)
     model_gradients(u, *problem.tables, problem.geometry, ge, ga)
     mobility_and_derivative(u, ga, problem.hydro, m1, tmat)
+    dm = mobility_divergence(problem)
+    add_spin_mobility(u, ga, problem.hydro, m1, tmat, dm)
     wv = problem.gamma * ga + m1 @ ga
     f = np.zeros(n)
     sig_ito = _ito_drift(u, f, wv, ga, float(ga @ wv), problem.thermal, not frozen_mobility, problem.gamma,
-                         *problem.tables, problem.geometry, mobility_divergence(problem), m1, tmat, work)
+                         *problem.tables, problem.geometry, dm, m1, tmat, work)
     return f - sig_ito * problem.gamma * 2.0 * problem.quad[:, 1] * u     # the part the integrating factor takes

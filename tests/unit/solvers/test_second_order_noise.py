@@ -11,8 +11,8 @@ import pytest
 
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.cache import kernel_for
-from harmonicvesicle.model import (mobility_divergence, mobility_tensor, model_gradients, problem_from_kernel,
-                                   smallest_relative_mobility, sphere_state)
+from harmonicvesicle.model import (mobility_divergence, mobility_tensor, model_gradients, noise_mobility,
+                                   problem_from_kernel, smallest_relative_mobility, sphere_state)
 from harmonicvesicle.model import mobility as mobility_module
 from harmonicvesicle.solvers import MOBILITY_NOT_POSITIVE, max_stable_step, simulate_ensemble
 from harmonicvesicle.solvers.second_order_noise import ito_drift
@@ -38,11 +38,11 @@ def test_second_order_mobility_is_symmetric_as_reciprocity_requires():
     assert np.abs(mobility_divergence(S)).max() > 0.01
 
 
-def _pm(P, D, u):
+def _pm(P, u):
     n = P.n_modes
     ge, ga = np.empty(n), np.empty(n)
     model_gradients(u, *P.tables, P.geometry, ge, ga)
-    M = np.diag(P.gamma) + np.einsum("j,jik->ik", u, D)
+    M = noise_mobility(P, u)
     w = M @ ga
     proj = np.eye(n) - np.outer(w, ga) / (ga @ w)
     return proj @ M, proj
@@ -50,29 +50,29 @@ def _pm(P, D, u):
 
 @pytest.mark.parametrize("symmetric", [False, True])
 def test_scheme_ito_drift_is_div_PM_by_finite_differences(symmetric):
-    """kT div(P M) as the scheme adds it against central differences of P(u) M(u) at q_max 3 (all modes; and the
-    symmetric subspace, where div M != 0), quadratic and cubic area: the tangential parts P (.) agree to 1e-8
+    """kT div(P M) as the scheme adds it against central differences of P(u) M(u) at q_max 3, M = Gamma + M1(u)
+    + N_s(u) the noise's mobility (the spin's symmetric part included: quadratic in u), all modes and the
+    symmetric subspace (where div M != 0), quadratic and cubic area: the tangential parts P (.) agree to 1e-8
     (the part along w is the scheme's choice and drops out of the law); with the quadratic area (tr(M H) then
     exact) the added drift's normal part is g . (.) = -kT tr(M H) to 1e-8 (the unprojected step keeps
     E[dA] = 0). The frozen-mobility scheme (no div M, T w, g.T w) misses the tangential part by more than 1 %."""
     base = _problem(3, odd=not symmetric, symmetric_only=symmetric)
     for cubic_area in (False, True):
         P = base.with_energy(cubic_area=cubic_area)
-        D = mobility_tensor(P)
         u = sphere_state(P, np.random.default_rng(3))
         eps = 1e-6
         div = np.zeros(P.n_modes)
         for k in range(P.n_modes):
             e = np.zeros(P.n_modes)
             e[k] = eps
-            div += (_pm(P, D, u + e)[0] - _pm(P, D, u - e)[0])[:, k] / (2 * eps)
+            div += (_pm(P, u + e)[0] - _pm(P, u - e)[0])[:, k] / (2 * eps)
         got = ito_drift(P, u) / P.thermal
-        proj = _pm(P, D, u)[1]
+        proj = _pm(P, u)[1]
         if not cubic_area:
             n = P.n_modes
             ge, ga = np.empty(n), np.empty(n)
             model_gradients(u, *P.tables, P.geometry, ge, ga)
-            M = np.diag(P.gamma) + np.einsum("j,jik->ik", u, D)
+            M = noise_mobility(P, u)
             tr = np.sum(np.diag(M) * 2.0 * P.quad[:, 1])
             assert abs(ga @ got + tr) < 1e-8 * abs(tr)
         assert np.abs(proj @ (got - div)).max() < 1e-8 * np.abs(div).max()
@@ -112,7 +112,7 @@ def test_mobility_monitor_stops_a_run_where_M_is_not_positive_definite():
     u = sphere_state(P, np.random.default_rng(2))
     lam = smallest_relative_mobility(P, u[None])[0]
     n = P.n_modes
-    K = np.eye(n) + np.einsum("j,jik->ik", u, mobility_tensor(P)) / np.sqrt(np.outer(P.gamma, P.gamma))
+    K = noise_mobility(P, u) / np.sqrt(np.outer(P.gamma, P.gamma))
     assert lam < 0 and abs(lam - np.linalg.eigvalsh(K)[0]) < 1e-12
     r = simulate_ensemble(P, u[None], t_end=0.01, step=0.001, seed=1)
     assert int(r.status[0, 0]) == MOBILITY_NOT_POSITIVE and int(r.status[0, 1]) == 0
