@@ -9,11 +9,66 @@ HV_TEST_CACHE names (kept between sessions, e.g. by
 CI). Sharing is safe: a kernel's file name carries a digest of the codegen sources that made it, and a file
 that fails verification is regenerated. A test that writes, tampers with or deletes kernel files uses a
 directory of its own (tmp_path, as tests/unit/kernels/test_kernel_cache.py does), never this one.
+
+numba's compiled code: the controller of a pytest-xdist run compiles the run's functions once, by a short run of
+the default scene at a fixed step, before the workers start (``pytest_configure``), so that numba's on-disk
+cache is written once and the workers, their sweep pools and the command-line children load it instead of
+compiling the same functions at the same time (from a clean clone that cost about a minute of CPU per
+process). Measured on the 2-core machine: 49 s from an empty numba cache, 2.3 s when it is warm. Set
+HV_TEST_WARMUP=0 to skip it.
 """
 
 import os
+import shutil
+import tempfile
 
 import pytest
+
+_SESSION_CACHE_ENV = "HV_SESSION_KERNEL_CACHE"   # set by the controller, inherited by the xdist workers
+
+
+def pytest_configure(config):
+    if hasattr(config, "workerinput") or config.option.collectonly:     # a worker: the controller did it
+        return
+    d = os.environ.get("HV_TEST_CACHE")
+    if d is None:
+        d = tempfile.mkdtemp(prefix="hv-test-kernels-")
+        config._hv_made_cache = d
+    os.makedirs(d, exist_ok=True)
+    os.environ[_SESSION_CACHE_ENV] = d
+    if os.environ.get("HV_TEST_WARMUP", "1") != "0" and getattr(config.option, "numprocesses", None):
+        _compile_run_functions(d)
+
+
+def pytest_unconfigure(config):
+    d = getattr(config, "_hv_made_cache", None)
+    if d is not None:
+        shutil.rmtree(d, ignore_errors=True)
+        os.environ.pop(_SESSION_CACHE_ENV, None)
+
+
+def _compile_run_functions(kernel_cache: str) -> None:
+    """A 60 s run of the default scene at a fixed 0.5 s step (no pilots), quiet, in a temporary folder."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from harmonicvesicle.config import default_scene
+    from harmonicvesicle.runtime import run_scene
+
+    old = {k: os.environ.get(k) for k in ("HARMONICVESICLE_CACHE", "HARMONICVESICLE_QUIET")}
+    os.environ.update(HARMONICVESICLE_CACHE=kernel_cache, HARMONICVESICLE_QUIET="1")
+    try:
+        sc = default_scene()
+        with tempfile.TemporaryDirectory() as t:
+            sc = replace(sc, flow=tuple(replace(f, duration_s=20.0) for f in sc.flow),
+                         run=replace(sc.run, step_s=0.5), output=replace(sc.output, path=str(Path(t) / "w.nc")))
+            run_scene(sc, overwrite=True, cache_dir=kernel_cache)
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def pytest_addoption(parser):
@@ -32,10 +87,8 @@ def pytest_collection_modifyitems(config, items):
 @pytest.fixture(scope="session", autouse=True)
 def _session_kernel_cache(tmp_path_factory):
     """HARMONICVESICLE_CACHE for the whole session (restored at its end)."""
-    base = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):      # pytest-xdist: the workers share one cache (emission is atomic)
-        base = base.parent
-    d = os.environ.get("HV_TEST_CACHE") or str(base / "kcache")
+    d = os.environ.get(_SESSION_CACHE_ENV) or os.environ.get("HV_TEST_CACHE") \
+        or str(tmp_path_factory.getbasetemp() / "kcache")     # one cache for the controller's workers (atomic emission)
     os.makedirs(d, exist_ok=True)
     old = os.environ.get("HARMONICVESICLE_CACHE")
     os.environ["HARMONICVESICLE_CACHE"] = d

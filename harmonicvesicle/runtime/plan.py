@@ -99,11 +99,15 @@ def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper:
     if scene.run.step_s is not None:
         return tuple(scene.run.step_s / tk for _ in scene.flow), tuple({"rule": "run.step_s"} for _ in scene.flow)
     pilots = {}             # one pilot per distinct flow (a protocol may return to an earlier flow)
+    spent = {}              # the run's time in each distinct flow (t_kappa): the noisy pilot is never longer
+    for seg, s, w in zip(scene.flow, flow.strain_rate, flow.vorticity):
+        spent[s, w] = spent.get((s, w), 0.0) + seg.duration_s / tk
     for s, w in zip(flow.strain_rate, flow.vorticity):
         if (s, w) not in pilots:
             pilots[s, w] = accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
                                          tol_theta=scene.run.step_tolerance_rad,
-                                         tol_relative=scene.run.step_tolerance_relative)
+                                         tol_relative=scene.run.step_tolerance_relative,
+                                         ensemble=scene.run.ensemble, duration=spent[s, w])
     picked = [pilots[s, w] for s, w in zip(flow.strain_rate, flow.vorticity)]
     return tuple(p[0] for p in picked), tuple(p[1] for p in picked)
 

@@ -21,14 +21,17 @@ NOISY_PILOT_HALVINGS = 4         # at most this many halvings for the noisy pilo
 
 
 def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
-                  tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10):
+                  tol_theta: float = 0.01, tol_relative: float = 0.02, q_obs: int = 6, max_halvings: int = 10,
+                  ensemble: int | None = None, duration: float | None = None):
     """The step of a segment for the run as it will run: chosen by accuracy (:func:`_accurate_step`), then,
     for a noisy run, halved until a short noisy pilot of the same scheme loses no realisation to a numerical
-    failure (:func:`_stable_with_noise`). Returns (step, what was measured)."""
+    failure (:func:`_stable_with_noise`; at most ``ensemble`` realisations over at most ``duration``, the
+    run's own, when given). Returns (step, what was measured)."""
     h, info = _accurate_step(problem, strain_rate, vorticity, record_dt=record_dt, stepper=stepper,
                              tol_theta=tol_theta, tol_relative=tol_relative, q_obs=q_obs, max_halvings=max_halvings)
     if problem.thermal > 0:
-        h, info["noisy_pilot"] = _stable_with_noise(problem, h, strain_rate, vorticity, record_dt, stepper)
+        h, info["noisy_pilot"] = _stable_with_noise(problem, h, strain_rate, vorticity, record_dt, stepper,
+                                                    ensemble=ensemble, duration=duration)
     return h, info
 
 
@@ -40,29 +43,37 @@ def _pilot_records(strain_rate: float, record_dt: float) -> tuple[int, float]:
     return math.ceil(n_rec / m), record_dt * m
 
 
-def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, record_dt: float, stepper: str):
+def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, record_dt: float, stepper: str,
+                       ensemble: int | None = None, duration: float | None = None):
     """Halve ``h`` until NOISY_PILOT_REALIZATIONS noisy realisations of the run's scheme, from the run's initial
     state over the pilot's records, have no numerical failure (runtime.loop.numerical_failure; at most
-    NOISY_PILOT_HALVINGS halvings). Returns the step and the pilot's record."""
+    NOISY_PILOT_HALVINGS halvings). Returns the step and the pilot's record.
+
+    The pilot is never larger than the run it serves: at most ``ensemble`` realisations over at most
+    ``duration`` (t_kappa; the run's, when given). A pilot as large as the run costs more than the run's own
+    retries would (a realisation that fails is started again from its chunk at half its step, runtime.loop),
+    and it cannot see a failure the run would not meet itself."""
     from harmonicvesicle.runtime.loop import numerical_failure
     from harmonicvesicle.solvers import DEFAULT_MAX_DEFORMATION, realization_streams
 
     n_rec, rec_dt = _pilot_records(strain_rate, record_dt)
+    if duration is not None:
+        n_rec = max(1, min(n_rec, int(duration / rec_dt * (1 + 1e-12))))
+    n_real = NOISY_PILOT_REALIZATIONS if ensemble is None else max(1, min(NOISY_PILOT_REALIZATIONS, ensemble))
     flow = FlowProtocol.constant(strain_rate, vorticity)
-    u0 = np.repeat(sphere_state(problem)[None], NOISY_PILOT_REALIZATIONS, axis=0)
+    u0 = np.repeat(sphere_state(problem)[None], n_real, axis=0)
     failures = []
     for halvings in range(NOISY_PILOT_HALVINGS + 1):
         step = h / 2 ** halvings
         r = STEPPERS[stepper].advance(problem, u0.copy(), t0=0.0, record_dt=rec_dt, n_records=n_rec, flow=flow,
-                                      streams=realization_streams(2 ** 31 - 1, NOISY_PILOT_REALIZATIONS),
-                                      status=np.zeros((NOISY_PILOT_REALIZATIONS, 3)),
+                                      streams=realization_streams(2 ** 31 - 1, n_real),
+                                      status=np.zeros((n_real, 3)),
                                       max_deformation=DEFAULT_MAX_DEFORMATION, step=step)
         n_bad = sum(numerical_failure(row, DEFAULT_MAX_DEFORMATION) for row in r.status)
         failures.append(int(n_bad))
         if n_bad == 0:
             break
-    return step, {"realizations": NOISY_PILOT_REALIZATIONS, "records": n_rec, "halvings": halvings,
-                  "failures": failures}
+    return step, {"realizations": n_real, "records": n_rec, "halvings": halvings, "failures": failures}
 
 
 def _accurate_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,

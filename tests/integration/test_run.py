@@ -59,8 +59,9 @@ def _scene(tmp_path, text=SMALL, name="scene.toml"):
 
 def test_run_writes_a_complete_cf_file(tmp_path, cache):
     """A small scene runs to a complete file: dimensions (realization, time, q), modes with (l, m) labels,
-    units and long names, the scene and version as attributes, the per-segment regimes."""
-    sc = load_scene(_scene(tmp_path))
+    units and long names, the scene and version as attributes, the per-segment regimes (at the fixed step of
+    the command-line tests: the step choice has tests of its own)."""
+    sc = load_scene(_scene(tmp_path, SMALL_FIXED_STEP))
     sc = with_output(sc, str(tmp_path / "out.nc"))
     path = run_scene(sc, cache_dir=cache)
     with xr.open_dataset(path) as ds:
@@ -78,8 +79,8 @@ def test_run_writes_a_complete_cf_file(tmp_path, cache):
 
 def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, cache):
     """Stopping after two chunks leaves a readable partial file marked incomplete; resuming it gives
-    exactly the records and analysis of the uninterrupted run with the same seed."""
-    sc = load_scene(_scene(tmp_path))
+    exactly the records and analysis of the uninterrupted run with the same seed (a fixed step: no pilots)."""
+    sc = load_scene(_scene(tmp_path, SMALL_FIXED_STEP))
     full = run_scene(with_output(sc, str(tmp_path / "full.nc")), cache_dir=cache)
     part = run_scene(with_output(sc, str(tmp_path / "cut.nc")), cache_dir=cache, stop_after_chunks=2)
     with xr.open_dataset(part, decode_times=False) as ds:
@@ -212,7 +213,7 @@ def test_validity_monitor_in_a_run(tmp_path, cache):
     """A realisation that leaves the small-deformation regime stops for good: its status is recorded,
     its later records are NaN (not re-simulated in later chunks), and the file still completes; as every
     realisation stopped, the run is reported as failed (with the reason), not as a success."""
-    sc = load_scene(_scene(tmp_path, SMALL.replace("[run]\n", "[run]\nmax_deformation = 0.3\n")))
+    sc = load_scene(_scene(tmp_path, SMALL_FIXED_STEP.replace("[run]\n", "[run]\nmax_deformation = 0.3\n")))
     with pytest.raises(RunFailedError, match="every realisation stopped .*small-deformation.*mon.nc") as err:
         run_scene(with_output(sc, str(tmp_path / "mon.nc")), cache_dir=cache)
     path = err.value.path

@@ -274,20 +274,23 @@ def _per_realisation(ds, e):
     return out
 
 
+FIXED = {"run.step_s": 0.25}
+
+
 def test_per_realisation_statistics_equal_separate_runs(tmp_path, cache, monkeypatch):
     """The statistics of realisation e of an ensemble run (regime, theta, periods, spectra, tension,
     intermittency, dwells: every per-realisation variable) equal those of a separate one-realisation run
-    fed the same random stream: nothing is pooled across realisations."""
+    fed the same random stream: nothing is pooled across realisations (a fixed step: no pilots)."""
     import harmonicvesicle.runtime.loop as loop
     import harmonicvesicle.runtime.run as run
     from harmonicvesicle.solvers import realization_streams
     from harmonicvesicle.config.scene import with_output
 
-    both = run.run_scene(with_output(_scene(), str(tmp_path / "both.nc")), cache_dir=cache)
+    both = run.run_scene(with_output(_scene(**FIXED), str(tmp_path / "both.nc")), cache_dir=cache)
     alone = []
     for e in range(2):
         monkeypatch.setattr(loop, "realization_streams", lambda seed, n, _e=e: [realization_streams(seed, 2)[_e]])
-        alone.append(run.run_scene(with_output(_scene(**{"run.ensemble": 1}), str(tmp_path / f"r{e}.nc")),
+        alone.append(run.run_scene(with_output(_scene(**FIXED, **{"run.ensemble": 1}), str(tmp_path / f"r{e}.nc")),
                                    cache_dir=cache))
     with xr.open_dataset(both) as ds:
         assert ds["A_mean"].dims == ("realization", "segment", "q")
