@@ -12,6 +12,11 @@ and by stage (package): entries, distinct modules, returns, and how often each i
 
 The walk ends when the writer has appended the first chunk (the scene's values have then reached the
 file). Kernels come from the cache (a first run derives them).
+
+Also printed: the entries *against the layering*, a call from a stage into a stage that it may not import
+(docs/architecture.md's table, transitively): a callback up the stages. A module entered many times by
+calls from above (the model's functions, called by every stepper, monitor and observer) is a library in
+use; an entry against the layering is a stage reaching back up.
 """
 
 from __future__ import annotations
@@ -24,6 +29,42 @@ from collections import Counter
 from pathlib import Path
 
 PACKAGES = ("harmonicvesicle", "codegen")
+
+#: what each stage may import (docs/architecture.md); "all" = every stage listed before it
+MAY_IMPORT = {
+    "errors": (), "codegen": (), "config": ("errors", "codegen"), "model": ("errors",),
+    "kernels": ("model", "codegen"), "solvers": ("model",), "observe": ("model",), "analysis": ("observe",),
+    "io": ("errors",), "runtime": ("errors", "config", "model", "kernels", "solvers", "observe", "analysis", "io"),
+    "reduced": ("solvers", "observe"), "sweeps": ("runtime", "reduced"),
+    "measured": ("analysis", "observe", "io", "solvers"), "plots": ("analysis", "observe", "io", "config"),
+}
+
+
+def _below(stage: str) -> set:
+    """The stages ``stage`` may import, transitively."""
+    out, todo = set(), list(MAY_IMPORT.get(stage, ()))
+    while todo:
+        s = todo.pop()
+        if s not in out:
+            out.add(s)
+            todo.extend(MAY_IMPORT.get(s, ()))
+    return out
+
+
+def _stage(module: str) -> str:
+    p = module.split(".")
+    return "codegen" if p[0] == "codegen" else p[1] if len(p) > 1 else p[0]
+
+
+def against_layering(edges: list) -> list:
+    """The (caller, callee) module pairs of ``edges`` that go from a stage into one it may not import."""
+    bad = []
+    for a, b in edges:
+        if a.split(".")[0] not in PACKAGES or _stage(a) == _stage(b):
+            continue
+        if _stage(b) not in _below(_stage(a)):
+            bad.append((a, b))
+    return bad
 
 
 def _collapse_repeats(seq: list) -> list:
@@ -52,8 +93,9 @@ def _collapse_repeats(seq: list) -> list:
     return seq
 
 
-def walk(run_scene, scene, append_owner: str) -> list:
-    """The modules of the package entered while ``run_scene(scene)`` runs up to the first append."""
+def walk(run_scene, scene, append_owner: str, edges: list | None = None) -> list:
+    """The modules of the package entered while ``run_scene(scene)`` runs up to the first append (and, into
+    ``edges``, every (caller module, entered module) pair)."""
     stays = []
     done = [False]
 
@@ -65,6 +107,8 @@ def walk(run_scene, scene, append_owner: str) -> list:
             caller = frame.f_back.f_globals.get("__name__", "") if frame.f_back is not None else ""
             if caller != mod:
                 stays.append(mod)
+                if edges is not None:
+                    edges.append((caller, mod))
         elif event == "return" and frame.f_code.co_name == "append" and mod.startswith(append_owner):
             done[0] = True
 
@@ -94,7 +138,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as d:
         sc = replace(sc, flow=tuple(replace(f, duration_s=20.0) for f in sc.flow),
                      output=replace(sc.output, path=str(Path(d) / "walk.nc")))
-        stays = walk(run_scene, sc, owner)
+        edges = []
+        stays = walk(run_scene, sc, owner, edges)
     walked = _collapse_repeats(stays)
     report = {"modules": _summary(walked)}
     # the same walk by stage: harmonicvesicle.<package> (a flat module is its own stage) and codegen
@@ -108,6 +153,11 @@ def main(argv=None) -> int:
               f"{max(r['entries'].values())}")
         for m, k in sorted(r["entries"].items(), key=lambda kv: -kv[1]):
             print(f"  {k:3d}  {m}")
+    bad = sorted(set(against_layering(edges)))
+    print(f"entries against the layering: {len(bad)}")
+    for a, b in bad:
+        print(f"  {a} -> {b}")
+    report["against_layering"] = [list(x) for x in bad]
     if args.json:
         Path(args.json).write_text(json.dumps({"walk": walked, "raw_stays": len(stays), **report}, indent=1))
     return 0
