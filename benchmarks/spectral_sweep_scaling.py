@@ -66,19 +66,19 @@ def throughput(points: int, workers: list, scheduler: str | None, ensemble: int 
 def point_cost(q_values, ensembles):
     from harmonicvesicle.runtime import make_plan
     from harmonicvesicle.sweeps import compute_point, ensure_kernels, point_scene, spectral_sweep_from_dict
-    from harmonicvesicle.sweeps.spectral_spec import _asdict
+    from harmonicvesicle.sweeps import options_dict
 
     rows = []
     cases = [(q, 2) for q in q_values] + [(4, n) for n in ensembles if n != 2]
     for q, n in cases:
         sw = spectral_sweep_from_dict(sweep_dict(1, q_max=q, ensemble=n, lambdas=[1.5]))
         ensure_kernels(sw)
-        compute_point({"point": sw.points[0], "k": 0, "search": _asdict(sw.search)}) if (q, n) == cases[0] else None
+        compute_point({"point": sw.points[0], "k": 0, "search": options_dict(sw.search)}) if (q, n) == cases[0] else None
         t0 = time.perf_counter()
         plan = make_plan(point_scene(sw, 0))
         t_plan = time.perf_counter() - t0
         t0 = time.perf_counter()
-        rec = compute_point({"point": sw.points[0], "k": 0, "search": _asdict(sw.search)})
+        rec = compute_point({"point": sw.points[0], "k": 0, "search": options_dict(sw.search)})
         wall = time.perf_counter() - t0
         rows.append((q, n, plan.problem.n_modes, plan.steps[0] * plan.t_kappa_s, int(rec["n_steps"]), t_plan, wall))
         print(rows[-1], flush=True)

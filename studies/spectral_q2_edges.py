@@ -25,7 +25,7 @@ import time
 from harmonicvesicle.reduced import classify, model_parameters
 from harmonicvesicle.observe.regimes import TR, TT, TT_NEGATIVE_PSI, TU, UNDETERMINED
 from harmonicvesicle.sweeps import compute_point, ensure_kernels, spectral_sweep_from_dict
-from harmonicvesicle.sweeps.spectral_spec import _asdict
+from harmonicvesicle.sweeps import options_dict
 
 
 def spectral_regime(delta, S, lam):
@@ -33,7 +33,7 @@ def spectral_regime(delta, S, lam):
                                                                   "model": {"q_max": 2, "noise": False}},
                                    "fixed": {"S": S, "Lambda": lam}, "axes": {"model.q_max": [2]}})
     ensure_kernels(sw)
-    return int(compute_point({"point": sw.points[0], "k": 0, "search": _asdict(sw.search)})["regime"])
+    return int(compute_point({"point": sw.points[0], "k": 0, "search": options_dict(sw.search)})["regime"])
 
 
 def ltv_regime(delta, S, lam):

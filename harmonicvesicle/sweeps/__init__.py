@@ -16,10 +16,10 @@ from harmonicvesicle.sweeps.spectral import (compute_point, ensure_kernels, run_
 from harmonicvesicle.sweeps.spectral_dataset import (assemble, flow_kind, summary_counts)
 from harmonicvesicle.sweeps.spectral_parse import (load_spectral_sweep, spectral_sweep_from_dict)
 from harmonicvesicle.sweeps.spectral_points import (point_scene)
-from harmonicvesicle.sweeps.spectral_spec import (DEFAULT_RETRIES, SearchOptions, SpectralSweep)
+from harmonicvesicle.sweeps.spectral_spec import (DEFAULT_RETRIES, SearchOptions, SpectralSweep, options_dict)
 
 __all__ = ['Axis', 'DEFAULT_RETRIES', 'NUMERICS', 'PointStore', 'SearchOptions', 'SpectralSweep', 'Sweep', 'assemble',
            'check_numeric', 'check_writable', 'classify_grid', 'compute_point', 'ensure_kernels', 'failed_record',
-           'flow_kind', 'load_spectral_sweep', 'load_sweep', 'model_parameter_grid', 'partial_dir', 'point_scene',
+           'flow_kind', 'load_spectral_sweep', 'load_sweep', 'model_parameter_grid', 'options_dict', 'partial_dir', 'point_scene',
            'run_spectral_sweep', 'run_sweep', 'spectral_sweep_from_dict', 'summary_counts', 'sweep_from_dict',
            'tt_boundaries', 'write_atomic']

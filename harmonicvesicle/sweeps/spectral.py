@@ -68,7 +68,7 @@ from harmonicvesicle.sweeps.point_store import PointStore, failed_record
 from harmonicvesicle.sweeps.search_point import _search_point
 from harmonicvesicle.sweeps.spectral_dataset import assemble
 from harmonicvesicle.sweeps.spectral_points import point_scene
-from harmonicvesicle.sweeps.spectral_spec import DEFAULT_RETRIES, SearchOptions, SpectralSweep, _asdict
+from harmonicvesicle.sweeps.spectral_spec import DEFAULT_RETRIES, SearchOptions, SpectralSweep, options_dict
 
 
 def compute_point(task: dict) -> dict:
@@ -163,7 +163,7 @@ def run_spectral_sweep(sw: SpectralSweep, out, *, resume: bool = False, overwrit
         done = store.done()
         t0 = time.perf_counter()
         token = sw.identity[:12]
-        tasks = [{"point": sw.points[k], "k": k, "search": _asdict(sw.search), "token": token, "attempt": 0,
+        tasks = [{"point": sw.points[k], "k": k, "search": options_dict(sw.search), "token": token, "attempt": 0,
                   **({"fault": faults[k]} if faults and k in faults else {})}
                  for k in range(len(sw.points)) if k not in done]
         failed = {}

@@ -18,7 +18,7 @@ from harmonicvesicle.config import FIELDS
 from harmonicvesicle.observe import REGIME_FLAG_MEANINGS, REGIME_FLAG_VALUES, UNDETERMINED, regime_name
 from harmonicvesicle.sweeps.point_store import _template
 from harmonicvesicle.sweeps.spectral_spec import (DURATION_UNITS, Q_REPORT, ST_FAILED, STATUS_FLAGS, Axis,
-                                                  SpectralSweep, _asdict)
+                                                  SpectralSweep, options_dict)
 
 
 def _axis_attrs(a: Axis) -> dict:
@@ -125,7 +125,7 @@ def _attributes(sw: SpectralSweep, msgs: dict, compute_time_s: float) -> dict:
                      + "; a point runs for the longest of these") if sw.noise else
         f"noise free: until the attractor is identified, at most numerics.t_max_factor = {sw.search.t_max_factor:g} "
         f"/ min(S, 1) tau",
-        "search_options": json.dumps(_asdict(sw.search)) if not sw.noise else "",
+        "search_options": json.dumps(options_dict(sw.search)) if not sw.noise else "",
         "seeds": "point k of the grid (C order over the axes) runs with run.seed = the base seed + k",
         "sweep_file": sw.source,
         "failed_points": json.dumps(msgs),

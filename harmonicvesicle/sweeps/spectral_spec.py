@@ -99,10 +99,11 @@ class SpectralSweep:
         """sha256 of what determines the results (the points' scenes and the search options)."""
         h = hashlib.sha256()
         h.update(json.dumps({"points": [p["scene"] for p in self.points], "axes": [a.name for a in self.axes],
-                             "search": _asdict(self.search) if not self.noise else None},
+                             "search": options_dict(self.search) if not self.noise else None},
                             sort_keys=True, default=float).encode())
         return h.hexdigest()
 
 
-def _asdict(o):
+def options_dict(o):
+    """A dataclass of options as a plain dict (field name -> value), as the point tasks carry it."""
     return {f.name: getattr(o, f.name) for f in fields(o)}
