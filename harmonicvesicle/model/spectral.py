@@ -559,15 +559,65 @@ def strain_spin(u, s, hy, out):
 
 
 @njit(cache=True)
+def mobility_pair(u, ge, ga, gamma, s, hy, out, mf, ma):
+    """The second order's passes over its tables, fused: mf = K(u) ge, ma = K(u) ga (K = M(u) + N(u), the
+    mobility and the spin's force part) and out += s V1 u - Omega_s . L u (the strain x shape rates and the
+    strain part of the spin).
+
+    One pass over the force rows builds the dense M1(u) (each row read once for both vectors; the rows of
+    one (i, k) are few and far apart, so the scattered adds do not wait on one another as the adds into
+    mf[i] of consecutive rows with the same i do), then two dense products; one pass over the strain rows,
+    one over the spin-strain rows and one over the generator rows for the three torques, then one more for
+    the three turns. Equals apply_mobility + apply_spin_mobility (twice) + strain_spin to round-off (the sums
+    taken in another order)."""
+    n = u.shape[0]
+    m1 = np.zeros((n, n))
+    fi, fc = hy[0], hy[1]
+    for t in range(fi.shape[0]):
+        m1[fi[t, 0], fi[t, 2]] -= fc[t] * u[fi[t, 1]]
+    for i in range(n):
+        a = gamma[i] * ge[i]
+        b = gamma[i] * ga[i]
+        for k in range(n):
+            a += m1[i, k] * ge[k]
+            b += m1[i, k] * ga[k]
+        mf[i] = a
+        ma[i] = b
+    hsi, hsc = hy[2], hy[3]
+    for t in range(hsi.shape[0]):
+        out[hsi[t, 0]] += s * hsc[t] * u[hsi[t, 1]]
+    gi, gc, sf, wi, wc = hy[4], hy[5], hy[6], hy[7], hy[8]
+    if gi.shape[0] == 0:
+        return
+    om = np.zeros((3, 3))           # [the strain spin, the spin of ge, the spin of ga] per axis
+    for t in range(wi.shape[0]):
+        om[0, wi[t, 0]] -= s * wc[t] * u[wi[t, 1]]
+    for t in range(gi.shape[0]):
+        a = gi[t, 0]
+        c = sf[t] * u[gi[t, 1]]
+        k = gi[t, 2]
+        om[1, a] += c * ge[k]
+        om[2, a] += c * ga[k]
+    for t in range(gi.shape[0]):
+        a = gi[t, 0]
+        i = gi[t, 1]
+        lu = gc[t] * u[gi[t, 2]]
+        out[i] += om[0, a] * lu
+        mf[i] += om[1, a] * lu
+        ma[i] += om[2, a] * lu
+
+
+@njit(cache=True)
 def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, out):
     """Deterministic du/dt (units 1/t_kappa) into out; returns sigma_bar (as :func:`drift`, either energy).
 
     ``hy``: the second-order hydrodynamics tables (spectral.EMPTY_HYDRO: the leading order). With them,
     du/dt = v - K (gF + sigma gA), v = omega R u + s [c e + V1 u] - Omega_s . L u, K = M(u) + N(u) (the mobility
-    and the spin's force part), sigma = gA . (v - K gF) / (gA . K gA)."""
+    and the spin's force part), sigma = gA . (v - K gF) / (gA . K gA); the tables' passes fused in
+    :func:`mobility_pair`."""
     n = u.shape[0]
-    ge = np.empty(n)
-    ga = np.empty(n)
+    work = np.empty((4, n))
+    ge, ga, mf, ma = work[0], work[1], work[2], work[3]
     model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
     flow_rates(u, s, w, strain_c, ri, rc, si, sv, out)
     if hy[0].shape[0] == 0 and hy[2].shape[0] == 0:
@@ -575,16 +625,7 @@ def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si,
         for i in range(n):
             out[i] -= gamma[i] * (ge[i] + sig * ga[i])
         return sig
-    hsi, hsc = hy[2], hy[3]
-    for t in range(hsi.shape[0]):
-        out[hsi[t, 0]] += s * hsc[t] * u[hsi[t, 1]]
-    strain_spin(u, s, hy, out)
-    mf = np.empty(n)
-    ma = np.empty(n)
-    apply_mobility(u, ge, gamma, hy, mf)
-    apply_mobility(u, ga, gamma, hy, ma)
-    apply_spin_mobility(u, ge, hy, mf)
-    apply_spin_mobility(u, ga, hy, ma)
+    mobility_pair(u, ge, ga, gamma, s, hy, out, mf, ma)
     num = 0.0
     den = 0.0
     for i in range(n):
