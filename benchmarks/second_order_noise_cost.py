@@ -5,7 +5,8 @@ per step and realisation of ``simulate_ensemble`` with exp_euler and exp_heun, l
 the batched path the run takes for ensembles of 8 or more) and second order (the single path with the mobility
 M(u): solvers.second_order_noise), the same step (max_stable_step / 2 of the leading-order problem), the same
 ensemble, one thread (numba.set_num_threads(1)), compiled and warmed beforehand; the best of ``--repeat``
-timings. Target: second order at most 3 times leading order.
+timings. Target: second order at most 3 times leading order. Also the time of one ``model_drift`` call,
+leading and second order (the second order's table passes are fused in ``spectral.mobility_pair``).
 
 Usage: python benchmarks/second_order_noise_cost.py [--q 4 6 8] [--out benchmarks/results/second_order_noise_cost.md]
 """
@@ -21,7 +22,7 @@ import numpy as np
 
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.cache import kernel_for
-from harmonicvesicle.model import problem_from_kernel, sphere_state
+from harmonicvesicle.model import model_drift, problem_from_kernel, sphere_state
 from harmonicvesicle.solvers import max_stable_step, simulate_ensemble
 
 DELTA, KT, LAM = 0.64, 0.04, 1.0
@@ -39,6 +40,20 @@ def _time(P, u0, h, n_steps, scheme, batched, repeat):
     return best / (n_steps * u0.shape[0]) * 1e6
 
 
+def _drift_time(P, u0, calls=2000, repeat=5):
+    """Wall time of one model_drift call (us) in shear (s = omega = 1), best of repeat, over the ensemble's states."""
+    out = np.empty(P.n_modes)
+    args = (P.strain_coefficient, P.gamma, *P.tables, P.geometry, *P.flow_tables, P.hydro, out)
+    model_drift(u0[0], 1.0, 1.0, *args)
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for c in range(calls):
+            model_drift(u0[c % u0.shape[0]], 1.0, 1.0, *args)
+        best = min(best, time.perf_counter() - t)
+    return best / calls * 1e6
+
+
 def measure(q, n_real, n_steps, repeat):
     lead = problem_from_kernel(kernel_for(TruncationKey(q), notify=None), viscosity_contrast=LAM, thermal=KT,
                                excess_area=DELTA)
@@ -46,7 +61,8 @@ def measure(q, n_real, n_steps, repeat):
                                  viscosity_contrast=LAM, thermal=KT, excess_area=DELTA)
     h = max_stable_step(lead) / 2
     u0 = np.array([sphere_state(lead, np.random.default_rng(i)) for i in range(n_real)])
-    row = dict(q=q, n=lead.n_modes, couplings=int(second.hydro[0].shape[0]), h=h)
+    row = dict(q=q, n=lead.n_modes, couplings=int(second.hydro[0].shape[0]), h=h,
+               drift_leading=_drift_time(lead, u0), drift_second=_drift_time(second, u0))
     for scheme in ("exp_euler", "exp_heun"):
         row[f"{scheme} single"] = _time(lead, u0, h, n_steps, scheme, False, repeat)
         row[f"{scheme} batched"] = _time(lead, u0, h, n_steps, scheme, True, repeat)
@@ -77,6 +93,10 @@ def main():
             a1, a2, b = r[f"{s} single"], r[f"{s} batched"], r[f"{s} second"]
             lines.append(f"| {r['q']} | {r['n']} | {r['couplings']} | {s} | {a1:.1f} | {a2:.1f} | {b:.1f} | "
                          f"{b / a1:.2f} | {b / a2:.2f} |")
+    lines += ["", "One `model_drift` call (us, shear s = omega = 1, the same states):", "",
+              "| q_max | leading order | second order | ratio |", "|---|---|---|---|"]
+    lines += [f"| {r['q']} | {r['drift_leading']:.1f} | {r['drift_second']:.1f} | "
+              f"{r['drift_second'] / r['drift_leading']:.2f} |" for r in rows]
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)

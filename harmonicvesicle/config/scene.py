@@ -59,8 +59,9 @@ class ModelOptions:
     odd_modes: bool = option(True, "bool", "odd degrees (trilobed shapes)")
     out_of_plane: bool = option(True, "bool", "modes antisymmetric under z -> -z; must be true with noise")
     noise: bool = option(True, "bool", "thermal noise (the stochastic integrator)")
-    hydrodynamics: str = option("leading", "choice", "leading order, or second order (shape-dependent mobility "
-                                "and strain x shape; noise free only)", choices=HYDRODYNAMICS_CHOICES)
+    hydrodynamics: str = option("leading", "choice", "leading order, or second order (shape-dependent mobility, "
+                                "strain x shape and the spin; with noise: excess area within the mobility validity "
+                                "map)", choices=HYDRODYNAMICS_CHOICES)
     energy_order: int = option(3, "int", "order of the expanded energy and area", lower=3, lower_open=False,
                                upper=4)
     energy: str = option("auto", "choice", "\"exact\" (area, volume and Helfrich energy by quadrature), "
@@ -454,11 +455,6 @@ def _read_model(d: Mapping[str, Any]) -> ModelOptions:
     m = d.get("model", {})
     _check_keys(m, MODEL_KEYS, "model")
     model = read_options(ModelOptions, m, "model")
-    if model.noise and model.hydrodynamics == "second":
-        raise _err("model.hydrodynamics", model.hydrodynamics, "'leading' when model.noise = true",
-                   "model.hydrodynamics = 'second' needs model.noise = false: with second-order hydrodynamics the "
-                   "mobility depends on the shape, and noise would need the covariance 2 kT M(u) and the drift "
-                   "kT div M(u), which are not built")
     if model.noise and not model.out_of_plane:
         raise _err("model.out_of_plane", False, "true when model.noise = true",
                    "model.out_of_plane = false needs model.noise = false: thermal noise excites the modes "
@@ -520,6 +516,12 @@ def scene_from_dict(d: Mapping[str, Any], *, base_dir: str | os.PathLike | None 
         raise _err("flow", flows, "at least one [[flow]] segment", "the scene needs at least one [[flow]] segment")
     segments = [_read_segment(f, i, vesicle, medium) for i, f in enumerate(flows)]
     model = _read_model(d)
+    if model.noise and model.hydrodynamics == "second":      # the mobility validity map (model.mobility)
+        from harmonicvesicle.model import mobility_validity_error
+
+        err = mobility_validity_error(model.q_max, vesicle.excess_area)
+        if err is not None:
+            raise _err(*err)
     run = _read_run(d, segments, model, medium)
     output = _read_output(d, base_dir)
     name = d.get("name", "")

@@ -2,7 +2,8 @@
 
 from harmonicvesicle.model.exact_compiled import (exact_evaluate, geometry_tables, single_thread_blas)
 from harmonicvesicle.model.mobility import (add_spin_mobility, check_mobility_valid, cholesky_in_place, mobility_and_derivative,
-                                            mobility_divergence, mobility_tensor, mobility_valid_excess_area, noise_mobility,
+                                            mobility_divergence, mobility_tensor, mobility_valid_excess_area, mobility_validity_error,
+                                            noise_mobility,
                                             relative_mobility,
                                             smallest_eigenvalue_of_relative_mobility, smallest_relative_mobility)
 from harmonicvesicle.model.spectral import (EMPTY_COEF2, EMPTY_INDEX4, SpectralProblem, exact_grid, flow_rates,
@@ -11,7 +12,7 @@ from harmonicvesicle.model.spectral import (EMPTY_COEF2, EMPTY_INDEX4, SpectralP
                                             real_harmonics, sphere_state, tension)
 
 __all__ = ['EMPTY_COEF2', 'EMPTY_INDEX4', 'SpectralProblem', 'add_spin_mobility', 'apply_mobility', 'check_mobility_valid',
-           'cholesky_in_place', 'mobility_and_derivative', 'mobility_divergence', 'mobility_tensor', 'mobility_valid_excess_area', 'noise_mobility',
+           'cholesky_in_place', 'mobility_and_derivative', 'mobility_divergence', 'mobility_tensor', 'mobility_valid_excess_area', 'mobility_validity_error', 'noise_mobility',
            'relative_mobility', 'smallest_eigenvalue_of_relative_mobility', 'smallest_relative_mobility', 'exact_evaluate', 'exact_grid', 'flow_rates',
            'functional', 'geometry_tables', 'hessian_diagonal', 'model_area_hessian_times', 'model_drift',
            'model_gradients', 'model_project', 'onto_area', 'problem_from_kernel', 'real_harmonics',

@@ -4,7 +4,8 @@ Stage: model. Owns the dense relative mobility K(u) = Gamma^-1/2 M(u) Gamma^-1/2
 the dense M1(u) with the derivative contraction T (:func:`mobility_and_derivative`),
 its Cholesky factor (:func:`cholesky_in_place`), the constant divergence div M (:func:`mobility_divergence`),
 the smallest eigenvalue of K over states (:func:`smallest_relative_mobility`, the mobility monitor's
-quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`check_mobility_valid`).
+quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`mobility_validity_error`,
+:func:`check_mobility_valid`).
 May import: the model's own modules, numpy and numba.
 
 The noise's mobility is the symmetric part of the drift's K = M(u) + N(u): M(u) = Gamma + M1(u) and the
@@ -212,14 +213,27 @@ def mobility_valid_excess_area(q_max: int) -> float | None:
     return MOBILITY_VALID_DELTA[above[0]] if above else None
 
 
+def mobility_validity_error(q_max: int, excess_area: float) -> tuple[str, float, str, str] | None:
+    """None where the mobility validity map says the second-order mobility stays positive definite over the
+    equilibrium ensemble at this q_max and excess area; else (field, value, allowed range, one-line message):
+    the rule of thermal noise with second-order hydrodynamics, for problem_from_kernel and the scene's check."""
+    bound = mobility_valid_excess_area(q_max)
+    if bound is None:
+        top = max(MOBILITY_VALID_DELTA)
+        return ("model.q_max", q_max, f"<= {top} with noise and second order",
+                f"model.q_max = {q_max}: thermal noise with second-order hydrodynamics needs q_max <= {top} (the "
+                f"mobility validity map has no row beyond it)")
+    if excess_area > bound + 1e-12:
+        return ("vesicle.excess_area", excess_area, f"<= {bound:g} at q_max {q_max} with noise and second order",
+                f"vesicle.excess_area = {excess_area:g}: thermal noise with second-order hydrodynamics at q_max "
+                f"{q_max} needs excess area <= {bound:g} (beyond it the mobility Gamma + M1(u) is not positive "
+                f"definite over the equilibrium ensemble; mobility validity map)")
+    return None
+
+
 def check_mobility_valid(q_max: int, excess_area: float) -> None:
     """Raise a one-line ValueError naming the field and the allowed range where the mobility validity map
     says the second-order mobility is not positive definite over the equilibrium ensemble (or has no row)."""
-    bound = mobility_valid_excess_area(q_max)
-    if bound is None:
-        raise ValueError(f"model.q_max = {q_max}: thermal noise with second-order hydrodynamics needs q_max <= "
-                         f"{max(MOBILITY_VALID_DELTA)} (the mobility validity map has no row beyond it)")
-    if excess_area > bound + 1e-12:
-        raise ValueError(f"vesicle.excess_area = {excess_area:g}: thermal noise with second-order hydrodynamics at "
-                         f"q_max {q_max} needs excess area <= {bound:g} (beyond it the mobility Gamma + M1(u) is not "
-                         f"positive definite over the equilibrium ensemble; mobility validity map)")
+    err = mobility_validity_error(q_max, excess_area)
+    if err is not None:
+        raise ValueError(err[3])

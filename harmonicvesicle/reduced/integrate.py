@@ -178,7 +178,7 @@ def solve_core(p, n0, t_eval, rtol, atol, max_steps, out):
         if not math.isfinite(err):
             h *= 0.2
             rejected += 1
-            if h < 1e-14 * max(1.0, abs(t)):
+            if not h >= 1e-14 * max(1.0, abs(t)):      # a NaN step (NaN parameters) fails too
                 return ST_FAILED, steps, rejected, nfev
             continue
         if err <= 1.0:
@@ -197,7 +197,7 @@ def solve_core(p, n0, t_eval, rtol, atol, max_steps, out):
         else:
             rejected += 1
             h = h * max(0.2, 0.9 * err ** -0.2)
-            if h < 1e-14 * max(1.0, abs(t)):
+            if not h >= 1e-14 * max(1.0, abs(t)):      # a NaN step (NaN parameters) fails too
                 return ST_FAILED, steps, rejected, nfev
     return 0, steps, rejected, nfev
 
@@ -601,7 +601,7 @@ def trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_cycle_
         nfev += 6
         if not (err <= 1.0):     # rejected, or a non-finite error estimate
             h = _rejected_step(h, err)
-            if h < 1e-14 * max(1.0, t):
+            if not h >= 1e-14 * max(1.0, t):      # a NaN step (NaN parameters) fails too
                 status = ST_FAILED
                 break
             continue

@@ -107,7 +107,7 @@ def classify_core(p, opts, row):
     n0 = np.array([math.cos(Theta0) * math.cos(2.0 * psi0), math.cos(Theta0) * math.sin(2.0 * psi0),
                    math.sin(Theta0)])
     t_max = t_max_factor / min(S, 1.0)
-    samples = np.empty((n_samples, 3))
+    samples = np.full((n_samples, 3), np.nan)     # NaN where a failed run leaves them unwritten
     res = np.empty(_int.N_RESULTS)
     _int.trajectory_core(p, n0, fps, t_max, rtol, atol, fp_tol, cycle_tol, min_len, max_steps, n_meas,
                          n_samples, samples, res)
@@ -115,11 +115,13 @@ def classify_core(p, opts, row):
     regime = UNDETERMINED
     psi_mean = res[_int.R_PSI_MEAN]
     psi_rms = res[_int.R_PSI_RMS]
-    Theta_mean = 0.0
-    for s in range(n_samples):
-        r = math.sqrt(samples[s, 0] ** 2 + samples[s, 1] ** 2 + samples[s, 2] ** 2)
-        Theta_mean += math.asin(max(-1.0, min(1.0, samples[s, 2] / r)))
-    Theta_mean /= n_samples
+    Theta_mean = math.nan       # a failed trajectory leaves its samples unwritten (they are not read then)
+    if status != _int.ST_FAILED:
+        Theta_mean = 0.0
+        for s in range(n_samples):
+            r = math.sqrt(samples[s, 0] ** 2 + samples[s, 1] ** 2 + samples[s, 2] ** 2)
+            Theta_mean += math.asin(max(-1.0, min(1.0, samples[s, 2] / r)))
+        Theta_mean /= n_samples
     if status == _int.ST_FIXED_POINT:
         j = fp_rows[int(res[_int.R_FP_INDEX])]
         psi_mean = table[j, FP_PSI]     # the solved value, not the one waited for

@@ -157,14 +157,14 @@ def _lawson_run(u, t0, t_out, starts, ss, ws, strain_c, gamma, quad, ci, cc, qi,
         if not math.isfinite(enorm):
             h = hh * 0.2
             rejected += 1
-            if h < 1e-14 * max(1.0, abs(t)):
+            if not h >= 1e-14 * max(1.0, abs(t)):      # a NaN step (NaN parameters) fails too
                 _set_status(status, NON_FINITE, steps, t)
                 return
             continue
         if enorm > 1.0:
             h = new_step(hh, enorm, 1.0)
             rejected += 1
-            if h < 1e-14 * max(1.0, abs(t)):
+            if not h >= 1e-14 * max(1.0, abs(t)):      # a NaN step (NaN parameters) fails too
                 _set_status(status, STEP_SIZE_UNDERFLOW, steps, t)
                 return
             continue

@@ -121,3 +121,24 @@ def test_sphere_to_polar_inverts_polar_to_sphere():
         T2, p2 = sphere_to_polar(n)
         assert T2 == pytest.approx(Th, abs=1e-12)
         assert p2 == pytest.approx(ps, abs=1e-12)
+
+
+def test_nan_parameters_fail_instead_of_looping():
+    """A NaN parameter makes the step NaN; the integrators must stop with a failure (a NaN compares false
+    with every step bound, so a loop guarded by ``h < h_min`` alone never ended). Run in a child with a time
+    limit, so that the old behaviour fails the test instead of hanging it."""
+    import subprocess
+    import sys
+
+    code = ("import math, numpy as np\n"
+            "from harmonicvesicle.reduced.integrate import solve\n"
+            "from harmonicvesicle.reduced.models import model_parameters\n"
+            "from harmonicvesicle.reduced.regimes import classify\n"
+            "p = model_parameters('ltv', math.nan, 1.1)\n"
+            "r = solve(p, np.array([1.0, 0.0, 0.0]), np.linspace(0.0, 10.0, 5))\n"
+            "assert not r.success, r.message\n"
+            "c = classify(p)\n"
+            "assert c.regime == -1 and math.isnan(c.Theta_mean), c\n"
+            "print('ok', r.message, '|', c.regime)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.startswith("ok"), (out.stdout, out.stderr)

@@ -44,7 +44,7 @@ def _reference(P):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("q,energy", [(2, "expanded"), (4, "expanded"), (6, "expanded"), (4, "exact")])
+@pytest.mark.parametrize("q,energy", [(q, e) for e in ("expanded", "exact") for q in (2, 4, 6)])
 def test_second_order_noise_samples_the_fixed_area_law(q, energy):
     """exp_euler and exp_heun with M(u): every degree within the leading-order tests' tolerance of the chain."""
     P = _problem(q, energy)
