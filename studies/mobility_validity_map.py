@@ -31,13 +31,11 @@ import argparse
 import csv
 import math
 import os
-import sys
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
 
 from codegen.keys import TruncationKey  # noqa: E402
 from fixed_area_reference import ray_mcmc  # noqa: E402

@@ -29,6 +29,7 @@ import csv
 import math
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -38,7 +39,7 @@ from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.solvers import FlowProtocol, drift_jacobian, integrate_deterministic  # noqa: E402
 from harmonicvesicle.reduced.models import model_parameters  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
-from harmonicvesicle.model.spectral import model_drift, model_values, problem_from_kernel  # noqa: E402
+from harmonicvesicle.model.spectral import EMPTY_HYDRO, model_drift, model_values, problem_from_kernel  # noqa: E402
 
 CHI, DELTA = 10.0, 0.43
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "second_order_window")
@@ -55,17 +56,29 @@ def S_of(chi=CHI, Delta=None):
 
 
 class Spectral:
-    """The q_max = 2 symmetric spectral model in shear (units t_kappa)."""
+    """The symmetric spectral model in shear (units t_kappa): q_max 2 (3 modes) or l = 2, 4 (q_max 4, even).
 
-    def __init__(self, hydrodynamics):
-        self.name = f"spectral q_max 2, {hydrodynamics} order"
-        self.kernel = kernel_for(TruncationKey(2, odd=False, symmetric_only=True, hydrodynamics=hydrodynamics))
+    ``spin=False`` zeroes the spin tables of the second order (the hydro tuple's entries 4-8), the model as it
+    was before the spin; ``delta`` defaults to the module's DELTA."""
+
+    def __init__(self, hydrodynamics, q_max=2, spin=True, delta=None):
+        self.delta = DELTA if delta is None else delta
+        self.name = self.label(q_max, hydrodynamics, spin)
+        self.spin = spin
+        self.kernel = kernel_for(TruncationKey(q_max, odd=False, symmetric_only=True, hydrodynamics=hydrodynamics))
+
+    @staticmethod
+    def label(q_max, hydrodynamics, spin=True):
+        shells = "q_max 2" if q_max == 2 else "l = " + ", ".join(str(l) for l in range(2, q_max + 1, 2))
+        return f"spectral {shells}, {hydrodynamics} order" + ("" if spin or hydrodynamics == "leading" else ", no spin")
 
     def setup(self, Lam):
-        lam = contrast_of(Lam)
-        P = problem_from_kernel(self.kernel, viscosity_contrast=lam, thermal=0.0, excess_area=DELTA)
+        lam = contrast_of(Lam, self.delta)
+        P = problem_from_kernel(self.kernel, viscosity_contrast=lam, thermal=0.0, excess_area=self.delta)
+        if not self.spin:
+            P = replace(P, hydro=tuple(P.hydro[:4]) + tuple(EMPTY_HYDRO[4:]))
         s = w = CHI / 2
-        tau = S_of() * Lam / (2 * w)
+        tau = S_of(Delta=self.delta) * Lam / (2 * w)
         args = (s, w, P.strain_coefficient, P.gamma, *P.tables, P.geometry, *P.flow_tables, P.hydro)
         return P, args, tau
 
@@ -76,8 +89,9 @@ class Spectral:
     def trajectory(self, Lam, t_end_tau, u0=None):
         P, args, tau = self.setup(Lam)
         if u0 is None:
-            e = math.sqrt(DELTA / 2)
-            u0 = e * np.array([math.cos(0.3) * math.sin(0.6), -math.sin(0.3), math.cos(0.3) * math.cos(0.6)])
+            e = math.sqrt(self.delta / 2)
+            u0 = np.zeros(P.n_modes)     # the l = 2 entries first (kernel order), higher shells start at zero
+            u0[:3] = e * np.array([math.cos(0.3) * math.sin(0.6), -math.sin(0.3), math.cos(0.3) * math.cos(0.6)])
         t = np.linspace(0, t_end_tau * tau, 3001)
         r = integrate_deterministic(P, u0, t, flow=FlowProtocol.constant(args[0], args[1]), rtol=1e-9, atol=1e-12)
         return t / tau, r.u[0]
@@ -89,13 +103,13 @@ class Spectral:
 
         def f(u):
             model_drift(np.ascontiguousarray(u), *args, out)
-            # the drift is tangent to the area constraint: replace its normal component by the constraint
+            # the drift is tangent to the area constraint: replace its last component by the constraint
             return out.copy()
 
         def g(u):
             v = f(u)
-            return np.concatenate([v[:2], [model_values(np.ascontiguousarray(u), *P.tables, P.geometry,
-                                                         P.area_constant, P.energy_constant)[0] - P.area0]])
+            return np.concatenate([v[:n - 1], [model_values(np.ascontiguousarray(u), *P.tables, P.geometry,
+                                                             P.area_constant, P.energy_constant)[0] - P.area0]])
         sol = root(g, guess, tol=1e-14)
         J = np.empty((n, n))
         drift_jacobian(np.ascontiguousarray(sol.x), *args, J)
@@ -145,10 +159,11 @@ def upper_edge(model, lo, hi, tol=1e-4):
     return 0.5 * (lo + hi)
 
 
-def hopf(model, lo, hi):
-    """Lambda where the leading complex pair of the psi < 0 fixed point crosses Re = 0 (continuation from lo)."""
-    t, y = model.trajectory(lo, 400.0)
-    guess = y[-1]
+def hopf(model, lo, hi, n_grid=46, guess=None):
+    """Lambda where the leading complex pair of the psi < 0 fixed point crosses Re = 0 (continuation from lo on
+    n_grid points; the first guess of the fixed point from 400 tau at lo, or ``guess``)."""
+    if guess is None:
+        guess = model.trajectory(lo, 400.0)[1][-1]
     cache = {}
 
     def re(L):
@@ -157,7 +172,7 @@ def hopf(model, lo, hi):
         guess = x
         cache[L] = (x, ev, res)
         return float(np.max(ev.real))
-    grid = np.linspace(lo, hi, 46)
+    grid = np.linspace(lo, hi, n_grid)
     vals = [re(L) for L in grid]
     for a, b, va, vb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]):
         if va < 0 < vb:

@@ -201,18 +201,20 @@ def test_clean_drop_second_order_reciprocity_and_rigid_limit():
         assert sp.limit(drop_shape_coupling(li, lj, 2, "strain"), lam, sp.oo) == 0
 
 
-def test_second_order_noise_is_refused(tmp_path):
-    """Noise with second-order hydrodynamics is refused where a user can ask for it (scene, problem)."""
+def test_second_order_noise_is_accepted_inside_the_mobility_map(tmp_path):
+    """Noise with second-order hydrodynamics is accepted where the mobility validity map trusts M(u) (scene and
+    problem; the one-line refusal beyond the map: tests/integration/test_second_order_noise_run.py)."""
     from codegen.emit import emit
     from harmonicvesicle.kernels.loader import load_kernel
-    from harmonicvesicle.errors import ParameterError
     from harmonicvesicle.config.scene import scene_from_dict
+    from harmonicvesicle.model import mobility_validity_error
     from harmonicvesicle.model.spectral import problem_from_kernel
     d = {"vesicle": {"radius_um": 10.0, "excess_area": 0.43, "viscosity_contrast": 1.0, "bending_rigidity_kT": 25.0},
          "medium": {"viscosity_mPa_s": 10.0, "temperature_K": 295.0},
          "flow": [{"duration_s": 10.0, "S": 10.0, "Lambda": 1.0}], "output": {"path": str(tmp_path / "x.nc")}}
-    with pytest.raises(ParameterError, match="model.hydrodynamics"):
-        scene_from_dict({**d, "model": {"hydrodynamics": "second", "noise": True}})
+    assert mobility_validity_error(4, 0.43) is None
+    m = scene_from_dict({**d, "model": {"q_max": 4, "hydrodynamics": "second", "noise": True}}).model
+    assert m.hydrodynamics == "second" and m.noise
     assert scene_from_dict({**d, "model": {"hydrodynamics": "second", "noise": False}}).model.hydrodynamics == "second"
     key = TruncationKey(2, hydrodynamics="second")
     k = load_kernel(emit(key, str(tmp_path)), key)
