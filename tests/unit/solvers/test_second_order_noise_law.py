@@ -7,10 +7,21 @@ standard errors plus the scheme's O(h) bias measured on common Brownian paths at
 Delta 0.64, kappa = 25 kT, lambda 1, h = max_stable_step / 2. The same comparison gives the zero-flow variances
 per degree of second order against those of leading order (both against one law).
 
-Measured (q_max 4, expanded, 16 realisations over 200 t_kappa): exp_euler within 0.21, 0.10, 0.28 of the
-tolerance at l = 2, 3, 4, exp_heun within 0.29, 0.33, 0.00; ``frozen_mobility`` (M(u) without div(P M)'s shape
-derivatives) within 0.14, 0.04, 0.30 as well: its bias (l = 4: -0.49 % against a tolerance of 1.6 %) is not
-resolved at this statistics, so no test asserts that it fails.
+Measured: each degree's deviation from the chain as a signed fraction of its tolerance, l = 2, 3, ... (the tests
+print it with -s; ``python -m pytest -q -n 0 --runslow -s tests/unit/solvers/test_second_order_noise_law.py -k
+<case>``), 16 realisations over 200 t_kappa, and the case's run time (two threads on two cores shared with
+other jobs, load average 2 to 4):
+
+    case                 exp_euler                          exp_heun                           run time
+    q_max 2, expanded    -0.30                              0.09                               9 s
+    q_max 4, expanded    0.25, -0.12, -0.33                 -0.31, 0.33, 0.01                  39 s
+    q_max 6, expanded    0.26, -0.25, -0.05, -0.27, 0.39    -0.27, 0.05, -0.05, 0.34, 0.75     195 s
+    q_max 2, exact       -0.33                              0.37                               63 s
+    q_max 4, exact       -0.03, -0.04, -0.02                -0.27, 0.14, 0.07                  330 s
+    q_max 6, exact       not measured yet
+
+Zero-flow variances, second order minus leading order over their tolerance: -0.03, -0.02, -0.06 (25 s). Every
+case is within tolerance; the largest fraction is 0.75 (exp_heun, q_max 6, l = 6).
 """
 
 import sys
@@ -43,6 +54,11 @@ def _reference(P):
     return ray_mcmc(P, n_chains=32, n_steps=40_000, n_burn=10_000, seed=21)
 
 
+def _print_fractions(label, r):
+    """The measured deviation per degree as a fraction of its tolerance (signed) and in % (shown with -s)."""
+    print(f"{label}: dev/tol {np.round(r['dev'] / r['tol'], 2).tolist()}, {_report(r)}")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("q,energy", [(q, e) for e in ("expanded", "exact") for q in (2, 4, 6)])
 def test_second_order_noise_samples_the_fixed_area_law(q, energy):
@@ -53,6 +69,7 @@ def test_second_order_noise_samples_the_fixed_area_law(q, energy):
     assert np.all(np.abs(ref.drift_z) < 5), ref.drift_z
     res = _law_check(P, ref, h=max_stable_step(P) / 2, settings=("full", "heun"), n_real=16, t_run=200.0, seed=22)
     for s, r in res.items():
+        _print_fractions(f"q_max {q} {energy} {s}", r)
         assert np.all(np.abs(r["dev"]) < r["tol"]), (s, _report(r))
 
 
@@ -69,4 +86,5 @@ def test_zero_flow_variances_per_degree_equal_leading_order():
     a, b = out["leading"], out["second"]
     diff = a["dev"] - b["dev"]
     tol = 4 * np.hypot(a["se"], b["se"]) + np.abs(a["bias"]) + np.abs(b["bias"])
+    print(f"second - leading order: diff/tol {np.round(-diff / tol, 2).tolist()}")
     assert np.all(np.abs(diff) < tol), (diff, tol)
