@@ -22,6 +22,17 @@ other jobs, load average 2 to 4):
 
 Zero-flow variances, second order minus leading order over their tolerance: -0.03, -0.02, -0.06 (25 s). Every
 case is within tolerance; the largest fraction is 0.75 (exp_heun, q_max 6, l = 6).
+
+The frozen-mobility scheme (``ito_tension="frozen_mobility"``: M(u) without div(P M)'s shape derivatives) is
+biased, but not resolvably at the setting above: against the full scheme on common paths its bias at q_max 4,
+Delta 0.64 is +0.14 % at l = 4 (0.6 of one scheme's standard error at 16 x 200 t_kappa; ``python
+studies/frozen_mobility_bias.py``): 3 standard errors beyond the tolerance need a bias of about 10, some 300
+times the statistics there. The study's best-resolved point inside the mobility validity map is q_max 4, Delta 1.5,
+kT/kappa 0.1 (+0.38 % at l = 4, 4.1 standard errors at 16 x 200 t_kappa); there
+``test_frozen_mobility_scheme_fails_the_fixed_area_law`` measured (with -s): the full scheme within 0.28, 0.15,
+0.24 of its tolerance, the frozen one at l = 4 +0.45 % against a tolerance of 0.28 % (1.62 tolerances, 3.3
+combined standard errors beyond it; at l = 2 -0.08 %, 0.92 of its tolerance). Run time 357 s on one thread
+(NUMBA_NUM_THREADS=1; 272 s of CPU), load average 3.6 to 6.9 on two cores.
 """
 
 import sys
@@ -35,15 +46,15 @@ from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.model import problem_from_kernel
 from harmonicvesicle.solvers import max_stable_step
 from fixed_area_reference import ray_mcmc
-from test_fixed_area_law import _law_check, _report
+from test_fixed_area_law import _law_check, _reference as _scaled_reference, _report
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 DELTA, KT = 0.64, 0.04
 
 
-def _problem(q, energy="expanded", hydrodynamics="second"):
+def _problem(q, energy="expanded", hydrodynamics="second", thermal=KT, delta=DELTA):
     k = kernel_for(TruncationKey(q, hydrodynamics=hydrodynamics), notify=None)
-    return problem_from_kernel(k, viscosity_contrast=1.0, thermal=KT, excess_area=DELTA, energy=energy)
+    return problem_from_kernel(k, viscosity_contrast=1.0, thermal=thermal, excess_area=delta, energy=energy)
 
 
 def _reference(P):
@@ -88,3 +99,23 @@ def test_zero_flow_variances_per_degree_equal_leading_order():
     tol = 4 * np.hypot(a["se"], b["se"]) + np.abs(a["bias"]) + np.abs(b["bias"])
     print(f"second - leading order: diff/tol {np.round(-diff / tol, 2).tolist()}")
     assert np.all(np.abs(diff) < tol), (diff, tol)
+
+
+@pytest.mark.slow
+def test_frozen_mobility_scheme_fails_the_fixed_area_law():
+    """The leading-order scheme with M(u) substituted (ito_tension="frozen_mobility": div(P M) without the shape
+    derivatives of M) misses the law where the full scheme samples it: q_max 4, Delta 1.5, kT/kappa 0.1 (inside
+    the mobility validity map; where studies/frozen_mobility_bias.py finds its bias best resolved), exp_euler on
+    common Brownian paths, 32 realisations over 1600 t_kappa, the pilot-scaled chain (32 x 600 000 states). The
+    full scheme is within tolerance at every degree; the frozen one is above it at l = 4 (module docstring)."""
+    P = _problem(4, thermal=0.1, delta=1.5)
+    ref = _scaled_reference(P, 32, 600_000, 61)
+    res = _law_check(P, ref, h=max_stable_step(P) / 2, settings=("full", "frozen_mobility"), n_real=32,
+                     t_run=1600.0, seed=62)
+    full, frozen = res["full"], res["frozen_mobility"]
+    for s, r in res.items():
+        margin = (np.abs(r["dev"]) - r["tol"]) / np.hypot(r["se"], ref.se)
+        _print_fractions(s, r)
+        print(f"{s}: (|dev| - tol) / combined se {np.round(margin, 2).tolist()}")
+    assert np.all(np.abs(full["dev"]) < full["tol"]), _report(full)
+    assert frozen["dev"][2] > frozen["tol"][2], _report(frozen)
