@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 
 from codegen.basis import Mode
-from codegen.emit import emit
 from codegen.keys import TruncationKey
-from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.kernels.cache import kernel_for
 from exact_shapes import surface_functions
 from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid
 from harmonicvesicle.model.spectral import functional, gradients, problem_from_kernel, real_harmonics
@@ -112,9 +111,8 @@ def test_grid_convergence_to_machine_precision(q, amplitude, seed):
 
 # ------------------------------------------------------------ against the expansions
 @pytest.fixture(scope="module")
-def problems(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("kernels"))
-    return {order: problem_from_kernel(load_kernel(emit(TruncationKey(3, energy_order=order), out)),
+def problems(cache):
+    return {order: problem_from_kernel(kernel_for(TruncationKey(3, energy_order=order), notify=None),
                                        viscosity_contrast=1.0, thermal=0.0, excess_area=0.5)
             for order in (3, 4)}
 

@@ -6,9 +6,8 @@ validity monitor, realisations stopped before the call, flows and the quartic en
 import numpy as np
 import pytest
 
-from codegen.emit import emit
 from codegen.keys import TruncationKey
-from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, OK, FlowProtocol, batch_block, max_stable_step,
                                      simulate_ensemble)
 from harmonicvesicle.solvers.batched import output_ordered_tables
@@ -16,11 +15,10 @@ from harmonicvesicle.model.spectral import gradients, problem_from_kernel, spher
 
 
 @pytest.fixture(scope="module")
-def problem(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("kernels"))
+def problem(cache):
 
     def get(q, energy_order=3, thermal=0.04):
-        k = load_kernel(emit(TruncationKey(q, energy_order=energy_order), out))
+        k = kernel_for(TruncationKey(q, energy_order=energy_order), notify=None)
         return problem_from_kernel(k, viscosity_contrast=1.0, thermal=thermal, excess_area=0.64)
     return get
 

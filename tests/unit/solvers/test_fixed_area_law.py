@@ -22,9 +22,8 @@ import math
 import numpy as np
 import pytest
 
-from codegen.emit import emit
 from codegen.keys import TruncationKey
-from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.kernels.cache import kernel_for
 from fixed_area_reference import (area_polynomial_roots, cos3T, functional_batch, l2_shell_law, paired_ensemble_means,
                             pilot_scales, quadratic_shell_law, ray_mcmc, thin_shell_law)
 from harmonicvesicle.solvers import max_stable_step
@@ -34,13 +33,12 @@ DELTA, KT, LAM = 0.64, 0.04, 1.0           # excess area, kT/kappa (kappa = 25 k
 
 
 @pytest.fixture(scope="module")
-def kernels(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("kernels"))
+def kernels(cache):
     cache = {}
 
     def get(q, energy_order=3):
         if (q, energy_order) not in cache:
-            cache[(q, energy_order)] = load_kernel(emit(TruncationKey(q, energy_order=energy_order), out))
+            cache[(q, energy_order)] = kernel_for(TruncationKey(q, energy_order=energy_order), notify=None)
         return cache[(q, energy_order)]
     return get
 

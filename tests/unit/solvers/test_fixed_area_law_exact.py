@@ -15,9 +15,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from codegen.emit import emit
 from codegen.keys import TruncationKey
-from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.kernels.cache import kernel_for
 from fixed_area_reference import _initial_w, default_scales
 from fixed_area_law_exact import _log_density_exact, ray_mcmc_exact
 from harmonicvesicle.model.exact_geometry import ExactGeometry
@@ -29,9 +28,8 @@ DELTA, KT = 0.64, 0.04
 
 
 @pytest.fixture(scope="module")
-def problem(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("kernels"))
-    k = load_kernel(emit(TruncationKey(4), out))
+def problem(cache):
+    k = kernel_for(TruncationKey(4), notify=None)
     return problem_from_kernel(k, viscosity_contrast=1.0, thermal=KT, excess_area=DELTA, energy="exact")
 
 
@@ -64,10 +62,13 @@ def _reference(P, n_chains, n_steps, n_burn, seed):
     return ref
 
 
+@pytest.mark.slow
 def test_exact_fixed_area_law_q4(problem):
     """exp_euler and exp_heun at h = max_stable_step/4 (the run's zero-flow step) within tolerance at
     l = 2, 3, 4 (a shorter version of the slow test below: 16 chains, 8 realisations over 100 t_kappa;
-    the tolerance, from the measured standard errors, is wider accordingly)."""
+    the tolerance, from the measured standard errors, is wider accordingly). Slow too: about 100 s of CPU
+    even shortened (the exact energy's chain and integrator); the default run keeps the exact ray density
+    against numpy (above) and the law of the same schemes with the expanded energy (test_fixed_area_law.py)."""
     P = problem
     ref = _reference(P, 16, 8000, 4000, 51)
     res = _law_check(P, ref, h=max_stable_step(P) / 4, settings=("full", "heun"), n_real=8, t_run=100.0,

@@ -9,22 +9,20 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from codegen.emit import emit
 from codegen.keys import TruncationKey
-from harmonicvesicle.kernels.loader import load_kernel
+from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, OK, STEPPERS, FlowProtocol, integrate_deterministic,
                                      max_stable_step, simulate_ensemble)
 from harmonicvesicle.model.spectral import functional, problem_from_kernel, real_harmonics, sphere_state
 
 
 @pytest.fixture(scope="module")
-def kernels(tmp_path_factory):
-    out = str(tmp_path_factory.mktemp("kernels"))
+def kernels(cache):
     cache = {}
 
     def get(q):
         if q not in cache:
-            cache[q] = load_kernel(emit(TruncationKey(q), out))
+            cache[q] = kernel_for(TruncationKey(q), notify=None)
         return cache[q]
     return get
 
