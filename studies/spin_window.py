@@ -291,7 +291,8 @@ def _cell(r):
 
 
 def window_study_rows():
-    """LTV, KFM, DBPVM and the spectral q_max 2 rows of studies/second_order_window.py's result files."""
+    """LTV, KFM, DBPVM and the spectral q_max 2 rows of studies/second_order_window.py's result files (its second
+    order computed before the spin existed: labelled so)."""
     base = os.path.join(HERE, "results", "second_order_window")
     rows = {}
     for d, stem in ((0.2, "window_delta0.2"), (0.43, "window"), (1.0, "window_delta1")):
@@ -299,7 +300,8 @@ def window_study_rows():
         if os.path.exists(path):
             with open(path) as fh:
                 for r in csv.DictReader(fh):
-                    rows.setdefault(r["model"], {})[d] = r
+                    name = r["model"] + (", before the spin" if "second order" in r["model"] else "")
+                    rows.setdefault(name, {})[d] = r
     return rows
 
 
