@@ -97,6 +97,13 @@ def main():
               "| q_max | leading order | second order | ratio |", "|---|---|---|---|"]
     lines += [f"| {r['q']} | {r['drift_leading']:.1f} | {r['drift_second']:.1f} | "
               f"{r['drift_second'] / r['drift_leading']:.2f} |" for r in rows]
+    single = [r[f"{s} second"] / r[f"{s} single"] for r in rows for s in ("exp_euler", "exp_heun")]
+    batched = [r[f"{s} second"] / r[f"{s} batched"] for r in rows for s in ("exp_euler", "exp_heun")]
+    met = [r["q"] for r in rows if all(r[f"{s} second"] <= 3.0 * r[f"{s} batched"] for s in ("exp_euler", "exp_heun"))]
+    lines += ["", f"Target, second order at most 3 times a leading-order step: "
+              f"{'met' if len(met) == len(rows) else 'missed'} (against the batched path met at q_max "
+              f"{', '.join(map(str, met)) or 'none'}); {min(single):.2f} to {max(single):.2f} times the single path, "
+              f"{min(batched):.2f} to {max(batched):.2f} times the batched path."]
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)

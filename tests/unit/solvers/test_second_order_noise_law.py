@@ -18,7 +18,7 @@ other jobs, load average 2 to 4):
     q_max 6, expanded    0.26, -0.25, -0.05, -0.27, 0.39    -0.27, 0.05, -0.05, 0.34, 0.75     195 s
     q_max 2, exact       -0.33                              0.37                               63 s
     q_max 4, exact       -0.03, -0.04, -0.02                -0.27, 0.14, 0.07                  330 s
-    q_max 6, exact       not measured yet
+    q_max 6, exact       not measured: stopped unfinished after 39 min (23 min of CPU; load average 5 to 8)
 
 Zero-flow variances, second order minus leading order over their tolerance: -0.03, -0.02, -0.06 (25 s). Every
 case is within tolerance; the largest fraction is 0.75 (exp_heun, q_max 6, l = 6).
@@ -26,8 +26,8 @@ case is within tolerance; the largest fraction is 0.75 (exp_heun, q_max 6, l = 6
 The frozen-mobility scheme (``ito_tension="frozen_mobility"``: M(u) without div(P M)'s shape derivatives) is
 biased, but not resolvably at the setting above: against the full scheme on common paths its bias at q_max 4,
 Delta 0.64 is +0.14 % at l = 4 (0.6 of one scheme's standard error at 16 x 200 t_kappa; ``python
-studies/frozen_mobility_bias.py``): 3 standard errors beyond the tolerance need a bias of about 10, some 300
-times the statistics there. The study's best-resolved point inside the mobility validity map is q_max 4, Delta 1.5,
+studies/frozen_mobility_bias.py``): 3 standard errors beyond the tolerance need a bias of about 10, some 300 times
+the statistics there. The study's best-resolved point inside the mobility validity map is q_max 4, Delta 1.5,
 kT/kappa 0.1 (+0.38 % at l = 4, 4.1 standard errors at 16 x 200 t_kappa); there
 ``test_frozen_mobility_scheme_fails_the_fixed_area_law`` measured (with -s): the full scheme within 0.28, 0.15,
 0.24 of its tolerance, the frozen one at l = 4 +0.45 % against a tolerance of 0.28 % (1.62 tolerances, 3.3
