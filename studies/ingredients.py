@@ -5,7 +5,7 @@ Stage: a study on top of the spectral sweeps (run on demand; its --quick mode is
 The baseline is the model the project proposes for the experiments: q_max 6, odd modes and out-of-plane
 modes, thermal noise at kappa = 25 kT, exact geometry (``model.energy = "auto"`` at Delta = 0.64),
 leading-order hydrodynamics; a vesicle with Delta = 0.64, lambda = 1, r0 = 10 um in a four-roll-mill scan
-(Lambda moves omega/s) at S = 10. Each variant changes one thing:
+(Lambda moves omega/s) at S = 10 (a variant's own S where it names one). Each variant changes one thing:
 
 ==================  ==========================================================================
 variant             change
@@ -20,12 +20,17 @@ expanded4           the quartic expansion (outside it too)
 d0.2_exact, _e3,    Delta = 0.2, where the validity map trusts both expansions: exact geometry,
 d0.2_e4             the cubic and the quartic energy (the energy order inside its validity)
 nf_leading,         noise free (attractor search), q_max 6: leading against second-order
-nf_second           hydrodynamics (second order is derived noise free only)
+nf_second           hydrodynamics
+second              second-order hydrodynamics with the noise (``model.hydrodynamics = "second"``;
+                    Delta 0.64 at q_max 6 is inside the mobility validity map)
+s30, second_s30     the baseline and ``second`` at S = 30
 baseline_e12,       the baseline and q_max 8 with 12 other realisations (seed 101): the statistical
 q8_e12              error of the 4-realisation variants, measured
+second_e12,         ``second`` and ``second_s30`` with 12 other realisations (seed 101)
+second_s30_e12
 ==================  ==========================================================================
 
-Noisy variants: 4 realisations per point, 10 flow periods 2 pi/omega (the first 20 % left out), the
+Noisy variants: 4 realisations per point (12 for the ``_e12`` twins), 10 flow periods 2 pi/omega (the first 20 % left out), the
 experiments' rule on windows of one flow period; Lambda = 0.3..2.8 (12 points). The quantities, by the
 same rule for every noisy variant (:mod:`studies.study_sweeps`): the TT edge (TT time fraction through 1/2),
 the TU edge (TU time fraction through 1/2), the TT line theta = a + b Lambda over the TT points (standard
@@ -37,8 +42,8 @@ have no A_3 contrast.
 Usage::
 
     python studies/ingredients.py --quick      # q_max 4: baseline and even_only at 3 points (about 1 min)
-    nice -n 5 python studies/ingredients.py     # every variant (about 80 min on a shared 2-core machine)
-    python studies/ingredients.py --only q2 q4  # some variants
+    nice -n 5 python studies/ingredients.py     # every variant (about 2 h on a shared 2-core machine)
+    python studies/ingredients.py --only q2 q4  # some variants (the report lists every finished variant)
 
 Writes ``ingredients.md``, ``ingredients.csv``, ``ingredients.png`` and one sweep file per variant
 (``<variant>.nc``, the sweep's own netCDF) to ``--out`` (default studies/results/ingredients). A finished
@@ -65,7 +70,10 @@ QUICK_LAMBDAS = (0.5, 1.3, 2.8)
 
 BASE_MODEL = {"q_max": 6, "odd_modes": True, "out_of_plane": True, "noise": True, "energy": "auto"}
 
-# name: (ingredient, label, excess area, model changes, vesicle changes, inside the validity map)
+# name: (ingredient, label, excess area, model changes, vesicle changes, inside the validity map[, run changes:
+# "ensemble", "seed", "S"])
+SECOND = {"hydrodynamics": "second"}
+E12 = {"ensemble": 12, "seed": 101}
 VARIANTS = {
     "baseline": ("baseline", "q6, odd, noise 25 kT, exact", 0.64, {}, {}, True),
     "even_only": ("odd modes", "no odd modes", 0.64, {"odd_modes": False}, {}, True),
@@ -91,9 +99,22 @@ VARIANTS = {
                    {"noise": False, "hydrodynamics": "leading"}, {}, True),
     "nf_second": ("hydrodynamics (noise free)", "noise free, second order", 0.64,
                   {"noise": False, "hydrodynamics": "second"}, {}, True),
+    "second": ("hydrodynamics", "second order, noise 25 kT", 0.64, SECOND, {}, True),
+    "s30": ("S", "baseline at S = 30", 0.64, {}, {}, True, {"S": 30.0}),
+    "second_s30": ("hydrodynamics", "second order, noise 25 kT, S = 30", 0.64, SECOND, {}, True, {"S": 30.0}),
+    "second_e12": ("statistics", "second order, 12 other realisations", 0.64, SECOND, {}, True, E12),
+    "second_s30_e12": ("statistics", "second order, S = 30, 12 other realisations", 0.64, SECOND, {}, True,
+                       {**E12, "S": 30.0}),
 }
 ORDER = ["baseline", "even_only", "weak_noise", "kappa10", "kappa50", "q2", "q4", "q8", "expanded3", "expanded4",
-         "d0.2_exact", "d0.2_e3", "d0.2_e4", "nf_leading", "nf_second", "q10", "baseline_e12", "q8_e12"]
+         "d0.2_exact", "d0.2_e3", "d0.2_e4", "nf_leading", "nf_second", "q10", "baseline_e12", "q8_e12",
+         "second", "s30", "second_s30", "second_e12", "second_s30_e12"]
+
+
+def variant_S(name: str) -> float:
+    """The variant's S (S_STUDY unless its run changes name one)."""
+    rch = VARIANTS[name][6] if len(VARIANTS[name]) > 6 else {}
+    return float(rch.get("S", S_STUDY))
 
 
 def variant_sweep(name: str, quick: bool = False) -> dict:
@@ -105,7 +126,7 @@ def variant_sweep(name: str, quick: bool = False) -> dict:
         model.pop("odd_modes")
     if quick:
         model["q_max"] = 4 if model["q_max"] == 6 else model["q_max"]
-    return ss.sweep_dict(name=f"ingredients: {name} ({label})", excess_area=delta, S=S_STUDY,
+    return ss.sweep_dict(name=f"ingredients: {name} ({label})", excess_area=delta, S=variant_S(name),
                          lambdas=QUICK_LAMBDAS if quick else LAMBDAS, model=model, vesicle=vch,
                          ensemble=2 if quick else rch.get("ensemble", 4), seed=rch.get("seed", 1),
                          flow_periods=4 if quick else 10)
@@ -131,6 +152,11 @@ def run(quick: bool, out: str, only=None, overwrite=False, workers=2, log=None) 
         res[n] = metrics(n, ds)
         res[n]["wall_s"] = time.perf_counter() - t1
         log(f"{n}: {res[n]['wall_s']:.0f} s; TT edge {ss.fmt(res[n].get('tt_edge', res[n].get('rule_tt_edge')))}")
+    if only and not quick:                  # the report keeps every finished variant, not only those run now
+        for n in ORDER:
+            if n not in res and (out / f"{n}.nc").exists():
+                res[n] = metrics(n, ss.run_sweep(variant_sweep(n), out / f"{n}.nc", log=log))
+        res = {n: res[n] for n in ORDER if n in res}
     total = time.perf_counter() - t0
     write(out, res, quick, total)
     return res
@@ -145,7 +171,8 @@ def _row(n, m):
     else:
         tt, tu = m["rule_tt_edge"], m["rule_tu_edge"]
         a3 = a5 = math.nan
-    return {"variant": n, "ingredient": ing, "label": label, "excess_area": delta, "inside_validity": valid,
+    return {"variant": n, "ingredient": ing, "label": label, "excess_area": delta, "S": variant_S(n),
+            "inside_validity": valid,
             "noisy": m["noisy"], "tt_edge": tt, "tu_edge": tu, "tt_intercept": f["intercept"],
             "tt_intercept_se": f["intercept_se"], "tt_slope": f["slope"], "tt_slope_se": f["slope_se"],
             "tt_points": m["tt_points"], "A3_tt": m.get("A3_tt", math.nan), "A3_moving": m.get("A3_moving", math.nan),
@@ -166,27 +193,29 @@ def write(out: Path, res: dict, quick: bool, total: float):
     lines = [
         "# Which ingredient moves what" + (" (quick mode)" if quick else ""),
         "",
-        f"Four-roll-mill scans at S = {S_STUDY:g}, lambda = 1, r0 = 10 um, 10 mPa s; Lambda = "
-        f"{', '.join(f'{x:g}' for x in (QUICK_LAMBDAS if quick else LAMBDAS))}. "
-        "Noisy variants: 4 realisations x 10 flow periods per point, the experiments' rule on windows of one flow "
+        f"Four-roll-mill scans at S = {S_STUDY:g} (or the S of the table's column), lambda = 1, r0 = 10 um, "
+        f"10 mPa s; Lambda = {', '.join(f'{x:g}' for x in (QUICK_LAMBDAS if quick else LAMBDAS))}. "
+        "Noisy variants: 4 realisations (12 for the _e12 twins) x 10 flow periods per point, the experiments' rule "
+        "on windows of one flow "
         "period; TT edge where the TT time fraction falls through 1/2, TU edge where the TU fraction rises "
         "through 1/2 (linear between points; the grid step is 0.2 near the edges, a time fraction from 4 "
         "realisations x 8 windows scatters by 0.1-0.35 between neighbouring points, so a TT edge is uncertain by "
         "about 0.1 and a TU edge by about 0.2). Noise-free variants: the rule "
         "on theta between grid points (half a step, 0.1, uncertain). The experiments (docs/physics.md section "
-        f"5): TT edge 1.32, TR/TU edge {ss.experimental_tu_edge(S_STUDY):.2f} at S = {S_STUDY:g}, TT line "
+        f"5): TT edge 1.32, TR/TU edge {ss.experimental_tu_edge(S_STUDY):.2f} at S = {S_STUDY:g} "
+        f"({ss.experimental_tu_edge(30.0):.2f} at S = 30), TT line "
         "0.83 - 0.56 Lambda (four-roll mill), A_3 several times larger in TR/TU than in TT.",
         "",
-        "| variant | ingredient | change | Delta | TT edge | TU edge | TT line a + b Lambda (se) | TT pts | "
+        "| variant | ingredient | change | Delta | S | TT edge | TU edge | TT line a + b Lambda (se) | TT pts | "
         "A_3 TT [um] | A_3 TR/TU [um] | A_3 contrast | A_5 contrast | stopped | compute [s] |",
-        "|---|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         mark = "" if r["inside_validity"] else " (outside the validity map)"
         line = (f"{F(r['tt_intercept'])} {'-' if r['tt_slope'] < 0 else '+'} {F(abs(r['tt_slope']))} L "
                 f"({F(r['tt_intercept_se'])}, {F(r['tt_slope_se'])})" if math.isfinite(r["tt_slope"]) else "-")
         lines.append(
-            f"| {r['variant']} | {r['ingredient']} | {r['label']}{mark} | {r['excess_area']:g} | {F(r['tt_edge'], '{:.2f}')} "
+            f"| {r['variant']} | {r['ingredient']} | {r['label']}{mark} | {r['excess_area']:g} | {r['S']:g} | {F(r['tt_edge'], '{:.2f}')} "
             f"| {F(r['tu_edge'], '{:.2f}')} | {line} | {r['tt_points']} | {F(r['A3_tt'])} | {F(r['A3_moving'])} | "
             f"{F(r['A3_contrast'], '{:.1f}')} | {F(r['A5_contrast'], '{:.1f}')} | {r['stopped']}/{r['realizations']} "
             f"| {r['compute_s']:.0f} |")
@@ -205,7 +234,7 @@ def write(out: Path, res: dict, quick: bool, total: float):
 
 # the reference of each variant: the variant it differs from by one ingredient
 REFERENCE = {"q8_e12": "baseline_e12", "d0.2_exact": "baseline", "d0.2_e3": "d0.2_exact", "d0.2_e4": "d0.2_exact", "nf_second": "nf_leading",
-             "nf_leading": "weak_noise"}
+             "nf_leading": "weak_noise", "second_s30": "s30", "second_e12": "baseline_e12", "second_s30_e12": "s30"}
 
 
 def _deltas(res) -> list:
@@ -213,7 +242,9 @@ def _deltas(res) -> list:
     out = ["", "## Change against the reference (one ingredient apart)", "",
            "The reference is the baseline, except: Delta 0.2 cubic and quartic against Delta 0.2 exact; second-order "
            "against leading-order hydrodynamics (both noise free, the rule on theta); the noise-free search against "
-           "the weak-noise pipeline (kappa = 1e4 kT: the same physics, another classifier).", "",
+           "the weak-noise pipeline (kappa = 1e4 kT: the same physics, another classifier); second order with noise "
+           "at S = 30 against the baseline at S = 30 (s30; the twin with 12 realisations too), second order with "
+           "noise and 12 realisations against baseline_e12; q_max 8 with 12 realisations against baseline_e12.", "",
            "| variant | reference | d TT edge | d TU edge | d TT slope | A_3 contrast ratio |",
            "|---|---|---:|---:|---:|---:|"]
     for n, m in res.items():
@@ -243,12 +274,14 @@ def _plot(out: Path, res: dict):
                 ax[0].plot(L, ds["time_fraction"].values[:, ss.TU_J], "-o", ms=3, label=n)
                 ax[2].plot(L, ds["A_mean"].sel(q=3).values, "-o", ms=3, label=n)
             ax[1].plot(L, ds["theta_mean"].values, "-o", ms=3, label=n)
-    ax[0].axvline(ss.experimental_tu_edge(S_STUDY), color="k", ls=":", label="experiments TR/TU")
-    ax[0].set(xlabel="Lambda", ylabel="fraction of time in TU", title=f"S = {S_STUDY:g}, four-roll mill")
+    for S in sorted({variant_S(n) for n in res}):
+        ax[0].axvline(ss.experimental_tu_edge(S), color="k", ls=":", label=f"experiments TR/TU, S = {S:g}")
+    ax[0].set(xlabel="Lambda", ylabel="fraction of time in TU", title="four-roll mill (S: see the report)")
     Lg = np.linspace(0.3, 1.32, 20)
     ax[1].plot(Lg, 0.83 - 0.56 * Lg, "k--", label="experiments 0.83 - 0.56 Lambda")
     ax[1].set(xlabel="Lambda", ylabel="mean theta [rad]", ylim=(-0.6, 0.9))
     ax[2].set(xlabel="Lambda", ylabel="<A_3> [um]")
+    ax[0].legend(fontsize=6, ncol=2)
     ax[1].legend(fontsize=6, ncol=2)
     fig.tight_layout()
     fig.savefig(out / "ingredients.png", dpi=110)
