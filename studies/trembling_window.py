@@ -15,8 +15,9 @@ per model, by two rules applied alike:
 * the rule window (every model): where the experiments' rule on the inclination says TR. Reduced models: the
   rule on psi(t) over 40 tau after 200 tau (the attractor), on a grid of step 0.02 in Lambda. The l = 2, 4
   truncation: the rule on the noise-free theta (``regime_empirical``). The model with odd modes and noise
-  (q_max 6, kappa 25 kT): from where the TT time fraction falls through 1/2 to where the TU fraction rises
-  through 1/2 (4 realisations x 10 flow periods per point, windows of one flow period).
+  (q_max 6, kappa 25 kT), with leading- and with second-order hydrodynamics: from where the TT time fraction
+  falls through 1/2 to where the TU fraction rises through 1/2 (4 realisations x 10 flow periods per point,
+  windows of one flow period).
 
 Energy: exact geometry for every spectral run (valid at every excess area; at Delta = 0.2 and S = 212 the
 cubic expansion, which the validity map trusts at moderate S, lost most realisations to the energy monitor);
@@ -65,6 +66,9 @@ NF_LAMBDAS = tuple(np.round(np.arange(1.0, 2.01, 0.1), 3))
 NF_T_MAX_FACTOR = 60.0       # tau: a point not identified by then is undetermined (slow spirals near the Hopf point)
 NOISY_LAMBDAS = tuple(np.round(np.arange(0.8, 3.01, 0.1), 3))
 QUICK_NOISY = (0.9, 1.5, 2.3)
+# the noisy q_max 6 model with leading- and second-order hydrodynamics (noise with second order: Delta 0.2-1.0 at
+# q_max 6 is inside the mobility validity map); --quick runs the first only
+NOISY_HYDRODYNAMICS = ("leading", "second")
 
 
 def contrast_of(Lam, Delta):
@@ -117,11 +121,13 @@ def nf_sweep(Delta) -> dict:
     return d
 
 
-def noisy_sweep(Delta, quick) -> dict:
-    d = ss.sweep_dict(name=f"trembling window, q_max {4 if quick else 6} with noise, Delta {Delta:g}",
+def noisy_sweep(Delta, quick, hydrodynamics="leading") -> dict:
+    order = "" if hydrodynamics == "leading" else f", {hydrodynamics} order"
+    hydro = {} if hydrodynamics == "leading" else {"hydrodynamics": hydrodynamics}     # leading: the default
+    d = ss.sweep_dict(name=f"trembling window, q_max {4 if quick else 6} with noise{order}, Delta {Delta:g}",
                       excess_area=Delta, S=1.0, lambdas=QUICK_NOISY if quick else NOISY_LAMBDAS, shear=True,
                       model={"q_max": 4 if quick else 6, "odd_modes": True, "out_of_plane": True, "noise": True,
-                             "energy": ENERGY},
+                             "energy": ENERGY, **hydro},
                       ensemble=2 if quick else 4, flow_periods=4 if quick else 10)
     d["fixed"] = {"chi": CHI}
     return d
@@ -149,13 +155,17 @@ def run(quick: bool, out: str, overwrite=False, workers=2, log=None) -> dict:
         log(f"Delta {D:g}: reduced models done ({time.perf_counter() - t0:.0f} s)")
         if not quick:         # about a minute per point at S = 100: the full mode only
             _noise_free_rows(D, out, overwrite, workers, log, rows)
-        ds = ss.run_sweep(noisy_sweep(D, quick), out / f"noisy_q{4 if quick else 6}_delta{D:g}.nc",
-                          overwrite=overwrite, workers=workers, log=log)
-        m = ss.noisy_metrics(ds)
-        rows.append({"excess_area": D, "model": f"spectral q_max {4 if quick else 6}, odd modes, noise",
-                     "dyn_lo": math.nan, "dyn_hi": math.nan, "rule_lo": m["tt_edge"], "rule_hi": m["tu_edge"],
-                     "grid_step": float(ds["Lambda"].values[1] - ds["Lambda"].values[0]), "inside_validity": True,
-                     "stopped": m["n_stopped"], "grid_top": float(ds["Lambda"].values[-1])})
+        q = 4 if quick else 6
+        for hydro in NOISY_HYDRODYNAMICS[:1] if quick else NOISY_HYDRODYNAMICS:
+            tag = "" if hydro == "leading" else f"_{hydro}"
+            ds = ss.run_sweep(noisy_sweep(D, quick, hydro), out / f"noisy_q{q}{tag}_delta{D:g}.nc",
+                              overwrite=overwrite, workers=workers, log=log)
+            m = ss.noisy_metrics(ds)
+            rows.append({"excess_area": D, "model": f"spectral q_max {q}, odd modes, noise"
+                         + ("" if hydro == "leading" else f", {hydro} order"),
+                         "dyn_lo": math.nan, "dyn_hi": math.nan, "rule_lo": m["tt_edge"], "rule_hi": m["tu_edge"],
+                         "grid_step": float(ds["Lambda"].values[1] - ds["Lambda"].values[0]),
+                         "inside_validity": True, "stopped": m["n_stopped"], "grid_top": float(ds["Lambda"].values[-1])})
         log(f"Delta {D:g}: spectral sweeps done ({time.perf_counter() - t0:.0f} s)")
     total = time.perf_counter() - t0
     write(out, rows, quick, total)
@@ -222,9 +232,10 @@ def write(out, rows, quick, total):
 
 
 def _window(lo, hi, top=None) -> str:
-    """'lo-hi'; an upper edge beyond the grid reads 'lo - beyond top'; no window '-'."""
+    """'lo-hi'; an upper edge beyond the grid reads 'lo - beyond top', a rule window not open on the grid 'TT to the
+    grid's end'; no window '-'."""
     if not math.isfinite(lo):
-        return "-"
+        return f"TT to the grid's end, {top:g}" if top is not None and math.isfinite(top) else "-"
     if not math.isfinite(hi):
         return f"{lo:.3f} - beyond {top:g}" if top is not None and math.isfinite(top) else f"{lo:.3f} - ?"
     return f"{lo:.3f}-{hi:.3f}"
