@@ -108,7 +108,9 @@ def stored_windows(Delta) -> dict:
     if path.exists():
         with open(path) as fh:
             for r in csv.DictReader(fh):
-                out[r["model"]] = (float(r["hopf_Lambda"]), float(r["tumbling_Lambda"]))
+                # the stored second order predates the spin (studies/spin_window.py has the windows with it)
+                name = r["model"] + (", before the spin" if "second order" in r["model"] else "")
+                out[name] = (float(r["hopf_Lambda"]), float(r["tumbling_Lambda"]))
     return out
 
 
