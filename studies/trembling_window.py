@@ -69,6 +69,8 @@ QUICK_NOISY = (0.9, 1.5, 2.3)
 # the noisy q_max 6 model with leading- and second-order hydrodynamics (noise with second order: Delta 0.2-1.0 at
 # q_max 6 is inside the mobility validity map); --quick runs the first only
 NOISY_HYDRODYNAMICS = ("leading", "second")
+# with second order the noisy window does not close on NOISY_LAMBDAS: the grid goes on in a file of its own
+NOISY_EXT_LAMBDAS = tuple(np.round(np.arange(3.2, 5.01, 0.2), 3))
 
 
 def contrast_of(Lam, Delta):
@@ -123,11 +125,12 @@ def nf_sweep(Delta) -> dict:
     return d
 
 
-def noisy_sweep(Delta, quick, hydrodynamics="leading") -> dict:
+def noisy_sweep(Delta, quick, hydrodynamics="leading", lambdas=None) -> dict:
     order = "" if hydrodynamics == "leading" else f", {hydrodynamics} order"
     hydro = {} if hydrodynamics == "leading" else {"hydrodynamics": hydrodynamics}     # leading: the default
+    lambdas = lambdas or (QUICK_NOISY if quick else NOISY_LAMBDAS)
     d = ss.sweep_dict(name=f"trembling window, q_max {4 if quick else 6} with noise{order}, Delta {Delta:g}",
-                      excess_area=Delta, S=1.0, lambdas=QUICK_NOISY if quick else NOISY_LAMBDAS, shear=True,
+                      excess_area=Delta, S=1.0, lambdas=lambdas, shear=True,
                       model={"q_max": 4 if quick else 6, "odd_modes": True, "out_of_plane": True, "noise": True,
                              "energy": ENERGY, **hydro},
                       ensemble=2 if quick else 4, flow_periods=4 if quick else 10)
@@ -162,6 +165,11 @@ def run(quick: bool, out: str, overwrite=False, workers=2, log=None) -> dict:
             tag = "" if hydro == "leading" else f"_{hydro}"
             ds = ss.run_sweep(noisy_sweep(D, quick, hydro), out / f"noisy_q{q}{tag}_delta{D:g}.nc",
                               overwrite=overwrite, workers=workers, log=log)
+            if hydro != "leading" and not quick:
+                ext = ss.run_sweep(noisy_sweep(D, quick, hydro, NOISY_EXT_LAMBDAS),
+                                   out / f"noisy_q{q}{tag}_ext_delta{D:g}.nc", overwrite=overwrite, workers=workers,
+                                   log=log)
+                ds = _along_lambda(ds, ext)
             m = ss.noisy_metrics(ds)
             rows.append({"excess_area": D, "model": f"spectral q_max {q}, odd modes, noise"
                          + ("" if hydro == "leading" else f", {hydro} order"),
@@ -206,7 +214,9 @@ def write(out, rows, quick, total):
          "(reduced models: grid step 0.02 on the attractor; l = 2, 4: the noise-free theta on the sweep grid, "
          "step 0.1, so its edges are uncertain by 0.1 and '<=' marks a window already open at the grid's first "
          "point; with noise: the time fractions through 1/2, 4 realisations x 8 windows per point, uncertain by "
-         "about 0.1 (lower) and 0.2 (upper edge)). A row marked * is outside the validity map (a cubic-order "
+         "about 0.1 (lower) and 0.2 (upper edge); with second order the grid goes on from 3.2 to 5.0 at step 0.2, "
+         "where the TU fraction rises slowly and scatters by up to 0.2 between points: those upper edges are "
+         "uncertain by about 0.3). A row marked * is outside the validity map (a cubic-order "
          "theory above Delta 0.2).", "",
          "| Delta | model | dynamical TR window | width | rule TR window | width |", "|---:|---|---|---:|---|---:|"]
     for r in rows:
@@ -231,6 +241,14 @@ def write(out, rows, quick, total):
           "and reading the existing sweep files)."]
     (out / "trembling_window.md").write_text("\n".join(L) + "\n")
     _plot(out, rows)
+
+
+def _along_lambda(a, b):
+    """Two sweeps of one model on adjacent Lambda grids as one (the per-point variables; b's grid above a's)."""
+    import xarray as xr
+
+    per_point = [v for v in a.data_vars if "Lambda" in a[v].dims and v in b.data_vars]
+    return xr.concat([a[per_point], b[per_point]], dim="Lambda", coords="minimal", compat="override")
 
 
 def _window(lo, hi, top=None) -> str:
