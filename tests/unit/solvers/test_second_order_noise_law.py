@@ -18,7 +18,7 @@ other jobs, load average 2 to 4):
     q_max 6, expanded    0.26, -0.25, -0.05, -0.27, 0.39    -0.27, 0.05, -0.05, 0.34, 0.75     195 s
     q_max 2, exact       -0.33                              0.37                               63 s
     q_max 4, exact       -0.03, -0.04, -0.02                -0.27, 0.14, 0.07                  330 s
-    q_max 6, exact       not measured: stopped unfinished after 39 min (23 min of CPU; load average 5 to 8)
+    q_max 6, exact       0.22, -0.16, -0.25, 0.22, -0.23     -0.08, -0.02, -0.22, 0.44, 0.32    859 s (load 2)
 
 Zero-flow variances, second order minus leading order over their tolerance: -0.03, -0.02, -0.06 (25 s). Every
 case is within tolerance; the largest fraction is 0.75 (exp_heun, q_max 6, l = 6).
