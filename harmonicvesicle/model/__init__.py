@@ -4,7 +4,7 @@ from harmonicvesicle.model.exact_compiled import (exact_evaluate, geometry_table
 from harmonicvesicle.model.mobility import (add_spin_mobility, check_mobility_valid, cholesky_in_place, mobility_and_derivative,
                                             mobility_divergence, mobility_tensor, mobility_valid_excess_area, mobility_validity_error,
                                             noise_mobility,
-                                            relative_mobility,
+                                            relative_mobility, scaled_mobility_lower,
                                             smallest_eigenvalue_of_relative_mobility, smallest_relative_mobility)
 from harmonicvesicle.model.spectral import (EMPTY_COEF2, EMPTY_INDEX4, SpectralProblem, exact_grid, flow_rates,
                                             functional, hessian_diagonal, model_area_hessian_times, model_drift,
@@ -13,7 +13,7 @@ from harmonicvesicle.model.spectral import (EMPTY_COEF2, EMPTY_INDEX4, SpectralP
 
 __all__ = ['EMPTY_COEF2', 'EMPTY_INDEX4', 'SpectralProblem', 'add_spin_mobility', 'apply_mobility', 'check_mobility_valid',
            'cholesky_in_place', 'mobility_and_derivative', 'mobility_divergence', 'mobility_tensor', 'mobility_valid_excess_area', 'mobility_validity_error', 'noise_mobility',
-           'relative_mobility', 'smallest_eigenvalue_of_relative_mobility', 'smallest_relative_mobility', 'exact_evaluate', 'exact_grid', 'flow_rates',
+           'relative_mobility', 'scaled_mobility_lower', 'smallest_eigenvalue_of_relative_mobility', 'smallest_relative_mobility', 'exact_evaluate', 'exact_grid', 'flow_rates',
            'functional', 'geometry_tables', 'hessian_diagonal', 'model_area_hessian_times', 'model_drift',
            'model_gradients', 'model_project', 'onto_area', 'problem_from_kernel', 'real_harmonics',
            'single_thread_blas', 'sphere_state', 'tension']

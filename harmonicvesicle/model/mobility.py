@@ -43,26 +43,31 @@ MOBILITY_VALID_DELTA: dict[int, float] = {2: 2.5, 4: 2.0, 6: 1.0, 8: 0.64}
 
 
 @njit(cache=True)
-def relative_mobility(u, gamma, hy, out):
-    """out = K(u) = Gamma^-1/2 (Gamma + M1(u) + N_s(u)) Gamma^-1/2, dense (n, n): the noise's mobility."""
-    n = u.shape[0]
+def scaled_mobility_lower(m1, gamma, out):
+    """The lower triangle (diagonal included) of K = I + Gamma^-1/2 m1 Gamma^-1/2 into out; the upper is untouched
+    (what the Cholesky factor reads)."""
+    n = m1.shape[0]
     for i in range(n):
-        for k in range(n):
-            out[i, k] = 0.0
-        out[i, i] = 1.0
-    fi, fc = hy[0], hy[1]
-    for t in range(fi.shape[0]):
-        i = fi[t, 0]
-        k = fi[t, 2]
-        out[i, k] -= fc[t] * u[fi[t, 1]] / math.sqrt(gamma[i] * gamma[k])
-    if hy[4].shape[0]:
-        x, y = spin_vectors(u, hy)
-        for i in range(n):
-            for k in range(n):
-                acc = 0.0
-                for a in range(3):
-                    acc += x[a, i] * y[a, k] + y[a, i] * x[a, k]
-                out[i, k] -= 0.5 * acc / math.sqrt(gamma[i] * gamma[k])
+        ri = 1.0 / math.sqrt(gamma[i])
+        for j in range(i + 1):
+            out[i, j] = m1[i, j] * ri / math.sqrt(gamma[j])
+        out[i, i] += 1.0
+
+
+@njit(cache=True)
+def relative_mobility(u, gamma, hy, out):
+    """out = K(u) = Gamma^-1/2 (Gamma + M1(u) + N_s(u)) Gamma^-1/2, dense (n, n): the noise's mobility, built as
+    the step builds it (M1 and N_s by :func:`mobility_and_derivative` and :func:`add_spin_mobility`)."""
+    n = u.shape[0]
+    m1 = np.empty((n, n))
+    tmat = np.empty((n, n))
+    g = np.zeros(n)
+    mobility_and_derivative(u, g, hy, m1, tmat)
+    add_spin_mobility(u, g, hy, m1, tmat, np.zeros(n))
+    scaled_mobility_lower(m1, gamma, out)
+    for i in range(n):
+        for k in range(i + 1, n):
+            out[i, k] = out[k, i]
 
 
 @njit(cache=True)

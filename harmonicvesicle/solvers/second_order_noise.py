@@ -62,7 +62,7 @@ import numpy as np
 from numba import njit, prange
 
 from harmonicvesicle.model import (add_spin_mobility, cholesky_in_place, mobility_and_derivative,
-                                   model_area_hessian_times, model_drift, model_gradients,
+                                   model_area_hessian_times, model_drift, model_gradients, scaled_mobility_lower,
                                    smallest_eigenvalue_of_relative_mobility)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
@@ -109,11 +109,7 @@ def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, 
 def _noise_increment(m1, gamma, xi, kmat, y):
     """y = C xi with C C^T = K = I + Gamma^-1/2 M1 Gamma^-1/2 (Cholesky); False where K is not positive definite."""
     n = xi.shape[0]
-    for i in range(n):
-        ri = 1.0 / math.sqrt(gamma[i])
-        for j in range(i + 1):
-            kmat[i, j] = m1[i, j] * ri / math.sqrt(gamma[j])
-        kmat[i, i] += 1.0
+    scaled_mobility_lower(m1, gamma, kmat)
     if not cholesky_in_place(kmat):
         return False
     for i in range(n):
