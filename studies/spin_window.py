@@ -51,7 +51,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 import second_order_window as sow  # noqa: E402
 from study_sweeps import default_out_dir  # noqa: E402
 from harmonicvesicle.config.parameters import Lambda1, Lambda2  # noqa: E402
-from harmonicvesicle.reduced.models import polar_to_sphere  # noqa: E402
+from harmonicvesicle.reduced.models import dbpvm_polar, polar_to_sphere, sphere_rhs  # noqa: E402
 
 CHI = sow.CHI
 DELTAS = (0.2, 0.43, 1.0)
@@ -70,16 +70,11 @@ def spin_factor(lam):
 
 # ------------------------------------------------------------ DBPVM with and without the spin column
 @njit(cache=True)
-def _rhs(n, S, Lam, a1, a2, a3, out):
-    """dn/dt (time in tau) of DBPVM on the unit sphere (harmonicvesicle.reduced.models.sphere_rhs) plus the spin."""
-    x, y, z = n[0], n[1], n[2]
-    r2 = x * x + y * y
-    q = 4.0 * r2 - 3.0
-    out[0] = -S * x * y * (1.0 + 2.0 * a1 * z * q + 2.0 * a2 * z) - z * x * q + S * Lam * y - S * a3 * x * y
-    out[1] = (S * (1.0 - y * y + a2 * z - 2.0 * a1 * z * q * y * y - 2.0 * a2 * z * y * y)
-              - z * y * q - S * Lam * x + S * a3 * x * x)
-    B = z - 2.0 * a1 * r2 * q - a2 * (2.0 * r2 - 1.0)
-    out[2] = -S * B * y + r2 * q
+def _rhs(n, p, a3, out):
+    """dn/dt (time in tau) of DBPVM on the unit sphere (sphere_rhs, p = (S, Lambda, a1, a2)) plus the spin column."""
+    sphere_rhs(n, p, out)
+    out[0] -= p[0] * a3 * n[0] * n[1]
+    out[1] += p[0] * a3 * n[0] * n[0]
 
 
 @njit(cache=True)
@@ -93,18 +88,19 @@ def _rk4_psi(n0, S, Lam, a1, a2, a3, t_end, n_out, h_max):
     k1, k2, k3, k4, y = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     psi = np.empty(n_out + 1)
     psi[0] = 0.5 * math.atan2(n[1], n[0])
+    p = np.array([S, Lam, a1, a2])
     for i in range(n_out):
         for _ in range(m):
-            _rhs(n, S, Lam, a1, a2, a3, k1)
+            _rhs(n, p, a3, k1)
             for j in range(3):
                 y[j] = n[j] + 0.5 * h * k1[j]
-            _rhs(y, S, Lam, a1, a2, a3, k2)
+            _rhs(y, p, a3, k2)
             for j in range(3):
                 y[j] = n[j] + 0.5 * h * k2[j]
-            _rhs(y, S, Lam, a1, a2, a3, k3)
+            _rhs(y, p, a3, k3)
             for j in range(3):
                 y[j] = n[j] + h * k3[j]
-            _rhs(y, S, Lam, a1, a2, a3, k4)
+            _rhs(y, p, a3, k4)
             nn = 0.0
             for j in range(3):
                 n[j] += h * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) / 6.0
@@ -132,10 +128,8 @@ class Reduced:
     def polar(self, x, Lam):
         S, L, a1, a2, a3 = self.params(Lam)
         T, p = x
-        B = math.sin(T) - a1 * (math.cos(4 * T) + math.cos(2 * T)) - a2 * math.cos(2 * T)
-        dT = -S * B * math.sin(2 * p) + math.cos(3 * T)
-        dp = 0.5 * S * (math.cos(2 * p) / math.cos(T) * (1 + a2 * math.sin(T)) - L + a3 * math.cos(T) * math.cos(2 * p))
-        return np.array([dT, dp])
+        dT, dp = dbpvm_polar(T, p, S, L, a1, a2)
+        return np.array([dT, dp + 0.5 * S * a3 * math.cos(T) * math.cos(2 * p)])
 
     def max_re(self, Lam, guess):
         """(largest real part of the fixed point's eigenvalues, the fixed point (Theta, psi), its residual)."""
