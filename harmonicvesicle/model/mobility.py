@@ -2,7 +2,9 @@
 
 Stage: model. Owns the dense relative mobility K(u) = Gamma^-1/2 M(u) Gamma^-1/2 (:func:`relative_mobility`),
 the dense M1(u) with the derivative contraction T (:func:`mobility_and_derivative`),
-its Cholesky factor (:func:`cholesky_in_place`), the constant divergence div M (:func:`mobility_divergence`),
+its Cholesky factor (:func:`cholesky_in_place`), the step's faster forms of both (:func:`symmetric_force_rows`,
+:func:`symmetric_mobility_and_derivative`, :func:`cholesky_upper_in_place`), the constant divergence div M
+(:func:`mobility_divergence`),
 the smallest eigenvalue of K over states (:func:`smallest_relative_mobility`, the mobility monitor's
 quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`mobility_validity_error`,
 :func:`check_mobility_valid`).
@@ -74,12 +76,18 @@ def relative_mobility(u, gamma, hy, out):
 def mobility_and_derivative(u, g, hy, m1, tmat):
     """One pass over the force rows: m1 = M1(u) and tmat = T (T_ij = sum_k d_j M_ik g_k, so T w = M1(w) g),
     both dense (n, n)."""
+    _force_rows_pass(u, g, hy[0], hy[1], m1, tmat, False)
+
+
+@njit(cache=True)
+def _force_rows_pass(u, g, fi, fc, m1, tmat, half):
+    """m1 = M1(u), tmat = T from the force rows (fi, fc): every row (half False) or the rows i <= k (half True:
+    a row with i < k gives T_ij with g_k and T_kj with g_i, and the upper triangle of m1 is mirrored)."""
     n = u.shape[0]
     for i in range(n):
         for k in range(n):
             m1[i, k] = 0.0
             tmat[i, k] = 0.0
-    fi, fc = hy[0], hy[1]
     for t in range(fi.shape[0]):
         i = fi[t, 0]
         j = fi[t, 1]
@@ -87,6 +95,12 @@ def mobility_and_derivative(u, g, hy, m1, tmat):
         c = fc[t]
         m1[i, k] -= c * u[j]
         tmat[i, j] -= c * g[k]
+        if half and i != k:
+            tmat[k, j] -= c * g[i]
+    if half:
+        for i in range(n):
+            for k in range(i):
+                m1[i, k] = m1[k, i]
 
 
 @njit(cache=True)
@@ -120,19 +134,24 @@ def add_spin_mobility(u, g, hy, m1, tmat, divm):
         dg[a, i] += gc[t] * g[k]
         dsg[a, i] += sf[t] * g[k]
         divm[i] -= 0.5 * (gc[t] * y[a, k] + sf[t] * x[a, k])
+    xg = np.zeros(3)
+    yg = np.zeros(3)
     for a in range(3):
-        xg = 0.0
-        yg = 0.0
         for i in range(n):
-            xg += x[a, i] * g[i]
-            yg += y[a, i] * g[i]
-        for t in range(gi.shape[0]):
-            if gi[t, 0] == a:
-                tmat[gi[t, 1], gi[t, 2]] -= 0.5 * (yg * gc[t] + xg * sf[t])
-        for i in range(n):
-            for k in range(n):
-                m1[i, k] -= 0.5 * (x[a, i] * y[a, k] + y[a, i] * x[a, k])
-                tmat[i, k] += 0.5 * (x[a, i] * dsg[a, k] + y[a, i] * dg[a, k])
+            xg[a] += x[a, i] * g[i]
+            yg[a] += y[a, i] * g[i]
+    for t in range(gi.shape[0]):
+        a = gi[t, 0]
+        tmat[gi[t, 1], gi[t, 2]] -= 0.5 * (yg[a] * gc[t] + xg[a] * sf[t])
+    x0, x1, x2, y0, y1, y2 = x[0], x[1], x[2], y[0], y[1], y[2]
+    d0, d1, d2, s0, s1, s2 = dg[0], dg[1], dg[2], dsg[0], dsg[1], dsg[2]
+    for i in range(n):              # the three axes' rank-2 updates in one pass over (i, k)
+        mi = m1[i]
+        ti = tmat[i]
+        a0, a1, a2, b0, b1, b2 = 0.5 * x0[i], 0.5 * x1[i], 0.5 * x2[i], 0.5 * y0[i], 0.5 * y1[i], 0.5 * y2[i]
+        for k in range(n):
+            mi[k] -= (a0 * y0[k] + b0 * x0[k]) + (a1 * y1[k] + b1 * x1[k]) + (a2 * y2[k] + b2 * x2[k])
+            ti[k] += (a0 * s0[k] + b0 * d0[k]) + (a1 * s1[k] + b1 * d1[k]) + (a2 * s2[k] + b2 * d2[k])
 
 
 @njit(cache=True)
@@ -156,6 +175,109 @@ def cholesky_in_place(a):
         for k in range(j + 1, n):
             a[j, k] = 0.0
     return True
+
+
+@njit(cache=True)
+def cholesky_upper_in_place(a, v):
+    """Upper Cholesky factor U (U^T U = a) of the symmetric a whose upper triangle (diagonal included) holds it,
+    in place; the strictly lower triangle is neither read nor written. False where a pivot is not positive
+    (a is then not positive definite; its content is undefined). v: a work vector (n,).
+
+    The same factor as :func:`cholesky_in_place` (U = L^T), computed by rows of U (left-looking, four rows
+    at a time): each row j is a[j, j:] minus a sum of earlier rows' tails, contiguous and free of reductions,
+    so the compiler vectorises it (three to four times faster at n = 45 and 77; the sums taken in another
+    order, so equal to round-off)."""
+    n = a.shape[0]
+    for j in range(n):
+        m = n - j
+        aj = a[j, j:]
+        vv = v[:m]
+        for i in range(m):
+            vv[i] = aj[i]
+        k = 0
+        while k + 4 <= j:
+            r0, r1, r2, r3 = a[k, j:], a[k + 1, j:], a[k + 2, j:], a[k + 3, j:]
+            l0, l1, l2, l3 = r0[0], r1[0], r2[0], r3[0]
+            for i in range(m):
+                vv[i] -= (l0 * r0[i] + l1 * r1[i]) + (l2 * r2[i] + l3 * r3[i])
+            k += 4
+        while k < j:
+            r0 = a[k, j:]
+            l0 = r0[0]
+            for i in range(m):
+                vv[i] -= l0 * r0[i]
+            k += 1
+        d = vv[0]
+        if not d > 0.0:
+            return False
+        d = math.sqrt(d)
+        aj[0] = d
+        r = 1.0 / d
+        for i in range(1, m):
+            aj[i] = vv[i] * r
+    return True
+
+
+@njit(cache=True)
+def scaled_mobility_upper(m1, gamma, out):
+    """The upper triangle (diagonal included) of K = I + Gamma^-1/2 m1 Gamma^-1/2 into out, m1 symmetric (what
+    :func:`cholesky_upper_in_place` reads); the strictly lower triangle is untouched."""
+    n = m1.shape[0]
+    for i in range(n):
+        ri = 1.0 / math.sqrt(gamma[i])
+        for k in range(i, n):
+            out[i, k] = m1[i, k] * ri / math.sqrt(gamma[k])
+        out[i, i] += 1.0
+
+
+def symmetric_force_rows(hy) -> tuple[np.ndarray, np.ndarray]:
+    """The force rows (i, j, k) of the ``hydro`` tables with i <= k, as (index uint16 (t, 3), coef (t,)), in
+    the tables' order: what :func:`symmetric_mobility` and :func:`symmetric_mobility_and_derivative` read.
+
+    M1 is symmetric (d_j M_ik = d_j M_ki, the reciprocal theorem), so the rows with i > k repeat those with
+    i < k; this checks that they do (the coefficient of every (i, j, k) equals that of (k, j, i) to 1e-14 of
+    the largest) and raises ValueError where not. Half the rows, and indices of two bytes (no sign to
+    check), make the pass over them about three times faster than over the full int64 table."""
+    fi, fc = np.asarray(hy[0]), np.asarray(hy[1])
+    if fi.shape[0] == 0:
+        return np.zeros((0, 3), dtype=np.uint16), np.zeros(0)
+    n = int(fi.max()) + 1
+    if n > np.iinfo(np.uint16).max:
+        raise ValueError(f"symmetric_force_rows: {n} modes do not fit the two-byte indices")
+    key = (fi[:, 0] * n + fi[:, 1]) * n + fi[:, 2]
+    mirror = (fi[:, 2] * n + fi[:, 1]) * n + fi[:, 0]
+    keys, inv = np.unique(np.concatenate([key, mirror]), return_inverse=True)
+    sums = np.bincount(inv[:key.shape[0]], weights=fc, minlength=keys.shape[0])
+    mirrored = np.bincount(inv[key.shape[0]:], weights=fc, minlength=keys.shape[0])
+    scale = max(float(np.abs(fc).max()), 1e-300)
+    if np.abs(sums - mirrored).max() > 1e-14 * scale:
+        raise ValueError("symmetric_force_rows: the force table is not symmetric in (i, k) (M1 must be)")
+    keep = fi[:, 0] <= fi[:, 2]
+    return np.ascontiguousarray(fi[keep], dtype=np.uint16), np.ascontiguousarray(fc[keep], dtype=np.float64)
+
+
+@njit(cache=True)
+def symmetric_mobility(u, hi, hc, m1):
+    """m1 = M1(u), dense (n, n) and exactly symmetric, from the rows i <= k (:func:`symmetric_force_rows`): the
+    upper triangle summed, then mirrored."""
+    n = u.shape[0]
+    for i in range(n):
+        for k in range(n):
+            m1[i, k] = 0.0
+    for t in range(hi.shape[0]):
+        m1[hi[t, 0], hi[t, 2]] -= hc[t] * u[hi[t, 1]]
+    for i in range(n):
+        for k in range(i):
+            m1[i, k] = m1[k, i]
+
+
+@njit(cache=True)
+def symmetric_mobility_and_derivative(u, g, hi, hc, m1, tmat):
+    """:func:`mobility_and_derivative` from the rows i <= k (:func:`symmetric_force_rows`): m1 = M1(u) (exactly
+    symmetric) and tmat = T (T_ij = sum_k d_j M_ik g_k), a row (i, j, k) with i < k giving both T_ij (with
+    g_k) and T_kj (with g_i). M1's entries are the full table's sums in the same order, T's in another (equal
+    to round-off)."""
+    _force_rows_pass(u, g, hi, hc, m1, tmat, True)
 
 
 @njit(cache=True)

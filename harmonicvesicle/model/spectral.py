@@ -566,23 +566,35 @@ def mobility_pair(u, ge, ga, gamma, s, hy, out, mf, ma):
 
     One pass over the force rows builds the dense M1(u) (each row read once for both vectors; the rows of
     one (i, k) are few and far apart, so the scattered adds do not wait on one another as the adds into
-    mf[i] of consecutive rows with the same i do), then two dense products; one pass over the strain rows,
-    one over the spin-strain rows and one over the generator rows for the three torques, then one more for
-    the three turns. Equals apply_mobility + apply_spin_mobility (twice) + strain_spin to round-off (the sums
-    taken in another order)."""
+    mf[i] of consecutive rows with the same i do), then :func:`mobility_pair_dense`. Equals apply_mobility +
+    apply_spin_mobility (twice) + strain_spin to round-off (the sums taken in another order)."""
     n = u.shape[0]
     m1 = np.zeros((n, n))
     fi, fc = hy[0], hy[1]
     for t in range(fi.shape[0]):
         m1[fi[t, 0], fi[t, 2]] -= fc[t] * u[fi[t, 1]]
+    mobility_pair_dense(u, ge, ga, gamma, s, hy, m1, out, mf, ma)
+
+
+@njit(cache=True)
+def mobility_pair_dense(u, ge, ga, gamma, s, hy, m1, out, mf, ma):
+    """:func:`mobility_pair` with M1(u) given, dense (n, n) and symmetric (m1; the reciprocal theorem): mf =
+    K(u) ge, ma = K(u) ga and out += s V1 u - Omega_s . L u.
+
+    The two products are taken by rows of m1 as its columns (mf += ge_k M1[k, :]), contiguous and free of
+    reductions, so they vectorise; one pass over the strain rows, one over the spin-strain rows and one over
+    the generator rows for the three torques, then one more for the three turns."""
+    n = u.shape[0]
     for i in range(n):
-        a = gamma[i] * ge[i]
-        b = gamma[i] * ga[i]
-        for k in range(n):
-            a += m1[i, k] * ge[k]
-            b += m1[i, k] * ga[k]
-        mf[i] = a
-        ma[i] = b
+        mf[i] = gamma[i] * ge[i]
+        ma[i] = gamma[i] * ga[i]
+    for k in range(n):
+        a = ge[k]
+        b = ga[k]
+        row = m1[k]
+        for i in range(n):
+            mf[i] += a * row[i]
+            ma[i] += b * row[i]
     hsi, hsc = hy[2], hy[3]
     for t in range(hsi.shape[0]):
         out[hsi[t, 0]] += s * hsc[t] * u[hsi[t, 1]]
@@ -608,6 +620,21 @@ def mobility_pair(u, ge, ga, gamma, s, hy, out, mf, ma):
 
 
 @njit(cache=True)
+def _second_order_tension(ga, out, mf, ma):
+    """sigma = gA . (v - K gF) / (gA . K gA) with out = v, mf = K gF, ma = K gA; then out = v - K (gF + sigma gA)."""
+    n = out.shape[0]
+    num = 0.0
+    den = 0.0
+    for i in range(n):
+        num += ga[i] * (out[i] - mf[i])
+        den += ga[i] * ma[i]
+    sig = num / den if den != 0.0 else 0.0
+    for i in range(n):
+        out[i] -= mf[i] + sig * ma[i]
+    return sig
+
+
+@njit(cache=True)
 def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, out):
     """Deterministic du/dt (units 1/t_kappa) into out; returns sigma_bar (as :func:`drift`, either energy).
 
@@ -626,15 +653,17 @@ def model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si,
             out[i] -= gamma[i] * (ge[i] + sig * ga[i])
         return sig
     mobility_pair(u, ge, ga, gamma, s, hy, out, mf, ma)
-    num = 0.0
-    den = 0.0
-    for i in range(n):
-        num += ga[i] * (out[i] - mf[i])
-        den += ga[i] * ma[i]
-    sig = num / den if den != 0.0 else 0.0
-    for i in range(n):
-        out[i] -= mf[i] + sig * ma[i]
-    return sig
+    return _second_order_tension(ga, out, mf, ma)
+
+
+@njit(cache=True)
+def drift_with_mobility(u, s, w, strain_c, gamma, ri, rc, si, sv, hy, ge, ga, m1, out, mf, ma):
+    """The second-order branch of :func:`model_drift` with the gradients (ge, ga) and the dense symmetric
+    M1(u) (m1) given: what a step that needs M1 and the gradients itself (the noise's) calls, so that
+    neither is computed twice. mf, ma: work vectors (n,). Returns sigma_bar."""
+    flow_rates(u, s, w, strain_c, ri, rc, si, sv, out)
+    mobility_pair_dense(u, ge, ga, gamma, s, hy, m1, out, mf, ma)
+    return _second_order_tension(ga, out, mf, ma)
 
 
 def sphere_state(problem: SpectralProblem, rng: np.random.Generator | None = None, amplitude: float = 1.0):

@@ -33,8 +33,8 @@ the mobility, and the terms of M's shape dependence added:
   = -kT tr(M H): the unprojected step keeps E[dA] = 0 against its noise (B xi has E[xi.B^T H B xi] =
   tr(M H)), exactly as the leading-order scheme does; with M1 = 0 the added drift is the leading order's
   (-kT Gamma H w / gamma and its Ito tension), so the scheme is exp_euler/exp_heun to round-off;
-* the noise sqrt(2 kT) B xi with B = Gamma^1/2 C, C C^T = K = Gamma^-1/2 M Gamma^-1/2 (Cholesky,
-  :func:`~harmonicvesicle.model.mobility.cholesky_in_place`), each component scaled by the exact
+* the noise sqrt(2 kT) B xi with B = Gamma^1/2 C, C C^T = K = Gamma^-1/2 M Gamma^-1/2 (Cholesky, C = U^T,
+  :func:`~harmonicvesicle.model.mobility.cholesky_upper_in_place`), each component scaled by the exact
   Ornstein-Uhlenbeck factor sqrt(var_i / h) of its diagonal rate (so a stiff mode keeps its equilibrium
   variance at any step, as at leading order; with M1 = 0 the increment is exp_euler's to the bit);
 * projection onto the exact area along w(u_n) = M(u_n) grad A(u_n) (the Lagrange-multiplier direction of
@@ -49,6 +49,12 @@ The part of a along w drops out, so tr(M H) needs no exactness. ``frozen_mobilit
 scheme with M(u) substituted: no div M, T w or g.T w terms) is kept to show that the sampled law then
 misses the target.
 
+The cost (benchmarks/second_order_noise_cost.py): per step one pass over the force rows builds M1(u) and T
+(the rows i <= k only, M1 being symmetric: model.mobility.symmetric_force_rows) and one model_gradients; the
+model's drift is then taken from them (spectral.drift_with_mobility, the same drift as model_drift), and the
+dense products run by rows of the symmetric M1 (contiguous, vectorised). exp_heun's corrector needs the drift
+at the predicted state: one more gradient and M1 (no T) there.
+
 Where K(u) is not positive definite (Cholesky fails) the realisation stops with status
 ``mobility_not_positive`` and the smallest eigenvalue of K (the mobility monitor): the noise does not exist
 there and a smaller step does not help (the model's truncation of the hydrodynamics at O(f) has failed).
@@ -61,9 +67,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model import (add_spin_mobility, cholesky_in_place, mobility_and_derivative,
-                                   model_area_hessian_times, model_drift, model_gradients, scaled_mobility_lower,
-                                   smallest_eigenvalue_of_relative_mobility)
+from harmonicvesicle.model import (add_spin_mobility, cholesky_upper_in_place, drift_with_mobility,
+                                   model_area_hessian_times, model_gradients, scaled_mobility_upper,
+                                   smallest_eigenvalue_of_relative_mobility, symmetric_force_rows, symmetric_mobility,
+                                   symmetric_mobility_and_derivative)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
 from harmonicvesicle.solvers.flow import _flow_at
@@ -71,11 +78,53 @@ from harmonicvesicle.solvers.registry import (CONSTRAINT_FAILED, LEFT_SMALL_DEFO
                                               NON_FINITE, OK)
 
 
+# The rows of the step's work array (n,) vectors: gradients, drift, w = M grad A, H w, the deterministic drift,
+# the state and rates before the step, the corrector's drift, T w, phi2, the noise C xi, div M, K gF and K gA,
+# M H w and the Cholesky factor's work vector.
+_GE, _GA, _F, _WV, _HW, _FDET, _U0, _LK, _D2, _TW, _PHI2, _Y, _DM, _MF, _MA, _MHW, _CV = range(17)
+_WORK_ROWS = 17
+
+
+@njit(cache=True)
+def _row_dot(a, b):
+    """sum_k a[k] b[k] with four partial sums (no chain of dependent adds)."""
+    n = a.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k = 0
+    while k + 4 <= n:
+        s0 += a[k] * b[k]
+        s1 += a[k + 1] * b[k + 1]
+        s2 += a[k + 2] * b[k + 2]
+        s3 += a[k + 3] * b[k + 3]
+        k += 4
+    while k < n:
+        s0 += a[k] * b[k]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True)
+def _symmetric_apply(gamma, m, v, out):
+    """out = (Gamma + m) v for a symmetric m, by rows of m as its columns (contiguous adds, vectorised)."""
+    n = v.shape[0]
+    for i in range(n):
+        out[i] = gamma[i] * v[i]
+    for k in range(n):
+        c = v[k]
+        row = m[k]
+        for i in range(n):
+            out[i] += c * row[i]
+
+
 @njit(cache=True)
 def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, divm, m1, tmat, work):
-    """Adds kT div(P M) to f (split as in the module docstring); returns sigma_Ito. m1 = M1(u), tmat = T."""
+    """Adds kT div(P M) to f (split as in the module docstring); returns sigma_Ito. m1 = M1(u) (+ N_s),
+    symmetric; tmat = T."""
     n = u.shape[0]
-    hw = work[4]
+    hw = work[_HW]
     model_area_hessian_times(u, wv, quad, ci, cc, qi, qc, geo, hw)
     whw = 0.0
     tr = 0.0
@@ -85,20 +134,15 @@ def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, 
     sig_ito = thermal * (tr - whw / gam) / gam
     gtw = 0.0
     gdm = 0.0
-    tw = work[9]
+    tw = work[_TW]
     for i in range(n):
-        acc = 0.0
-        if derivs:
-            for j in range(n):
-                acc += tmat[i, j] * wv[j]
-        tw[i] = acc                                        # T w = M1(w) g
-        gtw += ga[i] * acc
+        tw[i] = _row_dot(tmat[i], wv) if derivs else 0.0      # T w = M1(w) g
+        gtw += ga[i] * tw[i]
         gdm += ga[i] * divm[i] if derivs else 0.0
+    mhw = work[_MHW]
+    _symmetric_apply(gamma, m1, hw, mhw)                    # M H w
     for i in range(n):
-        mhw = gamma[i] * hw[i]                             # M H w
-        for j in range(n):
-            mhw += m1[i, j] * hw[j]
-        c = -(mhw + tw[i] + wv[i] * gdm) / gam + wv[i] * gtw / (gam * gam)
+        c = -(mhw[i] + tw[i] + wv[i] * gdm) / gam + wv[i] * gtw / (gam * gam)
         if derivs:
             c += divm[i]
         f[i] += thermal * c - sig_ito * (wv[i] - gamma[i] * 2.0 * quad[i, 1] * u[i])
@@ -106,48 +150,51 @@ def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, 
 
 
 @njit(cache=True)
-def _noise_increment(m1, gamma, xi, kmat, y):
-    """y = C xi with C C^T = K = I + Gamma^-1/2 M1 Gamma^-1/2 (Cholesky); False where K is not positive definite."""
+def _noise_increment(m1, gamma, xi, kmat, y, v):
+    """y = C xi with C C^T = K = I + Gamma^-1/2 M1 Gamma^-1/2 (Cholesky, C = U^T; m1 symmetric); False where K is
+    not positive definite. v: a work vector (n,)."""
     n = xi.shape[0]
-    scaled_mobility_lower(m1, gamma, kmat)
-    if not cholesky_in_place(kmat):
+    scaled_mobility_upper(m1, gamma, kmat)
+    if not cholesky_upper_in_place(kmat, v):
         return False
     for i in range(n):
-        acc = 0.0
-        for j in range(i + 1):
-            acc += kmat[i, j] * xi[j]
-        y[i] = acc
+        y[i] = 0.0
+    for j in range(n):              # y_i = sum_{j <= i} U_ji xi_j, by rows of U
+        c = xi[j]
+        row = kmat[j, j:]
+        tail = y[j:]
+        for i in range(n - j):
+            tail[i] += c * row[i]
     return True
 
 
 @njit(cache=True)
 def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy,
-             divm, area_constant, area0, xi, work, m1, tmat, kmat):
+             hi, hc, divm, area_constant, area0, xi, work, m1, tmat, kmat):
     """One step in place; returns (tension of the step, whether K(u) is positive definite, the smallest
-    eigenvalue of K where it is not). The tension is NaN where no projection onto the area exists."""
+    eigenvalue of K where it is not). The tension is NaN where no projection onto the area exists.
+    hi, hc: the force rows with i <= k (model.mobility.symmetric_force_rows)."""
     n = u.shape[0]
-    ge, ga, f, wv, hw, fdet, u0, Lk = work[0], work[1], work[2], work[3], work[4], work[5], work[6], work[7]
-    phi2, y, dm = work[10], work[11], work[12]
-    sig = model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, f)
+    ge, ga, f, wv, hw, fdet, u0, Lk = (work[_GE], work[_GA], work[_F], work[_WV], work[_HW], work[_FDET], work[_U0],
+                                       work[_LK])
+    phi2, y, dm, mf, ma = work[_PHI2], work[_Y], work[_DM], work[_MF], work[_MA]
     model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
-    mobility_and_derivative(u, ga, hy, m1, tmat)
+    symmetric_mobility_and_derivative(u, ga, hi, hc, m1, tmat)
+    sig = drift_with_mobility(u, s, w, strain_c, gamma, ri, rc, si, sv, hy, ge, ga, m1, f, mf, ma)
     for i in range(n):
         dm[i] = divm[i]
     add_spin_mobility(u, ga, hy, m1, tmat, dm)             # M1 + N_s, its T and div: the noise's mobility
+    _symmetric_apply(gamma, m1, ga, wv)                    # w = M grad A
     gam = 0.0
     for i in range(n):
-        acc = gamma[i] * ga[i]                             # w = M grad A
-        for j in range(n):
-            acc += m1[i, j] * ga[j]
-        wv[i] = acc
-        gam += ga[i] * acc
+        gam += ga[i] * wv[i]
         fdet[i] = f[i]
     sig_ref = sig
     if thermal > 0.0 and gam > 0.0:
         sig_ref = sig + _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, dm, m1,
                                    tmat, work)
     if thermal > 0.0:
-        if not _noise_increment(m1, gamma, xi, kmat, y):
+        if not _noise_increment(m1, gamma, xi, kmat, y, work[_CV]):
             return sig_ref, False, smallest_eigenvalue_of_relative_mobility(u, gamma, hy)
     else:
         for i in range(n):
@@ -161,9 +208,11 @@ def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, 
         Lk[i] = L
         phi2[i] = _phi2(x, em1)
         u[i] = E * u[i] + phi1 * h * N + amp[i] * math.sqrt(var) * y[i]
-    if heun:        # the exponential Heun corrector of the deterministic drift (as exp_heun)
-        d2 = work[8]
-        model_drift(u, s, w, strain_c, gamma, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy, d2)
+    if heun:        # the exponential Heun corrector of the deterministic drift (as exp_heun), at the predicted state
+        d2 = work[_D2]
+        model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
+        symmetric_mobility(u, hi, hc, m1)
+        drift_with_mobility(u, s, w, strain_c, gamma, ri, rc, si, sv, hy, ge, ga, m1, d2, mf, ma)
         for i in range(n):
             u[i] += h * phi2[i] * (d2[i] - fdet[i] - Lk[i] * (u[i] - u0[i]))
     if not _project_robust(u, wv, quad, ci, cc, qi, qc, geo, area_constant, area0, ge, ga, hw):
@@ -173,10 +222,10 @@ def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, 
 
 @njit(cache=True)
 def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc,
-            qi, qc, geo, ri, rc, si, sv, hy, divm, area_constant, area0, xi, ygrid, max_def, rec_u, rec_sigma, status):
+            qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi, ygrid, max_def, rec_u, rec_sigma, status):
     """n_steps steps from t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
-    work = np.empty((13, n))
+    work = np.empty((_WORK_ROWS, n))
     m1 = np.empty((n, n))
     tmat = np.empty((n, n))
     kmat = np.empty((n, n))
@@ -184,7 +233,7 @@ def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, am
     for k in range(n_steps):
         s, w = _flow_at(t0 + k * h, starts, ss, ws)
         sig, positive, lam = _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo, ri, rc,
-                            si, sv, hy, divm, area_constant, area0, xi[k], work, m1, tmat, kmat)
+                            si, sv, hy, hi, hc, divm, area_constant, area0, xi[k], work, m1, tmat, kmat)
         code = OK
         value = math.nan
         finite = True
@@ -219,13 +268,13 @@ def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, am
 
 @njit(parallel=True, cache=True)
 def _so_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, derivs, heun, quad, ci,
-                 cc, qi, qc, geo, ri, rc, si, sv, hy, divm, area_constant, area0, XI, ygrid, max_def, REC_U, REC_SIG,
-                 STATUS):
+                 cc, qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, XI, ygrid, max_def, REC_U,
+                 REC_SIG, STATUS):
     for e in prange(U.shape[0]):
         if STATUS[e, 0] != OK:
             continue
         _so_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, derivs, heun, quad,
-                ci, cc, qi, qc, geo, ri, rc, si, sv, hy, divm, area_constant, area0, XI[e], ygrid, max_def, REC_U[e],
+                ci, cc, qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, XI[e], ygrid, max_def, REC_U[e],
                 REC_SIG[e], STATUS[e])
 
 
@@ -237,6 +286,7 @@ def run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, *, n_steps, step, 
 
     n_real, n = U.shape
     divm = mobility_divergence(problem)
+    hi, hc = symmetric_force_rows(problem.hydro)
     amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
     done = 0
     while done < n_steps:
@@ -248,7 +298,7 @@ def run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, *, n_steps, step, 
         running = STATUS[:, 0] == OK
         _so_ensemble(U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                      problem.strain_coefficient, problem.gamma, amp, problem.thermal, not frozen_mobility, heun,
-                     *problem.tables, problem.geometry, *problem.flow_tables, problem.hydro, divm,
+                     *problem.tables, problem.geometry, *problem.flow_tables, problem.hydro, hi, hc, divm,
                      problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u, sub_s, STATUS)
         REC_U[:, r0:r1] = sub_u
         REC_S[:, r0:r1] = sub_s
@@ -267,11 +317,11 @@ def ito_drift(problem, u: np.ndarray, frozen_mobility: bool = False) -> np.ndarr
 
     n = problem.n_modes
     u = np.ascontiguousarray(u, dtype=np.float64)
-    work = np.zeros((13, n))
+    work = np.zeros((_WORK_ROWS, n))
     m1, tmat = np.empty((n, n)), np.empty((n, n))
     ge, ga = np.empty(n), np.empty(n)
     model_gradients(u, *problem.tables, problem.geometry, ge, ga)
-    mobility_and_derivative(u, ga, problem.hydro, m1, tmat)
+    symmetric_mobility_and_derivative(u, ga, *symmetric_force_rows(problem.hydro), m1, tmat)
     dm = mobility_divergence(problem)
     add_spin_mobility(u, ga, problem.hydro, m1, tmat, dm)
     wv = problem.gamma * ga + m1 @ ga
