@@ -3,8 +3,8 @@
 Stage: model. Owns the dense relative mobility K(u) = Gamma^-1/2 M(u) Gamma^-1/2 (:func:`relative_mobility`),
 the dense M1(u) with the derivative contraction T (:func:`mobility_and_derivative`),
 its Cholesky factor (:func:`cholesky_in_place`), the step's faster forms of both (:func:`symmetric_force_rows`,
-:func:`symmetric_mobility_and_derivative`, :func:`cholesky_upper_in_place`), the constant divergence div M
-(:func:`mobility_divergence`),
+:func:`symmetric_mobility`, :func:`add_spin_mobility_into`, :func:`spin_derivative_times`,
+:func:`cholesky_upper_in_place`), the constant divergence div M (:func:`mobility_divergence`),
 the smallest eigenvalue of K over states (:func:`smallest_relative_mobility`, the mobility monitor's
 quantity) and the mobility validity rule (:func:`mobility_valid_excess_area`, :func:`mobility_validity_error`,
 :func:`check_mobility_valid`).
@@ -76,18 +76,12 @@ def relative_mobility(u, gamma, hy, out):
 def mobility_and_derivative(u, g, hy, m1, tmat):
     """One pass over the force rows: m1 = M1(u) and tmat = T (T_ij = sum_k d_j M_ik g_k, so T w = M1(w) g),
     both dense (n, n)."""
-    _force_rows_pass(u, g, hy[0], hy[1], m1, tmat, False)
-
-
-@njit(cache=True)
-def _force_rows_pass(u, g, fi, fc, m1, tmat, half):
-    """m1 = M1(u), tmat = T from the force rows (fi, fc): every row (half False) or the rows i <= k (half True:
-    a row with i < k gives T_ij with g_k and T_kj with g_i, and the upper triangle of m1 is mirrored)."""
     n = u.shape[0]
     for i in range(n):
         for k in range(n):
             m1[i, k] = 0.0
             tmat[i, k] = 0.0
+    fi, fc = hy[0], hy[1]
     for t in range(fi.shape[0]):
         i = fi[t, 0]
         j = fi[t, 1]
@@ -95,63 +89,115 @@ def _force_rows_pass(u, g, fi, fc, m1, tmat, half):
         c = fc[t]
         m1[i, k] -= c * u[j]
         tmat[i, j] -= c * g[k]
-        if half and i != k:
-            tmat[k, j] -= c * g[i]
-    if half:
-        for i in range(n):
-            for k in range(i):
-                m1[i, k] = m1[k, i]
 
 
 @njit(cache=True)
 def spin_vectors(u, hy):
     """x_a = L_a u and y_a = S_F L_a u (a = x, y, z; rows of the ``hydro`` generator tables 4, 5, 6), (3, n) each."""
     n = u.shape[0]
-    x = np.zeros((3, n))
-    y = np.zeros((3, n))
+    x = np.empty((3, n))
+    y = np.empty((3, n))
+    _spin_vectors_into(u, hy, x, y)
+    return x, y
+
+
+@njit(cache=True)
+def _spin_vectors_into(u, hy, x, y):
+    """x, y (3, n) = :func:`spin_vectors`, into given arrays."""
+    for a in range(3):
+        for i in range(u.shape[0]):
+            x[a, i] = 0.0
+            y[a, i] = 0.0
     gi, gc, sf = hy[4], hy[5], hy[6]
     for t in range(gi.shape[0]):
         a, i, k = gi[t, 0], gi[t, 1], gi[t, 2]
         x[a, i] += gc[t] * u[k]
         y[a, i] += sf[t] * u[k]
-    return x, y
 
 
 @njit(cache=True)
 def add_spin_mobility(u, g, hy, m1, tmat, divm):
     """Adds the symmetric part N_s of the spin's force part N = -sum_a x_a y_a^T (x_a = L_a u, y_a = S_F L_a u):
     m1 += N_s = -(x y^T + y x^T)/2 summed over a, tmat += T_ik = sum_j d_k N_s,ij g_j, divm += div N_s
-    = -sum_a (D^a y_a + S_F D^a x_a)/2 (D^a antisymmetric: its diagonal is zero). Nothing without spin tables."""
+    = -sum_a (D^a y_a + S_F D^a x_a)/2 (D^a antisymmetric: its diagonal is zero). Nothing without spin tables.
+
+    The step takes N_s and its div from :func:`add_spin_mobility_into` and T w from
+    :func:`spin_derivative_times` (no dense T); this dense T is for checks."""
     gi, gc, sf = hy[4], hy[5], hy[6]
     if gi.shape[0] == 0:
         return
     n = u.shape[0]
-    x, y = spin_vectors(u, hy)
-    dg = np.zeros((3, n))            # D^a g
-    dsg = np.zeros((3, n))           # D^a S g = S D^a g (D^a keeps the degree)
+    sw = np.empty((4, 3, n))
+    add_spin_mobility_into(u, g, hy, m1, divm, sw)
+    x, y, dg, dsg = sw[0], sw[1], sw[2], sw[3]
+    for a in range(3):
+        xg = 0.0
+        yg = 0.0
+        for i in range(n):
+            xg += x[a, i] * g[i]
+            yg += y[a, i] * g[i]
+        for t in range(gi.shape[0]):
+            if gi[t, 0] == a:
+                tmat[gi[t, 1], gi[t, 2]] -= 0.5 * (yg * gc[t] + xg * sf[t])
+        for i in range(n):
+            for k in range(n):
+                tmat[i, k] += 0.5 * (x[a, i] * dsg[a, k] + y[a, i] * dg[a, k])
+
+
+@njit(cache=True)
+def add_spin_mobility_into(u, g, hy, m1, divm, sw):
+    """m1 += N_s and divm += div N_s (as :func:`add_spin_mobility`), with the work array sw (4, 3, n) left
+    holding x_a, y_a, D^a g and D^a S g (what :func:`spin_derivative_times` reads). The three axes' rank-2
+    updates of m1 in one pass over (i, k), contiguous in k (vectorised); exactly symmetric. Nothing without
+    spin tables."""
+    gi, gc, sf = hy[4], hy[5], hy[6]
+    if gi.shape[0] == 0:
+        return
+    n = u.shape[0]
+    x, y, dg, dsg = sw[0], sw[1], sw[2], sw[3]
+    _spin_vectors_into(u, hy, x, y)
+    for a in range(3):
+        for i in range(n):
+            dg[a, i] = 0.0            # D^a g
+            dsg[a, i] = 0.0           # D^a S g = S D^a g (D^a keeps the degree)
     for t in range(gi.shape[0]):
         a, i, k = gi[t, 0], gi[t, 1], gi[t, 2]
         dg[a, i] += gc[t] * g[k]
         dsg[a, i] += sf[t] * g[k]
         divm[i] -= 0.5 * (gc[t] * y[a, k] + sf[t] * x[a, k])
-    xg = np.zeros(3)
-    yg = np.zeros(3)
-    for a in range(3):
-        for i in range(n):
-            xg[a] += x[a, i] * g[i]
-            yg[a] += y[a, i] * g[i]
-    for t in range(gi.shape[0]):
-        a = gi[t, 0]
-        tmat[gi[t, 1], gi[t, 2]] -= 0.5 * (yg[a] * gc[t] + xg[a] * sf[t])
     x0, x1, x2, y0, y1, y2 = x[0], x[1], x[2], y[0], y[1], y[2]
-    d0, d1, d2, s0, s1, s2 = dg[0], dg[1], dg[2], dsg[0], dsg[1], dsg[2]
-    for i in range(n):              # the three axes' rank-2 updates in one pass over (i, k)
+    for i in range(n):
         mi = m1[i]
-        ti = tmat[i]
         a0, a1, a2, b0, b1, b2 = 0.5 * x0[i], 0.5 * x1[i], 0.5 * x2[i], 0.5 * y0[i], 0.5 * y1[i], 0.5 * y2[i]
         for k in range(n):
             mi[k] -= (a0 * y0[k] + b0 * x0[k]) + (a1 * y1[k] + b1 * x1[k]) + (a2 * y2[k] + b2 * x2[k])
-            ti[k] += (a0 * s0[k] + b0 * d0[k]) + (a1 * s1[k] + b1 * d1[k]) + (a2 * s2[k] + b2 * d2[k])
+
+
+@njit(cache=True)
+def spin_derivative_times(g, v, hy, sw, out):
+    """out += T_N v, T_N,ik = sum_j d_k N_s,ij g_j (the spin's part of T; :func:`add_spin_mobility`'s dense
+    tmat times v) from the sw that :func:`add_spin_mobility_into` left for the same u and g: O(n) per axis
+    and one pass over the generator rows, no dense T."""
+    gi, gc, sf = hy[4], hy[5], hy[6]
+    if gi.shape[0] == 0:
+        return
+    n = g.shape[0]
+    x, y, dg, dsg = sw[0], sw[1], sw[2], sw[3]
+    for a in range(3):
+        xg = 0.0
+        yg = 0.0
+        pv = 0.0
+        qv = 0.0
+        for i in range(n):
+            xg += x[a, i] * g[i]
+            yg += y[a, i] * g[i]
+            pv += dsg[a, i] * v[i]
+            qv += dg[a, i] * v[i]
+        for i in range(n):
+            out[i] += 0.5 * (x[a, i] * pv + y[a, i] * qv)
+        for t in range(gi.shape[0]):
+            if gi[t, 0] == a:
+                out[gi[t, 1]] -= 0.5 * (yg * gc[t] + xg * sf[t]) * v[gi[t, 2]]
 
 
 @njit(cache=True)
@@ -219,20 +265,20 @@ def cholesky_upper_in_place(a, v):
 
 
 @njit(cache=True)
-def scaled_mobility_upper(m1, gamma, out):
-    """The upper triangle (diagonal included) of K = I + Gamma^-1/2 m1 Gamma^-1/2 into out, m1 symmetric (what
-    :func:`cholesky_upper_in_place` reads); the strictly lower triangle is untouched."""
+def scaled_mobility_upper(m1, rg, out):
+    """The upper triangle (diagonal included) of K = I + Gamma^-1/2 m1 Gamma^-1/2 into out, m1 symmetric and
+    rg = Gamma^-1/2 (what :func:`cholesky_upper_in_place` reads); the strictly lower triangle is untouched."""
     n = m1.shape[0]
     for i in range(n):
-        ri = 1.0 / math.sqrt(gamma[i])
+        ri = rg[i]
         for k in range(i, n):
-            out[i, k] = m1[i, k] * ri / math.sqrt(gamma[k])
+            out[i, k] = m1[i, k] * ri * rg[k]
         out[i, i] += 1.0
 
 
 def symmetric_force_rows(hy) -> tuple[np.ndarray, np.ndarray]:
     """The force rows (i, j, k) of the ``hydro`` tables with i <= k, as (index uint16 (t, 3), coef (t,)), in
-    the tables' order: what :func:`symmetric_mobility` and :func:`symmetric_mobility_and_derivative` read.
+    the tables' order: what :func:`symmetric_mobility` reads.
 
     M1 is symmetric (d_j M_ik = d_j M_ki, the reciprocal theorem), so the rows with i > k repeat those with
     i < k; this checks that they do (the coefficient of every (i, j, k) equals that of (k, j, i) to 1e-14 of
@@ -259,7 +305,8 @@ def symmetric_force_rows(hy) -> tuple[np.ndarray, np.ndarray]:
 @njit(cache=True)
 def symmetric_mobility(u, hi, hc, m1):
     """m1 = M1(u), dense (n, n) and exactly symmetric, from the rows i <= k (:func:`symmetric_force_rows`): the
-    upper triangle summed, then mirrored."""
+    upper triangle summed (each entry the full table's sum in the same order), then mirrored. M1 is linear in
+    u, so with u = w it gives M1(w), and M1(w) g = T w (the Ito drift's T w without a dense T)."""
     n = u.shape[0]
     for i in range(n):
         for k in range(n):
@@ -269,15 +316,6 @@ def symmetric_mobility(u, hi, hc, m1):
     for i in range(n):
         for k in range(i):
             m1[i, k] = m1[k, i]
-
-
-@njit(cache=True)
-def symmetric_mobility_and_derivative(u, g, hi, hc, m1, tmat):
-    """:func:`mobility_and_derivative` from the rows i <= k (:func:`symmetric_force_rows`): m1 = M1(u) (exactly
-    symmetric) and tmat = T (T_ij = sum_k d_j M_ik g_k), a row (i, j, k) with i < k giving both T_ij (with
-    g_k) and T_kj (with g_i). M1's entries are the full table's sums in the same order, T's in another (equal
-    to round-off)."""
-    _force_rows_pass(u, g, hi, hc, m1, tmat, True)
 
 
 @njit(cache=True)

@@ -49,11 +49,13 @@ The part of a along w drops out, so tr(M H) needs no exactness. ``frozen_mobilit
 scheme with M(u) substituted: no div M, T w or g.T w terms) is kept to show that the sampled law then
 misses the target.
 
-The cost (benchmarks/second_order_noise_cost.py): per step one pass over the force rows builds M1(u) and T
-(the rows i <= k only, M1 being symmetric: model.mobility.symmetric_force_rows) and one model_gradients; the
-model's drift is then taken from them (spectral.drift_with_mobility, the same drift as model_drift), and the
-dense products run by rows of the symmetric M1 (contiguous, vectorised). exp_heun's corrector needs the drift
-at the predicted state: one more gradient and M1 (no T) there.
+The cost (benchmarks/second_order_noise_cost.py): per step one model_gradients and one pass over the force rows
+builds M1(u) (the rows i <= k only, M1 being symmetric: model.mobility.symmetric_force_rows); the model's drift
+is then taken from them (spectral.drift_with_mobility, the same drift as model_drift). T w is M1(w) g (M1 is
+linear in u): one more pass over the rows at u = w, cheaper than building the dense T (two scattered adds a
+row), plus the spin's part as vectors (model.mobility.spin_derivative_times). The dense products run by rows
+of the symmetric matrices (contiguous, vectorised). exp_heun's corrector needs the drift at the predicted
+state: one more gradient and M1 there.
 
 Where K(u) is not positive definite (Cholesky fails) the realisation stops with status
 ``mobility_not_positive`` and the smallest eigenvalue of K (the mobility monitor): the noise does not exist
@@ -67,10 +69,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model import (add_spin_mobility, cholesky_upper_in_place, drift_with_mobility,
+from harmonicvesicle.model import (add_spin_mobility_into, cholesky_upper_in_place, drift_with_mobility,
                                    model_area_hessian_times, model_gradients, scaled_mobility_upper,
-                                   smallest_eigenvalue_of_relative_mobility, symmetric_force_rows, symmetric_mobility,
-                                   symmetric_mobility_and_derivative)
+                                   smallest_eigenvalue_of_relative_mobility, spin_derivative_times,
+                                   symmetric_force_rows, symmetric_mobility)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
 from harmonicvesicle.solvers.flow import _flow_at
@@ -86,32 +88,17 @@ _WORK_ROWS = 17
 
 
 @njit(cache=True)
-def _row_dot(a, b):
-    """sum_k a[k] b[k] with four partial sums (no chain of dependent adds)."""
-    n = a.shape[0]
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    k = 0
-    while k + 4 <= n:
-        s0 += a[k] * b[k]
-        s1 += a[k + 1] * b[k + 1]
-        s2 += a[k + 2] * b[k + 2]
-        s3 += a[k + 3] * b[k + 3]
-        k += 4
-    while k < n:
-        s0 += a[k] * b[k]
-        k += 1
-    return (s0 + s1) + (s2 + s3)
+def _symmetric_apply(gamma, m, v, out):
+    """out = (Gamma + m) v for a symmetric m."""
+    for i in range(v.shape[0]):
+        out[i] = gamma[i] * v[i]
+    _symmetric_add(m, v, out)
 
 
 @njit(cache=True)
-def _symmetric_apply(gamma, m, v, out):
-    """out = (Gamma + m) v for a symmetric m, by rows of m as its columns (contiguous adds, vectorised)."""
+def _symmetric_add(m, v, out):
+    """out += m v for a symmetric m, by rows of m as its columns (contiguous adds, vectorised)."""
     n = v.shape[0]
-    for i in range(n):
-        out[i] = gamma[i] * v[i]
     for k in range(n):
         c = v[k]
         row = m[k]
@@ -120,9 +107,10 @@ def _symmetric_apply(gamma, m, v, out):
 
 
 @njit(cache=True)
-def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, divm, m1, tmat, work):
-    """Adds kT div(P M) to f (split as in the module docstring); returns sigma_Ito. m1 = M1(u) (+ N_s),
-    symmetric; tmat = T."""
+def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, divm, m1, hy, hi, hc, sw, mw,
+               work):
+    """Adds kT div(P M) to f (split as in the module docstring); returns sigma_Ito. m1 = M1(u) + N_s(u),
+    symmetric; sw: what add_spin_mobility_into left for u and g = ga; mw: an (n, n) work array (M1(w))."""
     n = u.shape[0]
     hw = work[_HW]
     model_area_hessian_times(u, wv, quad, ci, cc, qi, qc, geo, hw)
@@ -136,7 +124,12 @@ def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, 
     gdm = 0.0
     tw = work[_TW]
     for i in range(n):
-        tw[i] = _row_dot(tmat[i], wv) if derivs else 0.0      # T w = M1(w) g
+        tw[i] = 0.0
+    if derivs:
+        symmetric_mobility(wv, hi, hc, mw)
+        _symmetric_add(mw, ga, tw)                          # T w = M1(w) g
+        spin_derivative_times(ga, wv, hy, sw, tw)           # + the spin's T_N w
+    for i in range(n):
         gtw += ga[i] * tw[i]
         gdm += ga[i] * divm[i] if derivs else 0.0
     mhw = work[_MHW]
@@ -150,11 +143,11 @@ def _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, 
 
 
 @njit(cache=True)
-def _noise_increment(m1, gamma, xi, kmat, y, v):
-    """y = C xi with C C^T = K = I + Gamma^-1/2 M1 Gamma^-1/2 (Cholesky, C = U^T; m1 symmetric); False where K is
-    not positive definite. v: a work vector (n,)."""
+def _noise_increment(m1, rg, xi, kmat, y, v):
+    """y = C xi with C C^T = K = I + Gamma^-1/2 M1 Gamma^-1/2 (Cholesky, C = U^T; m1 symmetric, rg = Gamma^-1/2);
+    False where K is not positive definite. v: a work vector (n,)."""
     n = xi.shape[0]
-    scaled_mobility_upper(m1, gamma, kmat)
+    scaled_mobility_upper(m1, rg, kmat)
     if not cholesky_upper_in_place(kmat, v):
         return False
     for i in range(n):
@@ -169,21 +162,22 @@ def _noise_increment(m1, gamma, xi, kmat, y, v):
 
 
 @njit(cache=True)
-def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, hy,
-             hi, hc, divm, area_constant, area0, xi, work, m1, tmat, kmat):
+def _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo, ri, rc, si, sv,
+             hy, hi, hc, divm, area_constant, area0, xi, work, sw, m1, mw, kmat):
     """One step in place; returns (tension of the step, whether K(u) is positive definite, the smallest
     eigenvalue of K where it is not). The tension is NaN where no projection onto the area exists.
-    hi, hc: the force rows with i <= k (model.mobility.symmetric_force_rows)."""
+    rg = Gamma^-1/2; hi, hc: the force rows with i <= k (model.mobility.symmetric_force_rows); work (17, n),
+    sw (4, 3, n), m1, mw, kmat (n, n): work arrays."""
     n = u.shape[0]
     ge, ga, f, wv, hw, fdet, u0, Lk = (work[_GE], work[_GA], work[_F], work[_WV], work[_HW], work[_FDET], work[_U0],
                                        work[_LK])
     phi2, y, dm, mf, ma = work[_PHI2], work[_Y], work[_DM], work[_MF], work[_MA]
     model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
-    symmetric_mobility_and_derivative(u, ga, hi, hc, m1, tmat)
+    symmetric_mobility(u, hi, hc, m1)
     sig = drift_with_mobility(u, s, w, strain_c, gamma, ri, rc, si, sv, hy, ge, ga, m1, f, mf, ma)
     for i in range(n):
         dm[i] = divm[i]
-    add_spin_mobility(u, ga, hy, m1, tmat, dm)             # M1 + N_s, its T and div: the noise's mobility
+    add_spin_mobility_into(u, ga, hy, m1, dm, sw)          # M1 + N_s and its div: the noise's mobility
     _symmetric_apply(gamma, m1, ga, wv)                    # w = M grad A
     gam = 0.0
     for i in range(n):
@@ -192,9 +186,9 @@ def _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, 
     sig_ref = sig
     if thermal > 0.0 and gam > 0.0:
         sig_ref = sig + _ito_drift(u, f, wv, ga, gam, thermal, derivs, gamma, quad, ci, cc, qi, qc, geo, dm, m1,
-                                   tmat, work)
+                                   hy, hi, hc, sw, mw, work)
     if thermal > 0.0:
-        if not _noise_increment(m1, gamma, xi, kmat, y, work[_CV]):
+        if not _noise_increment(m1, rg, xi, kmat, y, work[_CV]):
             return sig_ref, False, smallest_eigenvalue_of_relative_mobility(u, gamma, hy)
     else:
         for i in range(n):
@@ -226,14 +220,17 @@ def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, am
     """n_steps steps from t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
     work = np.empty((_WORK_ROWS, n))
+    sw = np.empty((4, 3, n))
     m1 = np.empty((n, n))
-    tmat = np.empty((n, n))
+    mw = np.empty((n, n))
     kmat = np.empty((n, n))
+    rg = 1.0 / np.sqrt(gamma)
     r = 0
     for k in range(n_steps):
         s, w = _flow_at(t0 + k * h, starts, ss, ws)
-        sig, positive, lam = _so_step(u, h, s, w, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo, ri, rc,
-                            si, sv, hy, hi, hc, divm, area_constant, area0, xi[k], work, m1, tmat, kmat)
+        sig, positive, lam = _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo,
+                                      ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi[k], work, sw, m1, mw,
+                                      kmat)
         code = OK
         value = math.nan
         finite = True
@@ -318,14 +315,16 @@ def ito_drift(problem, u: np.ndarray, frozen_mobility: bool = False) -> np.ndarr
     n = problem.n_modes
     u = np.ascontiguousarray(u, dtype=np.float64)
     work = np.zeros((_WORK_ROWS, n))
-    m1, tmat = np.empty((n, n)), np.empty((n, n))
+    sw = np.zeros((4, 3, n))
+    m1, mw = np.empty((n, n)), np.empty((n, n))
     ge, ga = np.empty(n), np.empty(n)
+    hi, hc = symmetric_force_rows(problem.hydro)
     model_gradients(u, *problem.tables, problem.geometry, ge, ga)
-    symmetric_mobility_and_derivative(u, ga, *symmetric_force_rows(problem.hydro), m1, tmat)
+    symmetric_mobility(u, hi, hc, m1)
     dm = mobility_divergence(problem)
-    add_spin_mobility(u, ga, problem.hydro, m1, tmat, dm)
+    add_spin_mobility_into(u, ga, problem.hydro, m1, dm, sw)
     wv = problem.gamma * ga + m1 @ ga
     f = np.zeros(n)
     sig_ito = _ito_drift(u, f, wv, ga, float(ga @ wv), problem.thermal, not frozen_mobility, problem.gamma,
-                         *problem.tables, problem.geometry, dm, m1, tmat, work)
+                         *problem.tables, problem.geometry, dm, m1, problem.hydro, hi, hc, sw, mw, work)
     return f - sig_ito * problem.gamma * 2.0 * problem.quad[:, 1] * u     # the part the integrating factor takes

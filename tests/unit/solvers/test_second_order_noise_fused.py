@@ -1,10 +1,11 @@
 """The second-order noisy step's faster pieces equal the computation they replace.
 
 Oracles: numpy.linalg.cholesky for the Cholesky factor (to 1e-12; a matrix with a negative eigenvalue must be
-reported), the full force table (model.mobility.mobility_and_derivative) for M1 and T from the rows i <= k,
-the per-axis rank-2 updates of the spin's N_s written out here with numpy, model_drift for the drift taken
-from the step's own gradients and M1, and one step written out here from the unfused pieces (model_drift,
-the full-table M1 and T, numpy's products and Cholesky) for the compiled step. The sums are taken in another
+reported), the full force table (model.mobility.mobility_and_derivative) for M1 from the rows i <= k and for
+T w = M1(w) g, the per-axis rank-2 updates of the spin's N_s and its dense T written out here with numpy,
+model_drift for the drift taken from the step's own gradients and M1, and one step written out here from the
+unfused pieces (model_drift, the full-table M1 and dense T, numpy's products and Cholesky) for the compiled
+step. The sums are taken in another
 order, so the pieces agree to round-off: each entry is a sum of at most a few hundred terms of size at most
 the largest entry, hence 1e-12 of the largest entry.
 """
@@ -14,11 +15,11 @@ import pytest
 
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.cache import kernel_for
-from harmonicvesicle.model import (add_spin_mobility, cholesky_upper_in_place, drift_with_mobility,
-                                   mobility_and_derivative, mobility_divergence, model_area_hessian_times,
-                                   model_drift, model_gradients, problem_from_kernel, relative_mobility,
-                                   sphere_state, symmetric_force_rows, symmetric_mobility,
-                                   symmetric_mobility_and_derivative)
+from harmonicvesicle.model import (add_spin_mobility, add_spin_mobility_into, cholesky_upper_in_place,
+                                   drift_with_mobility, mobility_and_derivative, mobility_divergence,
+                                   model_area_hessian_times, model_drift, model_gradients, problem_from_kernel,
+                                   relative_mobility, sphere_state, spin_derivative_times, symmetric_force_rows,
+                                   symmetric_mobility)
 from harmonicvesicle.model.mobility import spin_vectors
 from harmonicvesicle.model.spectral import EMPTY_HYDRO
 from harmonicvesicle.solvers import max_stable_step
@@ -70,22 +71,24 @@ def test_upper_cholesky_of_the_relative_mobility_equals_numpy():
 
 
 @pytest.mark.parametrize("q", [3, 4, 6])
-def test_m1_and_t_from_the_rows_i_le_k_equal_the_full_table(q):
-    """symmetric_mobility_and_derivative against mobility_and_derivative (every force row): M1 to 1e-14 and
-    exactly symmetric, T to 1e-14 of the largest entry; symmetric_mobility gives the same M1. Half the rows."""
+def test_m1_from_the_rows_i_le_k_equals_the_full_table_and_gives_t_w(q):
+    """symmetric_mobility (the rows i <= k, mirrored) against mobility_and_derivative (every force row): M1 to
+    1e-14 of its largest entry and exactly symmetric; at u = w it gives M1(w), and M1(w) g equals the dense
+    T w to 1e-13 of the largest term. Half the rows (and the diagonal ones)."""
     P = _problem(q)
     n = P.n_modes
     hi, hc = symmetric_force_rows(P.hydro)
     assert hi.dtype == np.uint16 and 2 * hi.shape[0] > P.hydro[0].shape[0] > hi.shape[0]
+    rng = np.random.default_rng(q)
     for u in _states(P, 3, seed=q):
-        g = np.random.default_rng(q).normal(size=n)
-        m_ref, t_ref, m, t, m2 = (np.empty((n, n)) for _ in range(5))
+        g, w = rng.normal(size=n), rng.normal(size=n)
+        m_ref, t_ref, m, mw = (np.empty((n, n)) for _ in range(4))
         mobility_and_derivative(u, g, P.hydro, m_ref, t_ref)
-        symmetric_mobility_and_derivative(u, g, hi, hc, m, t)
-        symmetric_mobility(u, hi, hc, m2)
-        assert np.all(m == m.T) and np.all(m2 == m)
+        symmetric_mobility(u, hi, hc, m)
+        assert np.all(m == m.T)
         assert np.abs(m - m_ref).max() <= 1e-14 * np.abs(m_ref).max()
-        assert np.abs(t - t_ref).max() <= 1e-14 * np.abs(t_ref).max()
+        symmetric_mobility(w, hi, hc, mw)
+        assert np.abs(mw @ g - t_ref @ w).max() <= 1e-13 * (np.abs(t_ref) @ np.abs(w)).max()
 
 
 def test_symmetric_force_rows_refuses_a_table_not_symmetric_in_i_k():
@@ -101,7 +104,8 @@ def test_symmetric_force_rows_refuses_a_table_not_symmetric_in_i_k():
 def test_spin_mobility_with_its_axes_fused_equals_the_per_axis_updates():
     """add_spin_mobility (three axes in one pass over (i, k)) against N_s = -sum_a (x_a y_a^T + y_a x_a^T)/2 and
     T_N = sum_a (x_a (D^a S g)^T + y_a (D^a g)^T)/2 - the generator rows' part, written out per axis, at
-    q_max 4: to 1e-14 of the largest entry; N_s added exactly symmetric."""
+    q_max 4: to 1e-14 of the largest entry; N_s added exactly symmetric. The step's pieces: add_spin_mobility_into
+    gives the same N_s and div N_s, and spin_derivative_times the vector T_N v to 1e-14 of the largest term."""
     P = _problem(4)
     n = P.n_modes
     gi, gc, sf = P.hydro[4], P.hydro[5], P.hydro[6]
@@ -122,6 +126,13 @@ def test_spin_mobility_with_its_axes_fused_equals_the_per_axis_updates():
         assert np.all(m == m.T)
         assert np.abs(m - m_ref).max() <= 1e-14 * np.abs(m_ref).max()
         assert np.abs(t - t_ref).max() <= 1e-14 * np.abs(t_ref).max()
+        m2, dm2, sw = np.zeros((n, n)), np.zeros(n), np.empty((4, 3, n))
+        add_spin_mobility_into(u, g, P.hydro, m2, dm2, sw)
+        assert np.all(m2 == m) and np.all(dm2 == dm)
+        v = np.random.default_rng(2).normal(size=n)
+        tv = np.zeros(n)
+        spin_derivative_times(g, v, P.hydro, sw, tv)
+        assert np.abs(tv - t_ref @ v).max() <= 1e-14 * (np.abs(t_ref) @ np.abs(v)).max()
 
 
 @pytest.mark.parametrize("spin", [True, False])
@@ -197,7 +208,7 @@ def _unfused_step(P, u, h, s, w, xi, heun):
 @pytest.mark.parametrize("heun", [False, True])
 @pytest.mark.parametrize("q", [3, 6])
 def test_the_fused_step_equals_the_unfused_computation(q, heun):
-    """_so_step (one M1/T pass and one gradient per step, the drift from them, the upper Cholesky factor)
+    """_so_step (one M1 pass and one gradient per step, the drift from them, T w = M1(w) g, the upper Cholesky factor)
     against the step written out from the unfused pieces, exp_euler and exp_heun, at rest and in shear: the
     new state to 1e-12 of its largest component, the step's tension to 1e-12 relative."""
     P = _problem(q)
@@ -207,15 +218,15 @@ def test_the_fused_step_equals_the_unfused_computation(q, heun):
     divm = mobility_divergence(P)
     amp = np.sqrt(2.0 * P.thermal * P.gamma)
     rng = np.random.default_rng(q)
-    work = np.empty((_WORK_ROWS, n))
-    m1, tmat, kmat = (np.empty((n, n)) for _ in range(3))
+    work, sw = np.empty((_WORK_ROWS, n)), np.empty((4, 3, n))
+    m1, mw, kmat = (np.empty((n, n)) for _ in range(3))
     for u0, (s, w) in zip(_states(P, 3, seed=q), [(0.0, 0.0), (2.0, 2.0), (1.0, -0.5)]):
         xi = rng.standard_normal(n)
         ref, sig_ref = _unfused_step(P, u0, h, s, w, xi, heun)
         u = u0.copy()
-        sig, positive, _ = _so_step(u, h, s, w, P.strain_coefficient, P.gamma, amp, P.thermal, True, heun, *P.tables,
-                                    P.geometry, *P.flow_tables, P.hydro, hi, hc, divm, P.area_constant, P.area0, xi,
-                                    work, m1, tmat, kmat)
+        sig, positive, _ = _so_step(u, h, s, w, P.strain_coefficient, P.gamma, 1.0 / np.sqrt(P.gamma), amp, P.thermal,
+                                    True, heun, *P.tables, P.geometry, *P.flow_tables, P.hydro, hi, hc, divm,
+                                    P.area_constant, P.area0, xi, work, sw, m1, mw, kmat)
         assert positive
         assert np.abs(u - ref).max() <= 1e-12 * np.abs(ref).max()
         assert abs(sig - sig_ref) <= 1e-12 * abs(sig_ref)
