@@ -69,8 +69,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model import (add_spin_mobility_into, cholesky_upper_in_place, drift_with_mobility,
-                                   model_area_hessian_times, model_gradients, scaled_mobility_upper,
+from harmonicvesicle.model import (add_spin_mobility_into, cholesky_upper_in_place, compact_hydro,
+                                   drift_with_mobility, model_area_hessian_times, model_gradients, scaled_mobility_upper,
                                    smallest_eigenvalue_of_relative_mobility, spin_derivative_times,
                                    symmetric_force_rows, symmetric_mobility)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
@@ -166,7 +166,8 @@ def _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, 
              hy, hi, hc, divm, area_constant, area0, xi, work, sw, m1, mw, kmat):
     """One step in place; returns (tension of the step, whether K(u) is positive definite, the smallest
     eigenvalue of K where it is not). The tension is NaN where no projection onto the area exists.
-    rg = Gamma^-1/2; hi, hc: the force rows with i <= k (model.mobility.symmetric_force_rows); work (17, n),
+    rg = Gamma^-1/2; hy: the hydro tables (model.mobility.compact_hydro's, the run's); hi, hc: the force rows
+    with i <= k (model.mobility.symmetric_force_rows); work (17, n),
     sw (4, 3, n), m1, mw, kmat (n, n): work arrays."""
     n = u.shape[0]
     ge, ga, f, wv, hw, fdet, u0, Lk = (work[_GE], work[_GA], work[_F], work[_WV], work[_HW], work[_FDET], work[_U0],
@@ -284,6 +285,7 @@ def run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, *, n_steps, step, 
     n_real, n = U.shape
     divm = mobility_divergence(problem)
     hi, hc = symmetric_force_rows(problem.hydro)
+    hyc = compact_hydro(problem.hydro)
     amp = np.sqrt(2.0 * problem.thermal * problem.gamma)
     done = 0
     while done < n_steps:
@@ -295,7 +297,7 @@ def run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, *, n_steps, step, 
         running = STATUS[:, 0] == OK
         _so_ensemble(U, t0 + done * step, step, k, record_every, flow.starts, flow.strain_rate, flow.vorticity,
                      problem.strain_coefficient, problem.gamma, amp, problem.thermal, not frozen_mobility, heun,
-                     *problem.tables, problem.geometry, *problem.flow_tables, problem.hydro, hi, hc, divm,
+                     *problem.tables, problem.geometry, *problem.flow_tables, hyc, hi, hc, divm,
                      problem.area_constant, problem.area0, XI, ygrid, max_deformation, sub_u, sub_s, STATUS)
         REC_U[:, r0:r1] = sub_u
         REC_S[:, r0:r1] = sub_s

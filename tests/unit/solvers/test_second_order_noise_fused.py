@@ -16,7 +16,7 @@ import pytest
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.cache import kernel_for
 from harmonicvesicle.model import (add_spin_mobility, add_spin_mobility_into, cholesky_upper_in_place,
-                                   drift_with_mobility, mobility_and_derivative, mobility_divergence,
+                                   compact_hydro, drift_with_mobility, mobility_and_derivative, mobility_divergence,
                                    model_area_hessian_times, model_drift, model_gradients, problem_from_kernel,
                                    relative_mobility, sphere_state, spin_derivative_times, symmetric_force_rows,
                                    symmetric_mobility)
@@ -210,7 +210,8 @@ def _unfused_step(P, u, h, s, w, xi, heun):
 def test_the_fused_step_equals_the_unfused_computation(q, heun):
     """_so_step (one M1 pass and one gradient per step, the drift from them, T w = M1(w) g, the upper Cholesky factor)
     against the step written out from the unfused pieces, exp_euler and exp_heun, at rest and in shear: the
-    new state to 1e-12 of its largest component, the step's tension to 1e-12 relative."""
+    new state to 1e-12 of its largest component, the step's tension to 1e-12 relative. With the run's
+    uint16 tables (compact_hydro) the step is the same to the bit."""
     P = _problem(q)
     n = P.n_modes
     h = max_stable_step(P) / 2
@@ -223,10 +224,14 @@ def test_the_fused_step_equals_the_unfused_computation(q, heun):
     for u0, (s, w) in zip(_states(P, 3, seed=q), [(0.0, 0.0), (2.0, 2.0), (1.0, -0.5)]):
         xi = rng.standard_normal(n)
         ref, sig_ref = _unfused_step(P, u0, h, s, w, xi, heun)
-        u = u0.copy()
-        sig, positive, _ = _so_step(u, h, s, w, P.strain_coefficient, P.gamma, 1.0 / np.sqrt(P.gamma), amp, P.thermal,
-                                    True, heun, *P.tables, P.geometry, *P.flow_tables, P.hydro, hi, hc, divm,
-                                    P.area_constant, P.area0, xi, work, sw, m1, mw, kmat)
-        assert positive
-        assert np.abs(u - ref).max() <= 1e-12 * np.abs(ref).max()
-        assert abs(sig - sig_ref) <= 1e-12 * abs(sig_ref)
+        got = []
+        for hy in (P.hydro, compact_hydro(P.hydro)):
+            u = u0.copy()
+            sig, positive, _ = _so_step(u, h, s, w, P.strain_coefficient, P.gamma, 1.0 / np.sqrt(P.gamma), amp,
+                                        P.thermal, True, heun, *P.tables, P.geometry, *P.flow_tables, hy, hi, hc, divm,
+                                        P.area_constant, P.area0, xi, work, sw, m1, mw, kmat)
+            assert positive
+            assert np.abs(u - ref).max() <= 1e-12 * np.abs(ref).max()
+            assert abs(sig - sig_ref) <= 1e-12 * abs(sig_ref)
+            got.append((u, sig))
+        assert np.all(got[0][0] == got[1][0]) and got[0][1] == got[1][1]
