@@ -14,8 +14,8 @@ numba's compiled code: the controller of a pytest-xdist run compiles the run's f
 the default scene at a fixed step, before the workers start (``pytest_configure``), so that numba's on-disk
 cache is written once and the workers, their sweep pools and the command-line children load it instead of
 compiling the same functions at the same time (from a clean clone that cost about a minute of CPU per
-process). Measured on the 2-core machine: 49 s from an empty numba cache, 2.3 s when it is warm. Set
-HV_TEST_WARMUP=0 to skip it.
+process); a second process compiles the single-realisation paths (leading and second order) meanwhile.
+Set HV_TEST_WARMUP=0 to skip it.
 """
 
 import os
@@ -47,8 +47,30 @@ def pytest_unconfigure(config):
         os.environ.pop(_SESSION_CACHE_ENV, None)
 
 
+#: compiled by a second process while the controller runs the default scene: the single-realisation paths
+#: (exp_euler, exp_heun) of the leading order and of second-order hydrodynamics with noise, at q_max 4
+_SECOND_WARMUP = """
+import numpy as np
+from codegen.keys import TruncationKey
+from harmonicvesicle.kernels import kernel_for
+from harmonicvesicle.model import problem_from_kernel, sphere_state
+from harmonicvesicle.solvers import max_stable_step, simulate_ensemble
+for hydro in ("leading", "second"):
+    P = problem_from_kernel(kernel_for(TruncationKey(4, hydrodynamics=hydro), notify=None), viscosity_contrast=1.0,
+                            thermal=0.04, excess_area=0.64)
+    u0 = sphere_state(P)[None]
+    for scheme in ("exp_euler", "exp_heun"):
+        simulate_ensemble(P, u0, t_end=4 * max_stable_step(P) / 2, step=max_stable_step(P) / 2, scheme=scheme,
+                          batched=False if hydro == "leading" else None, seed=1)
+"""
+
+
 def _compile_run_functions(kernel_cache: str) -> None:
-    """A 60 s run of the default scene at a fixed 0.5 s step (no pilots), quiet, in a temporary folder."""
+    """A 60 s run of the default scene at a fixed 0.5 s step (no pilots), quiet, in a temporary folder; at the
+    same time, in a second process, a few steps of the single-realisation paths (_SECOND_WARMUP): the two
+    compilations take the machine's two cores."""
+    import subprocess
+    import sys
     from dataclasses import replace
     from pathlib import Path
 
@@ -57,6 +79,8 @@ def _compile_run_functions(kernel_cache: str) -> None:
 
     old = {k: os.environ.get(k) for k in ("HARMONICVESICLE_CACHE", "HARMONICVESICLE_QUIET")}
     os.environ.update(HARMONICVESICLE_CACHE=kernel_cache, HARMONICVESICLE_QUIET="1")
+    second = subprocess.Popen([sys.executable, "-c", _SECOND_WARMUP], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
     try:
         sc = default_scene()
         with tempfile.TemporaryDirectory() as t:
@@ -64,6 +88,7 @@ def _compile_run_functions(kernel_cache: str) -> None:
                          run=replace(sc.run, step_s=0.5), output=replace(sc.output, path=str(Path(t) / "w.nc")))
             run_scene(sc, overwrite=True, cache_dir=kernel_cache)
     finally:
+        second.wait()
         for k, v in old.items():
             if v is None:
                 os.environ.pop(k, None)

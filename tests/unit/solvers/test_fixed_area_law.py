@@ -178,13 +178,16 @@ def _reference(P, n_chains, n_steps, seed):
     return ref
 
 
-def test_exp_euler_samples_fixed_area_law_q3(kernels):
-    """q_max = 3 (12 modes), full model, zero flow, h = max_stable_step/8: every degree within tolerance."""
+def test_exp_euler_and_exp_heun_sample_fixed_area_law_q3(kernels):
+    """q_max = 3 (12 modes), full model, zero flow, h = max_stable_step/8: every degree within tolerance, for
+    exp_euler and for the run's default stepper exp_heun (on common Brownian paths). The q_max 6 checks below
+    (45 modes, the step at half the stability limit, the defect of the quadratic Ito tension) are slow."""
     P = _problem(kernels, 3)
     ref = ray_mcmc(P, n_chains=32, n_steps=40_000, n_burn=10_000, seed=21)
     assert np.all(np.abs(ref.drift_z) < 5)
-    r = _law_check(P, ref, h=max_stable_step(P) / 8, settings=("full",), n_real=16, t_run=400.0, seed=22)["full"]
-    assert np.all(np.abs(r["dev"]) < r["tol"]), _report(r)
+    res = _law_check(P, ref, h=max_stable_step(P) / 8, settings=("full", "heun"), n_real=16, t_run=400.0, seed=22)
+    for r in res.values():
+        assert np.all(np.abs(r["dev"]) < r["tol"]), _report(r)
 
 
 @pytest.fixture(scope="module")
@@ -197,12 +200,14 @@ def law_q6(kernels):
                       t_run=200.0, seed=13)
 
 
+@pytest.mark.slow
 def test_exp_euler_samples_fixed_area_law_q6(law_q6):
     """ito_tension="full" is within tolerance at every degree l = 2..6."""
     r = law_q6["full"]
     assert np.all(np.abs(r["dev"]) < r["tol"]), _report(r)
 
 
+@pytest.mark.slow
 def test_exp_heun_samples_fixed_area_law_q6(law_q6):
     """The run's default stepper (exp_heun: exp_euler's predictor, exact OU increments, the exponential
     Heun corrector of the deterministic drift) within tolerance at every degree l = 2..6."""
@@ -210,6 +215,7 @@ def test_exp_heun_samples_fixed_area_law_q6(law_q6):
     assert np.all(np.abs(r["dev"]) < r["tol"]), _report(r)
 
 
+@pytest.mark.slow
 def test_quadratic_ito_tension_misses_the_fixed_area_law_q6(law_q6):
     """The same check detects the defect of the scheme before the fix: ito_tension="quadratic" (the Ito
     tension applied along the quadratic area's gradient only) is out of tolerance, l = 4 low by ~3 %."""
