@@ -5,8 +5,10 @@ per step and realisation of ``simulate_ensemble`` with exp_euler and exp_heun, l
 the batched path the run takes for ensembles of 8 or more) and second order (the single path with the mobility
 M(u): solvers.second_order_noise), the same step (max_stable_step / 2 of the leading-order problem), the same
 ensemble, one thread (numba.set_num_threads(1)), compiled and warmed beforehand; the best of ``--repeat``
-timings. Target: second order at most 3 times leading order. Also the time of one ``model_drift`` call,
-leading and second order (the second order's table passes are fused in ``spectral.mobility_pair``).
+timings. Target: second order at most 3 times leading order, against either leading-order path (both
+reported). Also the time of one ``model_drift`` call, leading and second order (the second order's table
+passes are fused in ``spectral.mobility_pair``; the noisy step itself takes its drift from the M1 and the
+gradients it builds anyway, ``spectral.drift_with_mobility``).
 
 Usage: python benchmarks/second_order_noise_cost.py [--q 4 6 8] [--out benchmarks/results/second_order_noise_cost.md]
 """
@@ -99,11 +101,17 @@ def main():
               f"{r['drift_second'] / r['drift_leading']:.2f} |" for r in rows]
     single = [r[f"{s} second"] / r[f"{s} single"] for r in rows for s in ("exp_euler", "exp_heun")]
     batched = [r[f"{s} second"] / r[f"{s} batched"] for r in rows for s in ("exp_euler", "exp_heun")]
-    met = [r["q"] for r in rows if all(r[f"{s} second"] <= 3.0 * r[f"{s} batched"] for s in ("exp_euler", "exp_heun"))]
-    lines += ["", f"Target, second order at most 3 times a leading-order step: "
-              f"{'met' if len(met) == len(rows) else 'missed'} (against the batched path met at q_max "
-              f"{', '.join(map(str, met)) or 'none'}); {min(single):.2f} to {max(single):.2f} times the single path, "
-              f"{min(batched):.2f} to {max(batched):.2f} times the batched path."]
+    def met(path):
+        schemes = ("exp_euler", "exp_heun")
+        return [r["q"] for r in rows if all(r[f"{s} second"] <= 3.0 * r[f"{s} {path}"] for s in schemes)]
+
+    def verdict(path):
+        m = met(path)
+        return "met at every q_max" if len(m) == len(rows) else f"met at q_max {', '.join(map(str, m)) or 'none'}"
+    lines += ["", f"Target, second order at most 3 times a leading-order step: against the single path "
+              f"{verdict('single')}, against the batched path {verdict('batched')}; {min(single):.2f} to "
+              f"{max(single):.2f} times the single path, {min(batched):.2f} to {max(batched):.2f} times the batched "
+              f"path."]
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(os.path.dirname(a.out), exist_ok=True)

@@ -70,8 +70,8 @@ import numpy as np
 from numba import njit, prange
 
 from harmonicvesicle.model import (add_spin_mobility_into, cholesky_upper_in_place, compact_hydro,
-                                   drift_with_mobility, model_area_hessian_times, model_gradients, scaled_mobility_upper,
-                                   smallest_eigenvalue_of_relative_mobility, spin_derivative_times,
+                                   drift_with_mobility, model_area_hessian_times, model_gradients,
+                                   scaled_mobility_upper, smallest_eigenvalue_of_relative_mobility, spin_derivative_times,
                                    symmetric_force_rows, symmetric_mobility)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
@@ -217,7 +217,8 @@ def _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, 
 
 @njit(cache=True)
 def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, derivs, heun, quad, ci, cc,
-            qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi, ygrid, max_def, rec_u, rec_sigma, status):
+            qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi, ygrid, max_def, rec_u, rec_sigma,
+            status):
     """n_steps steps from t0, recording every record_every-th state; status = [code, step, value]."""
     n = u.shape[0]
     work = np.empty((_WORK_ROWS, n))
@@ -229,9 +230,9 @@ def _so_run(u, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, am
     r = 0
     for k in range(n_steps):
         s, w = _flow_at(t0 + k * h, starts, ss, ws)
-        sig, positive, lam = _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, ci, cc, qi, qc, geo,
-                                      ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi[k], work, sw, m1, mw,
-                                      kmat)
+        sig, positive, lam = _so_step(u, h, s, w, strain_c, gamma, rg, amp, thermal, derivs, heun, quad, ci, cc, qi,
+                                      qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, xi[k], work, sw,
+                                      m1, mw, kmat)
         code = OK
         value = math.nan
         finite = True
@@ -272,8 +273,8 @@ def _so_ensemble(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamm
         if STATUS[e, 0] != OK:
             continue
         _so_run(U[e], t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal, derivs, heun, quad,
-                ci, cc, qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, XI[e], ygrid, max_def, REC_U[e],
-                REC_SIG[e], STATUS[e])
+                ci, cc, qi, qc, geo, ri, rc, si, sv, hy, hi, hc, divm, area_constant, area0, XI[e], ygrid, max_def,
+                REC_U[e], REC_SIG[e], STATUS[e])
 
 
 def run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, *, n_steps, step, t0, record_every, chunk, flow, heun,
