@@ -78,6 +78,11 @@ class KernelError(RuntimeError):
     """An emitted kernel is missing, stale, corrupted or malformed."""
 
 
+def cache_directory(cache_dir: str | None = None) -> str:
+    """The cache directory: ``cache_dir``, else $HARMONICVESICLE_CACHE, else ~/.cache/harmonicvesicle."""
+    return cache_dir or _default_cache_dir()
+
+
 def _default_cache_dir() -> str:
     return os.environ.get("HARMONICVESICLE_CACHE") or os.path.join(os.path.expanduser("~"), ".cache",
                                                                    "harmonicvesicle")

@@ -10,9 +10,9 @@ from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor, apply
 from harmonicvesicle.runtime.plan import RunPlan, make_plan
 from harmonicvesicle.runtime.progress import progress_bar
 from harmonicvesicle.runtime.run import PartialEnsembleError, RunFailedError, failure_summary, read_partial, run_scene
-from harmonicvesicle.runtime.step_choice import accuracy_step
+from harmonicvesicle.runtime.step_choice import accuracy_step, cached_accuracy_step, pilot_key
 
 __all__ = ['SCHEDULER_TIMEOUT_S', 'TaskFailedError', 'connect_scheduler', 'error_message', 'one_line', 'run_tasks',
            'Chunk', 'EXTRA_RECORDS', 'EnergyMonitor', 'LoopState', 'PartialEnsembleError', 'RecordBuffer', 'RunFailedError', 'RunPlan',
-           'accuracy_step', 'apply_energy_monitor', 'expansion_errors', 'failure_summary', 'make_plan',
+           'accuracy_step', 'apply_energy_monitor', 'cached_accuracy_step', 'pilot_key', 'expansion_errors', 'failure_summary', 'make_plan',
            'progress_bar', 'read_partial', 'run_loop', 'run_scene']

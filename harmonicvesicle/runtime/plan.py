@@ -26,7 +26,7 @@ from harmonicvesicle.kernels import announce_compilation, kernel_for
 from harmonicvesicle.model import functional, geometry_tables, model_drift, problem_from_kernel
 from harmonicvesicle.model.spectral import exact_grid
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor
-from harmonicvesicle.runtime.step_choice import accuracy_step
+from harmonicvesicle.runtime.step_choice import cached_accuracy_step
 from harmonicvesicle.solvers import STEPPERS, FlowProtocol, Status, choose_stepper
 
 
@@ -92,8 +92,10 @@ def _bind_model(scene: Scene, q: SceneQuantities, kernel):
                              "radial graph r(theta, phi) of this model") from None
 
 
-def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float):
-    """Per flow segment the step (t_kappa) and how it was chosen."""
+def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float,
+                  cache_dir: str | None = None):
+    """Per flow segment the step (t_kappa) and how it was chosen (the pilots' choice read from their cache
+    where the same pilot ran before: step_choice.cached_accuracy_step)."""
     if not STEPPERS[stepper].stochastic:
         return tuple(math.nan for _ in scene.flow), tuple({"rule": "adaptive"} for _ in scene.flow)
     if scene.run.step_s is not None:
@@ -104,10 +106,10 @@ def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper:
         spent[s, w] = spent.get((s, w), 0.0) + seg.duration_s / tk
     for s, w in zip(flow.strain_rate, flow.vorticity):
         if (s, w) not in pilots:
-            pilots[s, w] = accuracy_step(problem, float(s), float(w), record_dt=dt, stepper=stepper,
-                                         tol_theta=scene.run.step_tolerance_rad,
-                                         tol_relative=scene.run.step_tolerance_relative,
-                                         ensemble=scene.run.ensemble, duration=spent[s, w])
+            pilots[s, w] = cached_accuracy_step(problem, float(s), float(w), cache_dir=cache_dir, record_dt=dt,
+                                                stepper=stepper, tol_theta=scene.run.step_tolerance_rad,
+                                                tol_relative=scene.run.step_tolerance_relative,
+                                                ensemble=scene.run.ensemble, duration=spent[s, w])[:2]
     picked = [pilots[s, w] for s, w in zip(flow.strain_rate, flow.vorticity)]
     return tuple(p[0] for p in picked), tuple(p[1] for p in picked)
 
@@ -172,7 +174,7 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
     if check_size_in is not None:           # before the pilots: a run too large is refused at once
         _refuse_oversized(*sizes, n_samples, n_real, scene.output.max_size_gb, Path(scene.output.path),
                           check_size_in)
-    steps, choice = _choose_steps(scene, tk, problem, flow, stepper, dt)
+    steps, choice = _choose_steps(scene, tk, problem, flow, stepper, dt, cache_dir)
     segs = q.segments
     monitor = EnergyMonitor(geometry=monitor_geometry, kappa_kT=scene.vesicle.bending_rigidity_kT,
                             bound_kT=scene.run.max_energy_error_kT,

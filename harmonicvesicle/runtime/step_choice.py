@@ -1,15 +1,31 @@
-"""The step of a flow segment, chosen by accuracy: the pilot runs of the plan.
+"""The step of a flow segment, chosen by accuracy: the pilot runs of the plan, and their cache.
 
 Stage: runtime (called by :func:`harmonicvesicle.runtime.plan.make_plan` only). May import model,
-solvers and observe.
+solvers, observe, kernels (the cache directory) and io (atomic writes).
+
+The pilots are deterministic (fixed seeds): the same bound problem, flow, sampling, stepper and tolerances
+give the same step and the same measurements. :func:`cached_accuracy_step` keeps each choice in
+``<cache>/pilots/<digest>.json`` (the kernel cache's directory), the digest taken over every input of the
+pilot: every array and number of the bound problem, the flow, the record interval, the stepper, the
+tolerances, the ensemble and duration caps, and the sources of the code the pilot runs (model, solvers,
+observe, this module) with the numpy and numba versions. A repeated run, a ``--resume`` and every sweep point
+with the same problem and flow read the choice instead of running the pilots again; a file that cannot be read
+or does not match its digest is computed again and replaced. HARMONICVESICLE_PILOT_CACHE=0 turns the cache off.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
+from harmonicvesicle.io import atomic_write_bytes
+from harmonicvesicle.kernels import cache_directory
 from harmonicvesicle.model import sphere_state
 from harmonicvesicle.observe import regime_from_inclination, section_observables
 from harmonicvesicle.solvers import STEPPERS, FlowProtocol, max_stable_step
@@ -33,6 +49,85 @@ def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: f
         h, info["noisy_pilot"] = _stable_with_noise(problem, h, strain_rate, vorticity, record_dt, stepper,
                                                     ensemble=ensemble, duration=duration)
     return h, info
+
+
+PILOT_CACHE_FORMAT = 1
+
+
+def _digest_into(h, obj) -> None:
+    """Feed ``obj`` (arrays, numbers, strings, tuples, lists, dataclasses of them) into the hash ``h``."""
+    if isinstance(obj, np.ndarray):
+        a = np.ascontiguousarray(obj)
+        h.update(f"nd{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    elif dataclasses.is_dataclass(obj):
+        h.update(type(obj).__name__.encode())
+        for f in dataclasses.fields(obj):
+            if f.init:
+                h.update(f.name.encode())
+                _digest_into(h, getattr(obj, f.name))
+    elif isinstance(obj, (tuple, list)):
+        h.update(f"seq{len(obj)}".encode())
+        for x in obj:
+            _digest_into(h, x)
+    elif obj is None or isinstance(obj, (bool, int, float, str, np.floating, np.integer)):
+        h.update(repr(obj).encode())
+    else:
+        raise TypeError(f"cannot digest {type(obj).__name__}")
+
+
+_CODE_DIGEST = []
+
+
+def _code_digest() -> str:
+    """sha256 of the sources the pilots run (model, solvers, observe, this module) and the numpy/numba versions."""
+    if not _CODE_DIGEST:
+        import numba
+
+        pkg = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256(f"numpy {np.__version__} numba {numba.__version__}".encode())
+        files = [Path(__file__).resolve()] + sorted(p for d in ("model", "solvers", "observe")
+                                                    for p in (pkg / d).glob("*.py"))
+        for p in files:
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+        _CODE_DIGEST.append(h.hexdigest())
+    return _CODE_DIGEST[0]
+
+
+def pilot_key(problem, strain_rate: float, vorticity: float, **settings) -> str:
+    """The digest of every input of :func:`accuracy_step` (module docstring)."""
+    h = hashlib.sha256(f"pilot {PILOT_CACHE_FORMAT} {_code_digest()}".encode())
+    _digest_into(h, problem)
+    _digest_into(h, (float(strain_rate), float(vorticity)))
+    for k in sorted(settings):
+        h.update(k.encode())
+        _digest_into(h, settings[k])
+    return h.hexdigest()
+
+
+def cached_accuracy_step(problem, strain_rate: float, vorticity: float, *, cache_dir: str | None = None,
+                         **settings):
+    """:func:`accuracy_step` through the pilot cache (module docstring): (step, what was measured, whether it
+    came from the cache)."""
+    if os.environ.get("HARMONICVESICLE_PILOT_CACHE", "1") == "0":
+        return (*accuracy_step(problem, strain_rate, vorticity, **settings), False)
+    key = pilot_key(problem, strain_rate, vorticity, **settings)
+    path = Path(cache_directory(cache_dir)) / "pilots" / f"{key}.json"
+    try:
+        doc = json.loads(path.read_text())
+        if doc["format"] == PILOT_CACHE_FORMAT and doc["key"] == key:
+            return float(doc["step"]), doc["info"], True
+    except (OSError, ValueError, KeyError, TypeError):
+        pass                                   # missing or unreadable: computed again and replaced
+    step, info = accuracy_step(problem, strain_rate, vorticity, **settings)
+    doc = {"format": PILOT_CACHE_FORMAT, "key": key, "step": step, "info": info}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(path, json.dumps(doc).encode(), fsync=False)
+    except OSError:
+        pass                                   # a cache that cannot be written only costs the pilots again
+    return step, info, False
 
 
 def _pilot_records(strain_rate: float, record_dt: float) -> tuple[int, float]:

@@ -392,7 +392,7 @@ def test_a_tiny_sample_interval_is_refused_before_the_pilots(tmp_path, capsys, m
     def no_pilot(*args, **kwargs):
         raise AssertionError("the pilots ran before the size check")
 
-    monkeypatch.setattr(plan_module, "accuracy_step", no_pilot)
+    monkeypatch.setattr(plan_module, "cached_accuracy_step", no_pilot)
     text = SMALL.replace("sample_interval_s = 1.0", "sample_interval_s = 1e-6")
     p = _scene(tmp_path, text, name="tiny.toml")
     assert main(["run", str(p), "-o", str(tmp_path / "tiny.nc"), "-q"]) == 2
