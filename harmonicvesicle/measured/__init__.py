@@ -31,11 +31,16 @@ or plots.
 * :mod:`~harmonicvesicle.measured.noise`: the contour-noise floor, predicted and estimated;
 * :mod:`~harmonicvesicle.measured.summary`: the analysis of the records (measured_summary);
 * :mod:`~harmonicvesicle.measured.output`: the measured file in a run's layout (write_measured);
-* :mod:`~harmonicvesicle.measured.pipeline`: ``harmonicvesicle analyse`` (analyse_input).
+* :mod:`~harmonicvesicle.measured.pipeline`: ``harmonicvesicle analyse`` (analyse_input);
+* :mod:`~harmonicvesicle.measured.flicker`: flicker spectroscopy, kappa and sigma_bar from the equatorial
+  fluctuations (``harmonicvesicle flicker``: fit_flicker, fluctuation_spectrum).
 """
 
 from harmonicvesicle.measured.contours import analyse_contours, read_contour_file
 from harmonicvesicle.measured.detection import Detection, detect_contour
+from harmonicvesicle.measured.flicker import (Camera, FlickerFit, FlickerSpectrum, equatorial_weights, exposure_factor,
+                                              fit_flicker, fluctuation_spectrum, model_spectrum, records_spectrum,
+                                              relaxation_time)
 from harmonicvesicle.measured.frames import analyse_frames
 from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise_floor, predicted_noise_floor
 from harmonicvesicle.measured.output import EXTRA_RECORDS, write_measured
@@ -51,4 +56,6 @@ __all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
            'IMAGE_SUFFIXES',
            'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',
            'analyse_frames', 'analyse_contours', 'read_contour_file', 'write_measured', 'EXTRA_RECORDS',
-           'estimate_noise_floor', 'predicted_noise_floor', 'contour_length_factor']
+           'estimate_noise_floor', 'predicted_noise_floor', 'contour_length_factor',
+           'Camera', 'FlickerFit', 'FlickerSpectrum', 'equatorial_weights', 'exposure_factor', 'fit_flicker',
+           'fluctuation_spectrum', 'model_spectrum', 'records_spectrum', 'relaxation_time']
