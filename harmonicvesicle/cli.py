@@ -1,4 +1,4 @@
-"""Command line: ``harmonicvesicle run | report | sweep | codegen``.
+"""Command line: ``harmonicvesicle run | report | sweep | analyse | compare | render | flicker | codegen``.
 
 Stage: front end. Parses arguments, validates everything before computing,
 and reports errors as one line naming the field (exit status 2).
@@ -265,6 +265,21 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_flicker(args) -> int:
+    from harmonicvesicle.measured.flicker import flicker_input
+
+    t0 = time.perf_counter()
+    path, spec, fit = flicker_input(args.input, args.output, pixel_size_um=args.pixel_size,
+                                    frame_interval_s=args.frame_interval, exposure_s=args.exposure,
+                                    temperature_K=args.temperature, viscosity_mPa_s=args.viscosity,
+                                    viscosity_contrast=args.viscosity_contrast, q_min=args.q_min, q_max=args.q_max,
+                                    l_max=args.l_max, overwrite=args.overwrite)
+    print(f"kappa = {fit.kappa_kT:.4g} +- {fit.kappa_error:.2g} kT, sigma_bar = {fit.sigma_bar:.4g} +- "
+          f"{fit.sigma_bar_error:.2g} (q {fit.q[0]}..{fit.q[-1]}, {spec.frames} frames, chi2/dof "
+          f"{fit.reduced_chi_square:.2f}); wrote {path} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def _cmd_codegen(argv) -> int:
     try:
         from codegen.__main__ import main as codegen_main
@@ -363,6 +378,26 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--seed", type=int, default=0, help="seed of the pixel noise")
     rn.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     rn.set_defaults(func=_cmd_render)
+    fl = sub.add_parser("flicker", help="flicker spectroscopy: bending rigidity and tension from the equatorial "
+                                        "fluctuations of a vesicle at rest (frames or contour file)")
+    fl.add_argument("input", help="multi-page TIFF, folder of frames, or contour file (.csv, .nc), as for analyse")
+    fl.add_argument("-o", "--output", required=True, help="output netCDF file (spectrum, fit, inputs)")
+    fl.add_argument("--pixel-size", type=float, default=None, help="um per pixel (default: from the file's metadata)")
+    fl.add_argument("--frame-interval", type=float, default=None, help="s between frames (default: from metadata)")
+    fl.add_argument("--exposure", type=float, default=0.0,
+                    help="camera exposure [s]: corrects the variance of each mode for it (default 0: no correction)")
+    fl.add_argument("--temperature", type=float, default=295.0, help="temperature [K] (default 295)")
+    fl.add_argument("--viscosity", type=float, default=None,
+                    help="outer viscosity [mPa s] (needed with --exposure: the modes' relaxation times)")
+    fl.add_argument("--viscosity-contrast", type=float, default=1.0, help="inner/outer viscosity (default 1)")
+    fl.add_argument("--q-min", type=int, default=5, help="lowest contour harmonic fitted (default 5)")
+    fl.add_argument("--q-max", type=int, default=20,
+                    help="highest contour harmonic fitted (default 20; lower where the noise floor reaches 0.1 "
+                         "of the signal)")
+    fl.add_argument("--l-max", type=int, default=100,
+                    help="highest degree of the 3-D spectrum summed onto the equator (default 100)")
+    fl.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    fl.set_defaults(func=_cmd_flicker)
     sub.add_parser("codegen", help="generate a spectral-model truncation (see: harmonicvesicle codegen --help)",
                    add_help=False)
     return p

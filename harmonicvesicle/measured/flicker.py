@@ -340,3 +340,140 @@ def fit_flicker(spec: FlickerSpectrum, *, q_min: int = 5, q_max: int = 20, l_max
                       p_value=pval, q=q, measured=y, error=err, model=model_spectrum(q, kappa, res.x[1], l_max,
                                                                                        camera, R),
                       l_max=int(l_max), q_max_requested=int(q_max), camera=camera, notes=notes)
+
+
+# ------------------------------------------------------------------ harmonicvesicle flicker
+def _check_inputs(q_min, q_max, l_max, camera: Camera | None, frame_interval_s):
+    """The command's numbers, before anything is read (one-line ParameterError naming the option)."""
+    if not (isinstance(q_min, int) and q_min >= 2):
+        raise ParameterError("--q-min", q_min, "an integer >= 2")
+    if not (isinstance(q_max, int) and q_min + 2 <= q_max <= SPECTRUM_Q_MAX):
+        raise ParameterError("--q-max", q_max, f"an integer --q-min + 2 .. {SPECTRUM_Q_MAX}")
+    if not (isinstance(l_max, int) and q_max <= l_max <= 2000):
+        raise ParameterError("--l-max", l_max, "an integer --q-max .. 2000")
+    if camera is None:
+        return
+    for name, value, lo in (("--exposure", camera.exposure_s, 0.0), ("--viscosity", camera.viscosity_mPa_s, None),
+                            ("--viscosity-contrast", camera.viscosity_contrast, None),
+                            ("--temperature", camera.temperature_K, None)):
+        ok = value is not None and math.isfinite(value) and (value >= lo if lo is not None else value > 0)
+        if not ok:
+            raise ParameterError(name, value, "a number >= 0 [s]" if lo is not None else "a number > 0")
+    if frame_interval_s is not None and camera.exposure_s > frame_interval_s:
+        raise ParameterError("--exposure", camera.exposure_s, f"0 .. the frame interval {frame_interval_s:g} s")
+
+
+def _read_records(p: Path, pixel_size_um, frame_interval_s):
+    """Frames or a contour file -> MeasuredRecords, as ``harmonicvesicle analyse`` reads them."""
+    import warnings
+
+    from harmonicvesicle.measured.contours import analyse_contours
+    from harmonicvesicle.measured.frames import analyse_frames
+    from harmonicvesicle.measured.settings import DetectionSettings
+    from harmonicvesicle.measured.sources import open_frames
+
+    settings = DetectionSettings()
+    if p.is_file() and p.suffix.lower() in (".csv", ".txt", ".nc", ".nc4", ".cdf", ".netcdf"):
+        return analyse_contours(p, pixel_size_um=pixel_size_um, frame_interval_s=frame_interval_s,
+                                n_phi=settings.n_phi)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return analyse_frames(open_frames(p), pixel_size_um=pixel_size_um, frame_interval_s=frame_interval_s,
+                              settings=settings)
+
+
+def flicker_dataset(spec: FlickerSpectrum, fit: FlickerFit, *, source: str = "", temperature_K: float = 295.0,
+                    q_min: int = 5):
+    """The spectrum, the fit, its uncertainties and the inputs as an xarray Dataset (CF-1.10 units)."""
+    import xarray as xr
+
+    from harmonicvesicle import __version__
+
+    R = spec.mean_radius_um
+    kT = BOLTZMANN_J_PER_K * temperature_K
+    cam = fit.camera
+    sigma = fit.sigma_bar * fit.kappa_kT * kT / (R * 1e-6) ** 2
+    sigma_err = abs(sigma) * math.hypot(fit.kappa_error / fit.kappa_kT,
+                                        fit.sigma_bar_error / fit.sigma_bar) if fit.sigma_bar else math.nan
+
+    def v(dims, values, units, long_name, **more):
+        return xr.Variable(dims, values, {"units": units, "long_name": long_name, **more})
+
+    cq = "c_q = (1/N) sum_j (r(phi_j)/R - 1) exp(-i q phi_j), two-sided, r about the area centroid"
+    ds = xr.Dataset({
+        "flicker_variance": v("q", spec.variance, "1", "variance of c_q about its time mean, <|c_q - <c_q>|^2>",
+                              comment=cq + "; corrected for the time mean's share (divided by 1 - tau_c/n)"),
+        "flicker_variance_error": v("q", spec.variance_error, "1", "standard error of flicker_variance",
+                                    comment="sqrt(var(x) tau_int/n), x = |c_q - <c_q>|^2"),
+        "autocorrelation_time": v("q", spec.autocorrelation_frames, "1",
+                                  "integrated autocorrelation time of |c_q - <c_q>|^2 in frames"),
+        "independent_samples": v("q", spec.independent_samples, "1", "finite frames / autocorrelation_time"),
+        "noise_floor": v("q", spec.noise_floor, "1", "contour-noise variance of c_q",
+                         comment=f"{spec.noise_floor_kind}; subtracted before the fit"),
+        "noise_floor_error": v("q", spec.noise_floor_error, "1", "uncertainty of noise_floor"),
+        "fit_measured": v("q_fit", fit.measured, "1", "fitted spectrum: flicker_variance - noise_floor"),
+        "fit_error": v("q_fit", fit.error, "1", "weight of the fit: the combined standard error"),
+        "fit_model": v("q_fit", fit.model, "1", "the fitted model spectrum",
+                       comment="sum over l = q..l_max (l + q even) of K_lq^2 <|u_l|^2> times the exposure factor"),
+        "kappa": v((), fit.kappa_kT, "1", "bending rigidity in units of kT"),
+        "kappa_error": v((), fit.kappa_error, "1", "standard error of kappa, in units of kT"),
+        "kappa_J": v((), fit.kappa_kT * kT, "J", "bending rigidity"),
+        "sigma_bar": v((), fit.sigma_bar, "1", "reduced tension sigma R^2 / kappa"),
+        "sigma_bar_error": v((), fit.sigma_bar_error, "1", "standard error of sigma_bar"),
+        "tension": v((), sigma, "N m-1", "membrane tension sigma = sigma_bar kappa / R^2"),
+        "tension_error": v((), sigma_err, "N m-1", "standard error of tension (correlation neglected)"),
+        "fit_covariance": v(("parameter", "parameter2"), fit.covariance, "1",
+                            "covariance of (kappa [kT], sigma_bar)"),
+        "chi_square": v((), fit.chi_square, "1", "chi-square of the fit"),
+        "reduced_chi_square": v((), fit.reduced_chi_square, "1", "chi-square per degree of freedom"),
+        "p_value": v((), fit.p_value, "1", "probability of a larger chi-square if the model holds"),
+        "mean_radius": v((), R, "um", "mean radius R of the contour over frames and angles"),
+    }, coords={"q": v("q", spec.q, "1", "contour harmonic"),
+               "q_fit": v("q_fit", fit.q, "1", "contour harmonics of the fit"),
+               "parameter": v("parameter", np.array(["kappa", "sigma_bar"]), "1", "fitted parameter"),
+               "parameter2": v("parameter2", np.array(["kappa", "sigma_bar"]), "1", "fitted parameter")})
+    ds.attrs.update({
+        "Conventions": "CF-1.10", "source": "harmonicvesicle flicker", "harmonicvesicle_version": __version__,
+        "input": source, "frames": int(spec.frames), "frame_interval_s": spec.frame_interval_s,
+        "exposure_s": cam.exposure_s if cam else 0.0, "exposure_corrected": int(bool(cam and cam.exposure_s > 0)),
+        "temperature_K": temperature_K, "viscosity_mPa_s": cam.viscosity_mPa_s if cam else math.nan,
+        "viscosity_contrast": cam.viscosity_contrast if cam else math.nan,
+        "q_min": int(q_min), "q_max_requested": fit.q_max_requested, "q_max_fitted": int(fit.q[-1]),
+        "l_max": fit.l_max, "noise_floor_kind": spec.noise_floor_kind, "notes": "; ".join(fit.notes)})
+    return ds
+
+
+def flicker_input(path, out_path, *, pixel_size_um=None, frame_interval_s=None, exposure_s: float = 0.0,
+                  temperature_K: float = 295.0, viscosity_mPa_s=None, viscosity_contrast: float = 1.0,
+                  q_min: int = 5, q_max: int = 20, l_max: int = 100, overwrite: bool = False):
+    """``harmonicvesicle flicker``: frames or a contour file -> the spectrum and the fit, written atomically to
+    ``out_path`` (an existing file only with ``overwrite``, replaced once the new one is complete). Returns
+    (path, spectrum, fit)."""
+    import os
+
+    from harmonicvesicle.io import atomic_write
+
+    out = Path(out_path)
+    if out.exists() and not overwrite:
+        raise ParameterError("-o", str(out), None, f"{out} exists; pass --overwrite to replace it")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir() or not os.access(parent, os.W_OK) or out.is_dir():
+        raise ParameterError("-o", str(out), None, f"cannot write {out}: not a writable file path")
+    camera = None
+    if exposure_s:
+        if viscosity_mPa_s is None:
+            raise ParameterError("--viscosity", None, None, "--exposure needs --viscosity (outer medium, mPa s)")
+        camera = Camera(float(exposure_s), float(viscosity_mPa_s), float(viscosity_contrast), float(temperature_K))
+    _check_inputs(q_min, q_max, l_max, camera, frame_interval_s)
+    if not (temperature_K is not None and math.isfinite(temperature_K) and temperature_K > 0):
+        raise ParameterError("--temperature", temperature_K, "a temperature in K > 0")
+    p = Path(path)
+    if not p.exists():
+        raise ParameterError("INPUT", str(p), None, f"no such file or folder: {p}")
+    rec = _read_records(p, pixel_size_um, frame_interval_s)
+    _check_inputs(q_min, q_max, l_max, camera, rec.frame_interval_s)
+    spec = records_spectrum(rec, q_hi=min(SPECTRUM_Q_MAX, rec.radius.shape[1] // 2 - 1))
+    fit = fit_flicker(spec, q_min=q_min, q_max=q_max, l_max=l_max, camera=camera)
+    ds = flicker_dataset(spec, fit, source=p.name, temperature_K=float(temperature_K), q_min=q_min)
+    atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))
+    return out, spec, fit
