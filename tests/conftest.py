@@ -14,7 +14,7 @@ numba's compiled code: the controller of a pytest-xdist run compiles the run's f
 the default scene at a fixed step, before the workers start (``pytest_configure``), so that numba's on-disk
 cache is written once and the workers, their sweep pools and the command-line children load it instead of
 compiling the same functions at the same time (from a clean clone that cost about a minute of CPU per
-process); a second process compiles the single-realisation paths (leading and second order) meanwhile.
+process); a second process compiles the single-realisation path of the leading order meanwhile.
 Set HV_TEST_WARMUP=0 to skip it.
 """
 
@@ -47,21 +47,20 @@ def pytest_unconfigure(config):
         os.environ.pop(_SESSION_CACHE_ENV, None)
 
 
-#: compiled by a second process while the controller runs the default scene: the single-realisation paths
-#: (exp_euler, exp_heun) of the leading order and of second-order hydrodynamics with noise, at q_max 4
+#: compiled by a second process while the controller runs the default scene: the single-realisation path
+#: (exp_euler, exp_heun) of the leading order at q_max 4, which the small scenes of the run tests take. Measured
+#: from empty numba caches on the 2-core machine: the default scene 43 s, this 44 s; second-order noise (66 s)
+#: is left to the worker that first needs it (in the warm-up it would hold the run back by 23 s).
 _SECOND_WARMUP = """
-import numpy as np
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels import kernel_for
 from harmonicvesicle.model import problem_from_kernel, sphere_state
 from harmonicvesicle.solvers import max_stable_step, simulate_ensemble
-for hydro in ("leading", "second"):
-    P = problem_from_kernel(kernel_for(TruncationKey(4, hydrodynamics=hydro), notify=None), viscosity_contrast=1.0,
-                            thermal=0.04, excess_area=0.64)
-    u0 = sphere_state(P)[None]
-    for scheme in ("exp_euler", "exp_heun"):
-        simulate_ensemble(P, u0, t_end=4 * max_stable_step(P) / 2, step=max_stable_step(P) / 2, scheme=scheme,
-                          batched=False if hydro == "leading" else None, seed=1)
+P = problem_from_kernel(kernel_for(TruncationKey(4), notify=None), viscosity_contrast=1.0, thermal=0.04,
+                        excess_area=0.64)
+for scheme in ("exp_euler", "exp_heun"):
+    simulate_ensemble(P, sphere_state(P)[None], t_end=2 * max_stable_step(P), step=max_stable_step(P) / 2,
+                      scheme=scheme, batched=False, seed=1)
 """
 
 
