@@ -289,6 +289,31 @@ def _cmd_codegen(argv) -> int:
     return int(codegen_main(argv) or 0)
 
 
+_FLICKER_OPTIONS = (       # (flag, type, default, help)
+    ("--pixel-size", float, None, "um per pixel (default: from the file's metadata)"),
+    ("--frame-interval", float, None, "s between frames (default: from metadata)"),
+    ("--exposure", float, 0.0, "camera exposure [s]: corrects the variance of each mode for it (default 0: none)"),
+    ("--temperature", float, 295.0, "temperature [K] (default 295)"),
+    ("--viscosity", float, None, "outer viscosity [mPa s] (needed with --exposure: the modes' relaxation times)"),
+    ("--viscosity-contrast", float, 1.0, "inner/outer viscosity (default 1)"),
+    ("--q-min", int, 5, "lowest contour harmonic fitted (default 5)"),
+    ("--q-max", int, 20, "highest contour harmonic fitted (default 20; lower where the noise floor reaches 0.1 of "
+                         "the signal)"),
+    ("--l-max", int, 100, "highest degree of the 3-D spectrum summed onto the equator (default 100)"),
+)
+
+
+def _add_flicker_parser(sub) -> None:
+    fl = sub.add_parser("flicker", help="flicker spectroscopy: bending rigidity and tension from the equatorial "
+                                        "fluctuations of a vesicle at rest (frames or contour file)")
+    fl.add_argument("input", help="multi-page TIFF, folder of frames, or contour file (.csv, .nc), as for analyse")
+    fl.add_argument("-o", "--output", required=True, help="output netCDF file (spectrum, fit, inputs)")
+    for flag, kind, default, text in _FLICKER_OPTIONS:
+        fl.add_argument(flag, type=kind, default=default, help=text)
+    fl.add_argument("--overwrite", action="store_true", help="replace an existing output file")
+    fl.set_defaults(func=_cmd_flicker)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="harmonicvesicle",
                                 description="Vesicles in shear and planar linear flows.")
@@ -378,26 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--seed", type=int, default=0, help="seed of the pixel noise")
     rn.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     rn.set_defaults(func=_cmd_render)
-    fl = sub.add_parser("flicker", help="flicker spectroscopy: bending rigidity and tension from the equatorial "
-                                        "fluctuations of a vesicle at rest (frames or contour file)")
-    fl.add_argument("input", help="multi-page TIFF, folder of frames, or contour file (.csv, .nc), as for analyse")
-    fl.add_argument("-o", "--output", required=True, help="output netCDF file (spectrum, fit, inputs)")
-    fl.add_argument("--pixel-size", type=float, default=None, help="um per pixel (default: from the file's metadata)")
-    fl.add_argument("--frame-interval", type=float, default=None, help="s between frames (default: from metadata)")
-    fl.add_argument("--exposure", type=float, default=0.0,
-                    help="camera exposure [s]: corrects the variance of each mode for it (default 0: no correction)")
-    fl.add_argument("--temperature", type=float, default=295.0, help="temperature [K] (default 295)")
-    fl.add_argument("--viscosity", type=float, default=None,
-                    help="outer viscosity [mPa s] (needed with --exposure: the modes' relaxation times)")
-    fl.add_argument("--viscosity-contrast", type=float, default=1.0, help="inner/outer viscosity (default 1)")
-    fl.add_argument("--q-min", type=int, default=5, help="lowest contour harmonic fitted (default 5)")
-    fl.add_argument("--q-max", type=int, default=20,
-                    help="highest contour harmonic fitted (default 20; lower where the noise floor reaches 0.1 "
-                         "of the signal)")
-    fl.add_argument("--l-max", type=int, default=100,
-                    help="highest degree of the 3-D spectrum summed onto the equator (default 100)")
-    fl.add_argument("--overwrite", action="store_true", help="replace an existing output file")
-    fl.set_defaults(func=_cmd_flicker)
+    _add_flicker_parser(sub)
     sub.add_parser("codegen", help="generate a spectral-model truncation (see: harmonicvesicle codegen --help)",
                    add_help=False)
     return p
