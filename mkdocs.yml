@@ -16,6 +16,7 @@ nav:
   - Overview: index.md
   - Running a scene: scene.md
   - Measured vesicles: measured.md
+  - Flicker spectroscopy: flicker.md
   - Reduced models: reduced.md
   - Sweeps and phase diagrams: sweeps.md
   - Physics: physics.md

@@ -302,7 +302,9 @@ def _start(q, y, w, l_max):
 def fit_flicker(spec: FlickerSpectrum, *, q_min: int = 5, q_max: int = 20, l_max: int = 100,
                 camera: Camera | None = None) -> FlickerFit:
     """Fit kappa [kT] and sigma_bar to the spectrum minus its noise floor at the q of :func:`fit_range`, weighted
-    by 1/(standard error^2 + floor error^2): least squares on (ln kappa, sigma_bar), covariance (J^T W J)^-1 at
+    by 1/(standard error^2 + floor error^2), the standard error the measured relative error times the model (the
+    data's own value would give low points more weight: +0.34 standard errors of kappa over 30 samples of 600
+    frames, see docs/flicker.md), iterated twice from data weights: least squares on (ln kappa, sigma_bar), covariance (J^T W J)^-1 at
     the optimum (not scaled by the reduced chi-square, which is returned with its p-value), the model summed
     over l <= l_max with the exposure correction of ``camera``. sigma_bar > -6 (mode l = 2 stable)."""
     from scipy.optimize import least_squares
@@ -320,8 +322,16 @@ def fit_flicker(spec: FlickerSpectrum, *, q_min: int = 5, q_max: int = 20, l_max
         return (model_spectrum(q, math.exp(p[0]), p[1], l_max, camera, R) - y) / err
 
     lo = -6.0 + 1e-9
-    res = least_squares(resid, [math.log(k0), max(sb0, lo + 1e-6)], bounds=([-np.inf, lo], [np.inf, np.inf]),
-                        x_scale=[1.0, max(1.0, abs(sb0))], xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    rel = spec.variance_error[q] / spec.variance[q]
+    p0 = [math.log(k0), max(sb0, lo + 1e-6)]
+    for _ in range(2):          # weights from the data, then from the model (a data weight favours low values)
+        res = least_squares(resid, p0, bounds=([-np.inf, lo], [np.inf, np.inf]), x_scale=[1.0, max(1.0, abs(sb0))],
+                            xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        p0 = res.x
+        err = np.sqrt((rel * model_spectrum(q, math.exp(p0[0]), p0[1], l_max, camera, R)) ** 2
+                      + spec.noise_floor_error[q] ** 2)
+    res = least_squares(resid, p0, bounds=([-np.inf, lo], [np.inf, np.inf]), x_scale=[1.0, max(1.0, abs(sb0))],
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
     J = res.jac
     kappa = math.exp(res.x[0])
     notes = []
