@@ -38,7 +38,9 @@ import math
 import numpy as np
 from numba import njit
 
-from harmonicvesicle.model.exact_geometry import VOLUME, ExactGeometry, default_grid
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid, u00_from_moments
+
+_u00_from_moments = njit(cache=True)(u00_from_moments)
 
 def single_thread_blas():
     """Context in which the BLAS libraries use one thread (the exact geometry's products are small: a
@@ -68,10 +70,10 @@ def geometry_tables(modes, n_theta=None, n_phi=None) -> tuple:
 @njit(cache=True)
 def _fail(want, ge, ga):
     nan = np.nan
-    if want >= 1:
+    if want == 1 or want == 2:
         for i in range(ga.shape[0]):
             ga[i] = nan
-    if want >= 2:
+    if want == 2:
         for i in range(ge.shape[0]):
             ge[i] = nan
     return nan, nan, nan
@@ -427,11 +429,39 @@ def _analysis(Z, o, nk, P, idx, nt, H, out):
 
 
 @njit(cache=True)
+def _fourier_analysis(J, nrows, st, ns, h, c0, c1, T0s, T1s, nm):
+    """Z (nrows, nm) = the first nrows rows of each half of J times T0^T (the transpose of the synthesis:
+    butterfly back to the |m|-even and |m|-odd parts, one BLAS product for each, scattered to their columns)."""
+    Z = np.empty((nrows, nm))
+    if ns == 2:
+        _butterfly(J, nrows, st, h)
+    Zs = np.dot(J[:nrows], T0s.T)
+    for r in range(nrows):
+        for i in range(c0.shape[0]):
+            Z[r, c0[i]] = Zs[r, i]
+    if ns == 2:
+        Zs = np.dot(J[st:st + nrows], T1s.T)
+        for r in range(nrows):
+            for i in range(c1.shape[0]):
+                Z[r, c1[i]] = Zs[r, i]
+    return Z
+
+
+@njit(cache=True)
+def _volume_u00(J, trig, nt, h, ns, st):
+    """The constant u00 that fixes the volume at 4 pi/3 (Newton on the cubic in u00; as ExactGeometry._u00)."""
+    M1, M2, M3 = _moments(J, trig, nt, h, ns, st)
+    return _u00_from_moments(M1, M2, M3)
+
+
+@njit(cache=True)
 def exact_evaluate(u, geo, want, ge, ga):
     """geo = the 4-tuple of ``geometry_tables``. want = 0: values only (area and energy; no gradients; ge, ga
     untouched);
     1: area and its fixed-volume gradient into ga (energy not computed: returned as nan, ge untouched);
-    2: area, energy and both fixed-volume gradients (ge <- dF/du, ga <- dA/du).
+    2: area, energy and both fixed-volume gradients (ge <- dF/du, ga <- dA/du);
+    3: the area alone (first derivatives of the jet only, no analysis; energy nan, ge, ga untouched): what the
+    projection onto the area evaluates.
     Returns (area, energy, u00) as floats; if the shape is not a radial graph (R <= 0 at a node) or anything
     is non-finite, returns (nan, nan, nan) (and sets the gradients that ``want`` asks for to nan)."""
     P, T, trig, idx = geo
@@ -439,9 +469,9 @@ def exact_evaluate(u, geo, want, ge, ga):
     nph = T.shape[2]
     if nt == 0 or u.shape[0] != idx.shape[1]:
         return _fail(want, ge, ga)
-    full = want >= 2
-    grad = want >= 1
-    jet2 = want != 1                     # the energy needs the second derivatives
+    full = want == 2
+    grad = want == 1 or want == 2
+    jet2 = want == 0 or want == 2        # the energy needs the second derivatives
     nk = 3 if jet2 else 2                # Legendre blocks (theta derivatives) of the synthesis
     nsyn = 6 if jet2 else 3              # jet blocks: (R, f_t, f_tt, f_p, f_tp, f_pp) or (R, f_t, f_p)
     nb = 9 if full else nsyn             # blocks of J: the jet, then (want 2) the area's partials
@@ -458,16 +488,7 @@ def exact_evaluate(u, geo, want, ge, ga):
         np.dot(_gather(G, c1), T1s, J[st:st + nsyn * nt])
         _butterfly(J, nsyn * nt, st, h)
     # ---------------------------------------------------------------- u00 (as ExactGeometry._u00)
-    M1, M2, M3 = _moments(J, trig, nt, h, ns, st)
-    M0 = 4.0 * math.pi
-    u00 = 0.0
-    for _ in range(60):
-        v = (M0 * u00 ** 3 + 3 * M1 * u00 ** 2 + 3 * M2 * u00 + M3) / 3.0 - VOLUME
-        dv = M0 * u00 * u00 + 2 * M1 * u00 + M2
-        du = v / dv
-        u00 -= du
-        if abs(du) < 1e-16 * (1.0 + abs(u00)):
-            break
+    u00 = _volume_u00(J, trig, nt, h, ns, st)
     if not np.isfinite(u00):
         return _fail(want, ge, ga)
     # ---------------------------------------------------------------- pointwise
@@ -477,7 +498,7 @@ def exact_evaluate(u, geo, want, ge, ga):
     gV00 = 0.0
     if full:
         area, energy, gA00, gF00, gV00, nbad = _pointwise_full(J, V2, trig, 1.0 + u00, nt, h, ns, st)
-    elif grad:
+    elif not jet2:                       # want 1 or 3: the area alone
         area, gA00, gV00, nbad = _pointwise_area(J, V2, trig, 1.0 + u00, nt, h, ns, st, grad)
         energy = np.nan
     else:
@@ -491,18 +512,7 @@ def exact_evaluate(u, geo, want, ge, ga):
     _project(J, V2, oA, gA00 / gV00, nt, h, ns, st)
     if full:
         _project(J, V2, 0, gF00 / gV00, nt, h, ns, st)
-    Z = np.empty((st, P.shape[3]))
-    if ns == 2:
-        _butterfly(J, st, st, h)
-    Zs = np.dot(J[:st], T0s.T)
-    for r in range(st):
-        for i in range(c0.shape[0]):
-            Z[r, c0[i]] = Zs[r, i]
-    if ns == 2:
-        Zs = np.dot(J[st:], T1s.T)
-        for r in range(st):
-            for i in range(c1.shape[0]):
-                Z[r, c1[i]] = Zs[r, i]
+    Z = _fourier_analysis(J, st, st, ns, h, c0, c1, T0s, T1s, P.shape[3])
     H = np.empty((3 * nt, P.shape[3]))
     _analysis(Z, oA, 2, P, idx, nt, H, ga)
     if full:
@@ -511,6 +521,122 @@ def exact_evaluate(u, geo, want, ge, ga):
         if not (np.isfinite(ga[i]) and (not full or np.isfinite(ge[i]))):
             return _fail(want, ge, ga)
     return area, energy, u00
+
+
+@njit(cache=True, fastmath=_FM, error_model="numpy")
+def _pointwise_area_hessian(J, V2, V3, trig, r0, nt, h, ns, stride):
+    """The directional derivative along v of the area's weighted partials: the jet blocks (R, f_t, f_p) of u
+    and (phi, phi_t, phi_p) of v in blocks 0..5; blocks 0, 1, 2 get w (da_R, da_t, da_p) with da_x = a_xR dR +
+    a_xt phi_t + a_xp phi_p (a = R w the area integrand, dR = phi + du00, du00 = -int R^2 phi / int R^2 the
+    volume's), V2 w R^2 and V3 w 2 R dR. Returns (int a_R, int da_R, int 2 R dR, int R^2, nodes with R <= 0)."""
+    sv = 0.0
+    svp = 0.0
+    for t in range(nt):
+        wt = trig[0, t]
+        a = 0.0
+        b = 0.0
+        for s in range(ns):
+            o = s * stride + t
+            for p in range(h):
+                R = r0 + J[o, p]
+                a += R * R
+                b += R * R * J[o + 3 * nt, p]
+        sv += wt * a
+        svp += wt * b
+    du00 = -svp / sv
+    s_ar = 0.0
+    s_dar = 0.0
+    s_rdr = 0.0
+    nbad = 0
+    for t in range(nt):
+        wt = trig[0, t]
+        is2 = 1.0 / trig[1, t]
+        x0 = 0.0
+        x1 = 0.0
+        x2 = 0.0
+        nb = 0
+        for s in range(ns):
+            o = s * stride + t
+            v = s * nt + t
+            for p in range(h):
+                R = r0 + J[o, p]
+                a = J[o + nt, p]
+                b = J[o + 2 * nt, p]
+                dR = J[o + 3 * nt, p] + du00
+                pa = J[o + 4 * nt, p]
+                pb = J[o + 5 * nt, p]
+                nb += not (R > 0.0)
+                iw = 1.0 / math.sqrt(R * R + a * a + b * b * is2)
+                iw3 = iw * iw * iw
+                RR = R * R
+                aRR = 3.0 * R * iw - RR * R * iw3
+                aRa = a * (iw - RR * iw3)
+                aRb = b * is2 * (iw - RR * iw3)
+                aaa = R * (iw - a * a * iw3)
+                aab = -R * a * b * is2 * iw3
+                abb = R * is2 * (iw - b * b * is2 * iw3)
+                dar = aRR * dR + aRa * pa + aRb * pb
+                x0 += 1.0 / iw + RR * iw
+                x1 += dar
+                x2 += 2.0 * R * dR
+                J[o, p] = wt * dar
+                J[o + nt, p] = wt * (aRa * dR + aaa * pa + aab * pb)
+                J[o + 2 * nt, p] = wt * (aRb * dR + aab * pa + abb * pb)
+                V2[v, p] = wt * RR
+                V3[v, p] = wt * 2.0 * R * dR
+        s_ar += wt * x0
+        s_dar += wt * x1
+        s_rdr += wt * x2
+        nbad += nb
+    return s_ar, s_dar, s_rdr, sv, nbad
+
+
+@njit(cache=True)
+def exact_area_hessian_times(u, v, geo, out):
+    """out = (Hessian of the fixed-volume area) v, exactly (to round-off) on the grid of ``geo``: the derivative
+    along v of the area gradient g_i = int a_R Y_i + a_t Y_i,t + a_p Y_i,p - lambda int R^2 Y_i (lambda =
+    int a_R / int R^2), with R moving by phi + du00 (phi = sum v_i Y_i, the volume held):
+    (H v)_i = int da_R Y_i + da_t Y_i,t + da_p Y_i,p - dlambda int R^2 Y_i - lambda int 2 R dR Y_i. One synthesis
+    of the two jets (u and v, first derivatives), one pass over the nodes, one analysis of three blocks: about
+    1.3 area-gradient evaluations, where the central difference of two gradients took two. Returns False (out
+    NaN) where the shape is not a radial graph or anything is non-finite."""
+    P, T, trig, idx = geo
+    nt = P.shape[1]
+    nph = T.shape[2]
+    n = u.shape[0]
+    if nt == 0 or n != idx.shape[1]:
+        out[:] = np.nan
+        return False
+    ns = 2 if nph % 2 == 0 else 1
+    h = nph // ns
+    st = 6 * nt                          # rows of one half of J: the jets of u, then of v
+    c0, c1, T0s, T1s = _split_tables(T[0], ns)
+    G = np.empty((6 * nt, P.shape[3]))
+    _synthesis(u, P, idx, 2, G[:3 * nt])
+    _synthesis(v, P, idx, 2, G[3 * nt:])
+    J = np.empty((ns * st, h))
+    np.dot(_gather(G, c0), T0s, J[:st])
+    if ns == 2:
+        np.dot(_gather(G, c1), T1s, J[st:])
+        _butterfly(J, st, st, h)
+    u00 = _volume_u00(J, trig, nt, h, ns, st)
+    V2 = np.empty((ns * nt, h))
+    V3 = np.empty((ns * nt, h))
+    s_ar, s_dar, s_rdr, sv, nbad = _pointwise_area_hessian(J, V2, V3, trig, 1.0 + u00, nt, h, ns, st)
+    if nbad or not (np.isfinite(u00) and np.isfinite(s_dar) and np.isfinite(s_rdr)):
+        out[:] = np.nan
+        return False
+    lam = s_ar / sv
+    _project(J, V2, 0, s_dar / sv - lam * s_rdr / sv, nt, h, ns, st)
+    _project(J, V3, 0, lam, nt, h, ns, st)
+    Z = _fourier_analysis(J, 3 * nt, st, ns, h, c0, c1, T0s, T1s, P.shape[3])
+    H = np.empty((2 * nt, P.shape[3]))
+    _analysis(Z, 0, 2, P, idx, nt, H, out)
+    for i in range(n):
+        if not np.isfinite(out[i]):
+            out[:] = np.nan
+            return False
+    return True
 
 
 # ------------------------------------------------------------------ runtime grid rule

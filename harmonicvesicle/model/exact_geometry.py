@@ -61,6 +61,21 @@ DEFAULT_PAD = 36
 VOLUME = 4.0 * math.pi / 3.0
 
 
+def u00_from_moments(M1, M2, M3):
+    """The root u00 of (4 pi u00^3 + 3 M1 u00^2 + 3 M2 u00 + M3)/3 = 4 pi/3, M_k = closed-integral (1 + f)^k
+    (Newton from 0; plain arithmetic, so that the compiled evaluation uses it too)."""
+    M0 = 4.0 * math.pi
+    t = 0.0
+    for _ in range(60):
+        v = (M0 * t ** 3 + 3 * M1 * t ** 2 + 3 * M2 * t + M3) / 3.0 - VOLUME
+        dv = M0 * t * t + 2 * M1 * t + M2
+        dt = v / dv
+        t -= dt
+        if abs(dt) < 1e-16 * (1.0 + abs(t)):
+            break
+    return t
+
+
 def default_grid(l_max: int, order: int = DEFAULT_ORDER, pad: int = DEFAULT_PAD) -> tuple[int, int]:
     """(n_theta, n_phi) of the default rule: exact for band-limited integrands of degree order*l_max + pad."""
     d = order * int(l_max) + pad
@@ -171,17 +186,7 @@ class ExactGeometry:
     def _u00(self, f):
         """u_00 with closed-integral (1 + f + u00)^3/3 = 4 pi/3 (Newton on the exact cubic in u00)."""
         g = 1.0 + f
-        M1, M2, M3 = (self.integrate(g ** k) for k in (1, 2, 3))
-        M0 = 4.0 * math.pi
-        t = 0.0
-        for _ in range(60):
-            v = (M0 * t ** 3 + 3 * M1 * t ** 2 + 3 * M2 * t + M3) / 3.0 - VOLUME
-            dv = M0 * t * t + 2 * M1 * t + M2
-            dt = v / dv
-            t -= dt
-            if abs(dt) < 1e-16 * (1.0 + abs(t)):
-                break
-        return t
+        return u00_from_moments(*(self.integrate(g ** k) for k in (1, 2, 3)))
 
     def _pointwise(self, R, a, b, c, d, e, gradients: bool):
         s2, s3, s4, cot, cs = self._s2, self._s3, self._s4, self._cot, self._cos

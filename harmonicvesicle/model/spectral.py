@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_evaluate
+from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_area_hessian_times, exact_evaluate
 
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
@@ -453,69 +453,89 @@ def model_values(u, quad, ci, cc, qi, qc, geo, area_constant, energy_constant):
 
 @njit(cache=True)
 def model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, out):
-    """(Hessian of A/r0^2) v; exact geometry: central difference of the exact area gradient along v with
-    step eps = 1e-5 max(1, max|u|)/max|v| (truncation error ~ eps^2 times the third derivative, about 1e-10
-    relative; round-off about 1e-16/eps)."""
+    """(Hessian of A/r0^2) v; exact geometry: :func:`exact_compiled.exact_area_hessian_times` (the derivative
+    of the exact area gradient along v, in closed form on the quadrature grid: exact to round-off; NaN where
+    the shape is not a radial graph)."""
     if geo[0].shape[1] == 0:
         area_hessian_times(u, v, quad, ci, cc, qi, qc, out)
         return
-    n = u.shape[0]
-    vn = 0.0
-    un = 0.0
-    for i in range(n):
-        vn = max(vn, abs(v[i]))
-        un = max(un, abs(u[i]))
-    if vn == 0.0:
-        for i in range(n):
-            out[i] = 0.0
-        return
-    eps = 1e-5 * max(1.0, un) / vn
-    x = np.empty(n)
-    gp = np.empty(n)
-    gm = np.empty(n)
-    dummy = np.empty(0)
-    for i in range(n):
-        x[i] = u[i] + eps * v[i]
-    exact_evaluate(x, geo, 1, dummy, gp)
-    for i in range(n):
-        x[i] = u[i] - eps * v[i]
-    exact_evaluate(x, geo, 1, dummy, gm)
-    for i in range(n):
-        out[i] = (gp[i] - gm[i]) / (2.0 * eps)
+    exact_area_hessian_times(u, v, geo, out)
 
 
 @njit(cache=True)
 def model_project(u, direction, quad, ci, cc, qi, qc, geo, area_constant, area0, tol):
     """Move u along ``direction`` until A(u) = area0; returns the residual A - area0.
 
-    Expanded: :func:`project_to_area` (the exact polynomial along the line). Exact geometry: Newton on
-    mu -> A(u + mu d) with the exact derivative grad A(u + mu d) . d, from mu = 0."""
+    Expanded: :func:`project_to_area` (the exact polynomial along the line). Exact geometry:
+    :func:`exact_project` from the exact slope grad A(u) . d (one area-gradient evaluation, then area values
+    only)."""
     if geo[0].shape[1] == 0:
         return project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol)
+    return exact_project(u, direction, geo, area0, tol, math.nan)[0]
+
+
+@njit(cache=True)
+def exact_project(u, direction, geo, area0, tol, slope):
+    """Exact geometry: the root of r(mu) = A(u + mu d) - area0 nearest 0 (|r| <= tol area0), u moved there; returns
+    (residual, number of exact evaluations).
+
+    ``slope``: an estimate of r'(0) = grad A(u) . d (NaN: computed, by one area-gradient evaluation). The
+    iteration evaluates the area alone (exact_evaluate want 3, no analysis: about a third of an area-gradient
+    evaluation): each step is Newton's on the quadratic through the last three points (divided differences;
+    with the exact slope at 0 the first two are (0, 0)), the plain secant where the curvature is not known or
+    not resolved above round-off. Convergence is superlinear (order about 1.8) from a residual of the step's
+    size; the stopping test is the same as before (the residual itself below tol area0), so the constraint
+    holds to the same tolerance. Where it fails to converge (30 evaluations) or the slope vanishes, u is left
+    at the last point and its residual returned; a non-finite area returns NaN (u unchanged)."""
     n = u.shape[0]
-    x = u.copy()
-    ga = np.empty(n)
     dummy = np.empty(0)
+    ga = np.empty(n)
+    x = np.empty(n)
+    if math.isfinite(slope) and slope != 0.0:
+        r = exact_evaluate(u, geo, 3, dummy, dummy)[0] - area0
+        s_prev = math.nan                      # an estimate only: no divided difference at 0
+    else:
+        r = exact_evaluate(u, geo, 1, dummy, ga)[0] - area0
+        slope = 0.0
+        for i in range(n):
+            slope += ga[i] * direction[i]
+        s_prev = slope                         # f[0, 0]: the exact slope (Hermite)
+    evals = 1
+    if not math.isfinite(r):
+        return math.nan, evals
+    if abs(r) <= tol * area0:
+        return r, evals
+    m_a = 0.0                                  # the point before the last (for the curvature)
+    m_b = 0.0                                  # the last point, its residual r and slope estimate
+    d = slope
     mu = 0.0
-    res = math.nan
     for _ in range(30):
-        for i in range(n):
-            x[i] = u[i] + mu * direction[i]
-        a, f, u00 = exact_evaluate(x, geo, 1, dummy, ga)
-        res = a - area0
-        if not math.isfinite(res):
-            return math.nan
-        if abs(res) <= tol * area0:
-            break
-        d = 0.0
-        for i in range(n):
-            d += ga[i] * direction[i]
         if d == 0.0 or not math.isfinite(d):
             break
-        mu -= res / d
+        mu = m_b - r / d
+        for i in range(n):
+            x[i] = u[i] + mu * direction[i]
+        r_new = exact_evaluate(x, geo, 3, dummy, dummy)[0] - area0
+        evals += 1
+        if not math.isfinite(r_new):
+            return math.nan, evals
+        if abs(r_new) <= tol * area0:
+            r = r_new
+            break
+        sec = (r_new - r) / (mu - m_b)          # f[m_b, mu]
+        d = sec
+        if math.isfinite(s_prev) and abs(r) > 1e-9 * area0:
+            c = (sec - s_prev) / (mu - m_a)     # f[m_a, m_b, mu]: resolved above round-off only
+            d = sec + c * (mu - m_b)            # the slope at mu of the quadratic through the three points
+            if not (abs(d - sec) <= 0.5 * abs(sec)):
+                d = sec
+        s_prev = sec
+        m_a = m_b
+        m_b = mu
+        r = r_new
     for i in range(n):
-        u[i] = x[i]
-    return res
+        u[i] = u[i] + mu * direction[i]
+    return r, evals
 
 
 @njit(cache=True)

@@ -1,0 +1,152 @@
+"""Cost of a noisy step with exact geometry against the same step with the cubic tables (run on demand).
+
+For q_max 4, 6, 8 (the kernel of ``TruncationKey(q)``, Delta 0.64, kT/kappa 0.04, lambda 1): the wall time per
+realisation-step of ``simulate_ensemble`` with energy "exact" (the default energy at this excess area: exact
+area, Helfrich energy and constraint by quadrature on the run-time grid ``spectral.exact_grid``) and with energy
+"expanded" (the cubic tables), the same fixed step (max_stable_step / 2 of the expanded problem at rest), the
+same ensemble and initial states, the single-realisation path (what a run of fewer than 8 realisations takes),
+exp_heun (the run's default stepper) and exp_euler, in a shear flow of the default scene's kind (its first
+segment: simple shear at S 30, the rates in t_kappa units) and at zero flow. One thread
+(numba.set_num_threads(1), BLAS on one thread), compiled and warmed beforehand, best of ``--repeat`` timings; the
+load average is printed (the machine may be shared). Also the cost of the exact pieces a step calls
+(``exact_compiled.exact_evaluate`` by ``want``), at the ensemble's states.
+
+Target (issue 24): exact at most 5 times expanded at q_max 6, at most 3 times at q_max 8.
+
+Usage: python benchmarks/exact_step_cost.py [--q 4 6 8] [--ensemble 4] [--steps 200] [--repeat 5]
+                                            [--out benchmarks/results/exact_step_cost.md]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+from codegen.keys import TruncationKey  # noqa: E402
+from harmonicvesicle.config import default_scene  # noqa: E402
+from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
+from harmonicvesicle.model import problem_from_kernel, sphere_state  # noqa: E402
+from harmonicvesicle.model.exact_compiled import exact_evaluate  # noqa: E402
+from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ensemble  # noqa: E402
+
+DELTA, KT, LAM = 0.64, 0.04, 1.0
+SCHEMES = ("exp_heun", "exp_euler")
+
+
+def shear_rates():
+    """(s, omega) of the default scene's first segment in t_kappa units (simple shear: omega = s)."""
+    scene = default_scene()
+    tk = scene.t_kappa_s
+    seg = scene.flow[0]
+    return seg.strain_rate_per_s * tk, seg.vorticity_per_s * tk
+
+
+def _time(P, u0, h, n_steps, scheme, flow, repeat):
+    kw = dict(step=h, scheme=scheme, batched=False, flow=flow)
+    simulate_ensemble(P, u0, t_end=2 * h, seed=1, **kw)        # compile, warm
+    best = np.inf
+    for r in range(repeat):
+        t = time.perf_counter()
+        res = simulate_ensemble(P, u0, t_end=n_steps * h, seed=2 + r, record_every=n_steps, **kw)
+        best = min(best, time.perf_counter() - t)
+        assert res.ok, res.message
+    return best / (n_steps * u0.shape[0]) * 1e6
+
+
+def _evaluate_time(P, U, want, calls=400, repeat=5):
+    """Wall time of one exact_evaluate(want) call (us) over the states U, best of repeat."""
+    n = P.n_modes
+    ge, ga = np.empty(n), np.empty(n)
+    exact_evaluate(U[0], P.geometry, want, ge, ga)
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        for c in range(calls):
+            exact_evaluate(U[c % U.shape[0]], P.geometry, want, ge, ga)
+        best = min(best, time.perf_counter() - t)
+    return best / calls * 1e6
+
+
+def measure(q, n_real, n_steps, repeat, wants):
+    kernel = kernel_for(TruncationKey(q), notify=None)
+    expanded = problem_from_kernel(kernel, viscosity_contrast=LAM, thermal=KT, excess_area=DELTA)
+    exact = problem_from_kernel(kernel, viscosity_contrast=LAM, thermal=KT, excess_area=DELTA, energy="exact")
+    h = max_stable_step(expanded) / 2
+    u0 = np.array([sphere_state(exact, np.random.default_rng(i)) for i in range(n_real)])
+    s, w = shear_rates()
+    row = dict(q=q, n=exact.n_modes, grid=(exact.geometry[0].shape[1], exact.geometry[1].shape[2]), h=h)
+    for flow_name, flow in (("shear", FlowProtocol.constant(s, w)), ("rest", None)):
+        for scheme in SCHEMES:
+            for name, P in (("expanded", expanded), ("exact", exact)):
+                row[flow_name, scheme, name] = _time(P, u0, h, n_steps, scheme, flow, repeat)
+    row["evaluate"] = {k: _evaluate_time(exact, u0, k) for k in wants}
+    return row
+
+
+WANT_NAMES = {0: "values (A, F)", 1: "A and grad A", 2: "A, F and both gradients"}
+
+
+def report(rows, a, load):
+    s, w = shear_rates()
+    lines = ["# Exact geometry against the cubic tables: the cost of a noisy step", "",
+             f"Written by `python benchmarks/exact_step_cost.py` (protocol in its docstring). Wall time per "
+             f"realisation-step (us), one thread, ensemble {a.ensemble} (single-realisation path), {a.steps} steps, "
+             f"best of {a.repeat}; Delta {DELTA}, kT/kappa {KT}, lambda {LAM}; shear: s = omega = {s:.4g} / t_kappa "
+             f"(the default scene's first segment), rest: zero flow; step max_stable_step / 2 of the expanded "
+             f"problem. Load average {load[0]:.2f} / {load[1]:.2f} (1 / 5 min) on {os.cpu_count()} cores.", "",
+             "| q_max | modes | exact grid | step | flow | scheme | expanded (us) | exact (us) | exact / expanded |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for flow in ("shear", "rest"):
+            for scheme in SCHEMES:
+                e, x = r[flow, scheme, "expanded"], r[flow, scheme, "exact"]
+                lines.append(f"| {r['q']} | {r['n']} | {r['grid']} | {r['h']:.3g} | {flow} | {scheme} | {e:.1f} | "
+                             f"{x:.1f} | {x / e:.2f} |")
+    lines += ["", "One `exact_evaluate` call at the ensemble's states (us):", "",
+              "| q_max | " + " | ".join(f"want {k}: {WANT_NAMES.get(k, '')}" for k in rows[0]["evaluate"]) + " |",
+              "|---|" + "---|" * len(rows[0]["evaluate"])]
+    lines += [f"| {r['q']} | " + " | ".join(f"{v:.1f}" for v in r["evaluate"].values()) + " |" for r in rows]
+    target = {6: 5.0, 8: 3.0}
+    verdicts = []
+    for r in rows:
+        if r["q"] in target:
+            worst = max(r[f, sc, "exact"] / r[f, sc, "expanded"] for f in ("shear", "rest") for sc in SCHEMES)
+            ok = "met" if worst <= target[r["q"]] else "not met"
+            verdicts.append(f"q_max {r['q']}: at most {target[r['q']]:g}x, worst ratio {worst:.2f} ({ok})")
+    if verdicts:
+        lines += ["", "Target: " + "; ".join(verdicts) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--q", type=int, nargs="+", default=[4, 6, 8])
+    ap.add_argument("--ensemble", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--want", type=int, nargs="+", default=[0, 1, 2], help="exact_evaluate modes timed")
+    ap.add_argument("--out", default="benchmarks/results/exact_step_cost.md")
+    a = ap.parse_args()
+    numba.set_num_threads(1)
+    from harmonicvesicle.model.exact_compiled import single_thread_blas
+
+    with single_thread_blas():
+        rows = [measure(q, a.ensemble, a.steps, a.repeat, a.want) for q in a.q]
+    text = report(rows, a, os.getloadavg())
+    print(text)
+    if a.out:
+        os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
+        with open(a.out, "w") as fh:
+            fh.write(text)
+
+
+if __name__ == "__main__":
+    main()
