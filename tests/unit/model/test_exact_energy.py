@@ -97,35 +97,40 @@ def _u4(P, u):
     return math.sqrt(float(np.sum(u[P.modes[:, 0] == 4] ** 2)))
 
 
+def _relaxed(q, cache, prev=None):
+    """Relaxation at zero flow with the exact energy (lawson_dp5) at q_max q (the noise-free truncation), from
+    the previous truncation's ground state ``prev`` = (P, u) where given (a shorter transient)."""
+    P = _problem(q, cache)
+    u0 = sphere_state(P)
+    if prev is not None:
+        for i, lm in enumerate(map(tuple, P.modes)):
+            j = [k for k, lm2 in enumerate(map(tuple, prev[0].modes)) if lm2 == lm]
+            u0[i] = prev[1][j[0]] if j else 0.0
+    r = integrate_deterministic(P, u0, np.array([0.0, 40.0, 80.0]))
+    assert r.ok, r.message
+    u = r.u[0, -1]
+    A, F = model_values(u, *P.tables, P.geometry, P.area_constant, P.energy_constant)
+    return dict(P=P, u=u, sigma=r.sigma[0, -1], F=F, A=A, u4=_u4(P, u),
+                change=max(abs(r.sigma[0, -1] - r.sigma[0, -2]), float(np.max(np.abs(r.u[0, -1] - r.u[0, -2])))))
+
+
 @pytest.fixture(scope="module")
 def ground_states(cache):
-    """Relaxation at zero flow with the exact energy (lawson_dp5), q_max 2, 4, 6 (the noise-free truncation)."""
-    out = {}
-    prev = None
-    for q in (2, 4, 6):
-        P = _problem(q, cache)
-        u0 = sphere_state(P)
-        if prev is not None:          # start from the previous truncation's ground state (a shorter transient)
-            for i, lm in enumerate(map(tuple, P.modes)):
-                j = [k for k, lm2 in enumerate(map(tuple, prev[0].modes)) if lm2 == lm]
-                u0[i] = prev[1][j[0]] if j else 0.0
-        r = integrate_deterministic(P, u0, np.array([0.0, 40.0, 80.0]))
-        assert r.ok, r.message
-        u = r.u[0, -1]
-        A, F = model_values(u, *P.tables, P.geometry, P.area_constant, P.energy_constant)
-        out[q] = dict(P=P, u=u, sigma=r.sigma[0, -1], F=F, A=A, u4=_u4(P, u),
-                      change=max(abs(r.sigma[0, -1] - r.sigma[0, -2]), float(np.max(np.abs(r.u[0, -1] - r.u[0, -2])))))
-        prev = (P, u)
+    """The relaxed states at q_max 2 and 4 (the q_max 6 one is computed by the slow convergence test)."""
+    out = {2: _relaxed(2, cache)}
+    out[4] = _relaxed(4, cache, (out[2]["P"], out[2]["u"]))
     return out
 
 
-def test_exact_ground_state_converges_in_q_max(ground_states):
+@pytest.mark.slow
+def test_exact_ground_state_converges_in_q_max(ground_states, cache):
     """Delta = 0.64: the relaxed state is stationary (the last doubling of time changes it by < 1e-9), its
     exact area is A0 to 1e-13, and tension, energy and |u_4| converge in q_max: q 4 -> 6 moves them by
     2.7e-4, 6e-6 kappa and 1.4e-4 (measured); tolerances 1e-3, 1e-4 and 1e-3. The values are those of the
-    independent check quoted in the README (tension -5.0, F 28.57 kappa, |u_4| 0.066); q_max 2 has no l = 4
-    and a tension -6.46."""
-    gs = ground_states
+    independent check quoted in docs/numerics.md (tension -5.0, F 28.57 kappa, |u_4| 0.066); q_max 2 has no
+    l = 4 and a tension -6.46. Slow (the q_max 6 relaxation, about 20 s); the default run checks q_max 2 and 4
+    against the direct minimisation (below) and their stationarity and area."""
+    gs = {**ground_states, 6: _relaxed(6, cache, (ground_states[4]["P"], ground_states[4]["u"]))}
     for q in (2, 4, 6):
         assert gs[q]["change"] < 1e-9
         assert abs(gs[q]["A"] - gs[q]["P"].area0) < 1e-13 * gs[q]["P"].area0
@@ -139,8 +144,11 @@ def test_exact_ground_state_converges_in_q_max(ground_states):
 @pytest.mark.parametrize("q", [2, 4])
 def test_exact_ground_state_agrees_with_direct_minimisation(ground_states, q):
     """The integrator's relaxed state against the direct minimisation: tension to 1e-6, |u_4| and every mode
-    to 1e-6, energy to 1e-9 kappa (measured: 1e-9, 6e-10; the minimiser stops at a gradient ~1e-7)."""
+    to 1e-6, energy to 1e-9 kappa (measured: 1e-9, 6e-10; the minimiser stops at a gradient ~1e-7); the relaxed
+    state stationary (the last doubling of time changes it by < 1e-9) and on the exact area to 1e-13."""
     gs = ground_states[q]
+    assert gs["change"] < 1e-9
+    assert abs(gs["A"] - gs["P"].area0) < 1e-13 * gs["P"].area0
     u, sig, F = _direct_minimum(gs["P"])
     assert abs(sig - gs["sigma"]) < 1e-6
     assert np.max(np.abs(u - gs["u"])) < 1e-6

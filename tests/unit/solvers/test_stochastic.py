@@ -362,11 +362,13 @@ def _check_sane(P, r):
         assert energy[half:].max() < 1.5 * energy[:half].max()
 
 
-def test_hard_case_q12_S1000_lambda20(kernels):
-    """q_max = 12 (165 modes) in shear at S = 1000 with lambda = 20 (tumbling), with noise, at the step
-    max_stable_step allows: stable, constraint held, energy bounded."""
+@pytest.mark.parametrize("q", [8, pytest.param(12, marks=pytest.mark.slow)])
+def test_hard_case_S1000_lambda20(kernels, q):
+    """q_max = 8 (77 modes) and 12 (165 modes; slow: its kernel's derivation alone takes about 30 s) in shear at
+    S = 1000 with lambda = 20 (tumbling), with noise, at the step max_stable_step allows: stable, constraint held,
+    energy bounded."""
     Delta, lam = 0.64, 20.0
-    P = _problem(kernels, 12, thermal=0.04, excess_area=Delta, lam=lam)
+    P = _problem(kernels, q, thermal=0.04, excess_area=Delta, lam=lam)
     s = 1000.0 * 3 * math.sqrt(3) * Delta / (14 * math.pi)
     h = max_stable_step(P, s, s)
     T = 200 * h
