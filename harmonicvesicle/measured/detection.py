@@ -6,6 +6,8 @@ the measured settings only.
 
 Contour detection (:func:`detect_contour`), per frame:
 
+0. a constant frame (every pixel equal: a dropped or all-zero frame) or one without light (median not
+   positive) is ``blank_frame``, not searched (its flat field is undefined);
 1. flat field: the frame is block-averaged (``block`` x ``block`` pixels) and a smooth background,
    a cubic polynomial in x and y, is fitted to the blocks with every object (blocks further than 4
    robust standard deviations from the fit, dilated) masked out, a few passes; the frame is divided by
@@ -41,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.measured.settings import FRAME_OK, NO_CONTOUR, TOUCHES_BORDER, DetectionSettings
+from harmonicvesicle.measured.settings import BLANK_FRAME, FRAME_OK, NO_CONTOUR, TOUCHES_BORDER, DetectionSettings
 
 
 BACKGROUND_DEGREE = 3          # the smooth background: a polynomial of this degree in x and y
@@ -194,6 +196,8 @@ def detect_contour(frame: np.ndarray, settings: DetectionSettings = DetectionSet
         raise ParameterError("frame", f"{H} x {W} pixels", f"at least {4 * b} x {4 * b} pixels")
     hb, wb = H // b, W // b
     low = img[:hb * b, :wb * b].reshape(hb, b, wb, b).mean(axis=(1, 3), dtype=np.float64)
+    if not float(np.median(low)) > 0 or float(img.max()) == float(img.min()):
+        return Detection(BLANK_FRAME)            # constant, or without light: no image to flat-field
     B, r, scale, bcoef = _background(low)
     thr = max(4.0 * scale, 1e-3)
     pol = settings.polarity

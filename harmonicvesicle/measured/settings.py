@@ -14,9 +14,12 @@ from dataclasses import dataclass
 from harmonicvesicle.errors import ParameterError
 
 FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS, MISSING_POINTS = 0, 1, 2, 3, 4, 5, 6
+#: a constant frame (every pixel the same value: a dropped or all-zero frame) or one without light (its median
+#: is not positive): there is no image to find a contour in
+BLANK_FRAME = 7
 FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
                 UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points",
-                MISSING_POINTS: "missing_points"}
+                MISSING_POINTS: "missing_points", BLANK_FRAME: "blank_frame"}
 #: a contour-file frame with missing points (NaN, NA or empty coordinates) is analysed on the points it has when
 #: at least this fraction of its listed points is there ...
 MIN_POINTS_FRACTION = 0.75
