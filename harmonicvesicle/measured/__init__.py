@@ -46,13 +46,13 @@ from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise
 from harmonicvesicle.measured.output import EXTRA_RECORDS, write_measured
 from harmonicvesicle.measured.pipeline import analyse_input
 from harmonicvesicle.measured.records import MeasuredRecords, polar_radius
-from harmonicvesicle.measured.settings import (BLANK_FRAME, FRAME_OK, FRAME_STATUS, IMAGE_SUFFIXES, MISSING_POINTS,
-                                               NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE,
+from harmonicvesicle.measured.settings import (BLANK_FRAME, FRAME_NOT_IN_INPUT, FRAME_OK, FRAME_STATUS,
+                                               IMAGE_SUFFIXES, MISSING_POINTS, NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE,
                                                DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 
 __all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
-           'FRAME_OK', 'BLANK_FRAME', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
+           'FRAME_OK', 'BLANK_FRAME', 'FRAME_NOT_IN_INPUT', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
            'IMAGE_SUFFIXES',
            'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',
            'analyse_frames', 'analyse_contours', 'read_contour_file', 'write_measured', 'EXTRA_RECORDS',

@@ -20,7 +20,8 @@ import numpy as np
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.measured.detection import detect_contour
 from harmonicvesicle.measured.records import MeasuredRecords, _check_radius, _resolve_scale, polar_radius
-from harmonicvesicle.measured.settings import FRAME_OK, NOT_STAR_SHAPED, UNREADABLE, DetectionSettings
+from harmonicvesicle.measured.settings import (FRAME_NOT_IN_INPUT, FRAME_OK, NOT_STAR_SHAPED, UNREADABLE,
+                                               DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 
 
@@ -36,7 +37,7 @@ def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSett
     for k, i in enumerate(range(lo, hi)):
         frame = source.read(i)
         if frame is None:
-            status[k] = UNREADABLE
+            status[k] = FRAME_NOT_IN_INPUT if i in source.absent else UNREADABLE
             continue
         shapes[k] = frame.shape
         det = detect_contour(frame, settings, estimate_noise=(i % max(1, noise_every) == 0))

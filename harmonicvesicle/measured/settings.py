@@ -17,9 +17,12 @@ FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS, MI
 #: a constant frame (every pixel the same value: a dropped or all-zero frame) or one without light (its median
 #: is not positive): there is no image to find a contour in
 BLANK_FRAME = 7
+#: a record the input's numbering has but the input does not hold (a gap in a folder's frame numbers)
+FRAME_NOT_IN_INPUT = 8
 FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
                 UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points",
-                MISSING_POINTS: "missing_points", BLANK_FRAME: "blank_frame"}
+                MISSING_POINTS: "missing_points", BLANK_FRAME: "blank_frame",
+                FRAME_NOT_IN_INPUT: "frame_not_in_input"}
 #: a contour-file frame with missing points (NaN, NA or empty coordinates) is analysed on the points it has when
 #: at least this fraction of its listed points is there ...
 MIN_POINTS_FRACTION = 0.75

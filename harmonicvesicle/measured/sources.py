@@ -23,7 +23,7 @@ class FrameSource:
     the frame interval [s] (None where it does not say)."""
 
     def __init__(self, path, n_frames, reader, pixel_size_um=None, frame_interval_s=None, names=None,
-                 notes=()):
+                 notes=(), absent=()):
         self.path = Path(path)
         self.n_frames = int(n_frames)
         self._reader = reader
@@ -32,8 +32,12 @@ class FrameSource:
         self.names = names
         self.notes = list(notes)
         self.errors: dict[int, str] = {}
+        #: records the input numbers but does not hold (a gap in a folder's frame numbering)
+        self.absent = frozenset(int(i) for i in absent)
 
     def read(self, i: int):
+        if i in self.absent:
+            return None
         try:
             a = self._reader(i)
         except Exception as e:          # a damaged frame is a missing record, not the end of the analysis
@@ -53,6 +57,28 @@ class FrameSource:
 
 def _natural_key(p: Path):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", p.name)]
+
+
+def _frame_numbers(path: Path, files: list) -> tuple[list, list]:
+    """The record of each file of a folder, from the frame number in its name (the last integer of the
+    name without the suffix), so that a gap in the numbering becomes missing records, never a shift:
+    (record index per file, the absent record indices). Names without numbers keep their sorted order.
+    A number that repeats or decreases along the sorted names is refused (one line naming the file)."""
+    nums = []
+    for f in files:
+        found = re.findall(r"\d+", f.stem)
+        nums.append(int(found[-1]) if found else None)
+    if any(n is None for n in nums):
+        return list(range(len(files))), []
+    for k in range(1, len(files)):
+        if nums[k] <= nums[k - 1]:
+            how = "repeats" if nums[k] == nums[k - 1] else "decreases after"
+            raise ParameterError("INPUT", str(files[k]), None,
+                                 f"{files[k]}: its frame number {nums[k]} {how} that of {files[k - 1].name} "
+                                 f"({nums[k - 1]}); the frames of {path} must be numbered in increasing order")
+    index = [n - nums[0] for n in nums]
+    absent = sorted(set(range(index[-1] + 1)) - set(index))
+    return index, absent
 
 
 def _tiff_pixel_size(tf) -> float | None:
@@ -199,8 +225,11 @@ def open_frames(path) -> FrameSource:
             except Exception:
                 pass
 
+        index, absent = _frame_numbers(path, files)
+        at = {j: f for j, f in zip(index, files)}
+
         def reader(i):
-            f = files[i]
+            f = at[i]
             if f.suffix.lower() in (".tif", ".tiff"):
                 import tifffile
 
@@ -209,7 +238,13 @@ def open_frames(path) -> FrameSource:
 
             return iio.imread(f)
 
-        return FrameSource(path, len(files), reader, px, interval, names=[f.name for f in files])
+        notes = []
+        if absent:
+            notes.append(f"{path}: {len(absent)} frame number(s) absent from the folder's numbering (first: frame "
+                         f"{absent[0]} after {at[absent[0] - 1].name}); recorded as missing (frame_not_in_input)")
+        return FrameSource(path, index[-1] + 1, reader, px, interval,
+                           names=[at[j].name if j in at else None for j in range(index[-1] + 1)], notes=notes,
+                           absent=absent)
     if path.stat().st_size == 0:
         raise ParameterError("INPUT", str(path), None, f"{path}: the file is empty")
     if path.suffix.lower() in (".tif", ".tiff"):

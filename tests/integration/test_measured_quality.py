@@ -53,3 +53,49 @@ def test_an_all_zero_frame_is_a_blank_frame_not_cut_by_the_border(tmp_path):
     names = [FRAME_STATUS[int(s)] for s in rec.status]
     assert names == ["ok", "ok", "blank_frame", "ok", "blank_frame", "ok"], names
     assert np.all(np.isnan(rec.radius[[2, 4]])) and np.all(np.isfinite(rec.radius[[0, 1, 3, 5]]))
+
+
+def _folder(path, frames, numbers, fmt="frame_{:04d}.tif"):
+    path.mkdir()
+    for f, n in zip(frames, numbers):
+        tifffile.imwrite(path / fmt.format(n), np.clip(np.rint(f), 0, 65535).astype(np.uint16), imagej=True,
+                         resolution=(1 / PX, 1 / PX), metadata={"unit": "um", "finterval": 0.1})
+    return path
+
+
+def test_a_gap_in_the_folder_numbering_is_a_missing_record_not_a_shift(tmp_path):
+    """Files frame_0000 .. frame_0009 without frame_0004 and frame_0005: ten records, 4 and 5 missing with the
+    status frame_not_in_input, and every other record is the analysis of the file of its number (the oracle:
+    the same files analysed from the complete folder, equal to the last bit), at time 0.1 x number. Before,
+    frames 6..9 were records 4..7 (one interval early per absent frame) and the gap was not seen."""
+    frames = [draw(k) for k in range(10)]
+    full = analyse_frames(open_frames(_folder(tmp_path / "full", frames, range(10))))
+    kept = [k for k in range(10) if k not in (4, 5)]
+    src = open_frames(_folder(tmp_path / "gap", [frames[k] for k in kept], kept))
+    rec = analyse_frames(src)
+    assert rec.time.size == 10 and np.allclose(rec.time, 0.1 * np.arange(10))
+    assert [FRAME_STATUS[int(s)] for s in rec.status[[4, 5]]] == ["frame_not_in_input"] * 2
+    assert np.all(np.isnan(rec.radius[[4, 5]]))
+    assert np.array_equal(rec.radius[kept], full.radius[kept])
+    assert any("frame_not_in_input" in n and "frame 4" in n for n in rec.notes), rec.notes
+
+
+def test_repeated_or_decreasing_frame_numbers_are_refused_naming_the_file(tmp_path, capsys):
+    """frame_3.tif beside frame_003.tif (the same number twice), or a_5.tif before b_1.tif (a number that
+    decreases along the sorted names): a one-line error naming the file, nothing written."""
+    from harmonicvesicle.cli import main
+
+    frames = [draw(k) for k in range(3)]
+    dup = _folder(tmp_path / "dup", frames, [1, 3, 3], fmt="frame_{:d}.tif")
+    (dup / "frame_3.tif").rename(dup / "frame_003.tif")
+    tifffile.imwrite(dup / "frame_3.tif", np.zeros((SIZE, SIZE), np.uint16))
+    dec = tmp_path / "dec"
+    dec.mkdir()
+    for name, f in zip(["a_5.tif", "b_1.tif"], frames):
+        tifffile.imwrite(dec / name, np.clip(f, 0, 65535).astype(np.uint16))
+    for folder, needle in ((dup, "repeats"), (dec, "decreases")):
+        out = tmp_path / f"{folder.name}.nc"
+        rc = main(["analyse", str(folder), "-o", str(out), "--pixel-size", str(PX), "--frame-interval", "0.1"])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and needle in err and "Traceback" not in err, err
+        assert str(folder) in err and not out.exists()
