@@ -20,7 +20,7 @@ from harmonicvesicle.model import sphere_state
 from harmonicvesicle.observe import section_observables
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, apply_energy_monitor, expansion_errors
 from harmonicvesicle.solvers import (CONSTRAINT_FAILED, LEFT_SMALL_DEFORMATION, NON_FINITE, OK, STATUS_NAMES,
-                                     STEPPERS, realization_streams)
+                                     STEPPERS, monitor_harmonics, realization_streams)
 
 MAX_STEP_HALVINGS = 4            # a failing realisation is retried at h/2, h/4, h/8 and h/16 before it is lost
 BLOWUP_FACTOR = 2.0              # max |r/r0 - 1| beyond this times max_deformation: a numerical blow-up
@@ -31,6 +31,12 @@ def numerical_failure(row, max_deformation: float) -> bool:
     code = int(row[0])
     return code in (NON_FINITE, CONSTRAINT_FAILED) or (
         code == LEFT_SMALL_DEFORMATION and not row[2] <= BLOWUP_FACTOR * max_deformation)
+
+
+def beyond_small_deformation(modes, u, max_deformation: float) -> bool:
+    """Whether the shape u is already beyond max |r/r0 - 1| = max_deformation (the validity monitor's
+    directions): a chunk that starts there fails at its first record whatever the step, so it is not retried."""
+    return bool(np.max(np.abs(monitor_harmonics(modes) @ u)) > max_deformation)
 
 
 @dataclass
@@ -134,7 +140,8 @@ def _advance_with_retries(plan, state: LoopState, k: int, step: float, t0: float
         n_steps += int(np.sum(r.n_steps)) if r.n_steps is not None else 0
     for e in range(n_real) if fixed else ():
         while (state.status[e, 0] == OK and numerical_failure(rows[e], plan.max_deformation)
-                and state.halvings[e] < MAX_STEP_HALVINGS):
+                and state.halvings[e] < MAX_STEP_HALVINGS
+                and not beyond_small_deformation(plan.problem.modes, start_u[e], plan.max_deformation)):
             why = STATUS_NAMES.get(int(rows[e, 0]), int(rows[e, 0]))
             state.halvings[e] += 1
             state.u[e] = start_u[e]

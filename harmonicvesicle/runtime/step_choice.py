@@ -28,12 +28,14 @@ from harmonicvesicle.io import atomic_write_bytes
 from harmonicvesicle.kernels import cache_directory
 from harmonicvesicle.model import sphere_state
 from harmonicvesicle.observe import regime_from_inclination, section_observables
+from harmonicvesicle.runtime.loop import beyond_small_deformation, numerical_failure
 from harmonicvesicle.solvers import STEPPERS, FlowProtocol, max_stable_step
 
 
 PILOT_MAX_RECORDS = 20_000       # the pilots' records (their interval a multiple of the run's beyond this)
 NOISY_PILOT_REALIZATIONS = 8     # the noisy pilot's ensemble
 NOISY_PILOT_HALVINGS = 4         # at most this many halvings for the noisy pilot's stability
+PILOT_MAX_DEFORMATION = 0.8      # the accuracy pilot's validity bound on max |r/r0 - 1|
 
 
 def accuracy_step(problem, strain_rate: float, vorticity: float, *, record_dt: float, stepper: str,
@@ -148,7 +150,6 @@ def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, 
     ``duration`` (t_kappa; the run's, when given). A pilot as large as the run costs more than the run's own
     retries would (a realisation that fails is started again from its chunk at half its step, runtime.loop),
     and it cannot see a failure the run would not meet itself."""
-    from harmonicvesicle.runtime.loop import numerical_failure
     from harmonicvesicle.solvers import DEFAULT_MAX_DEFORMATION, realization_streams
 
     n_rec, rec_dt = _pilot_records(strain_rate, record_dt)
@@ -156,6 +157,9 @@ def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, 
         n_rec = max(1, min(n_rec, int(duration / rec_dt * (1 + 1e-12))))
     n_real = NOISY_PILOT_REALIZATIONS if ensemble is None else max(1, min(NOISY_PILOT_REALIZATIONS, ensemble))
     flow = FlowProtocol.constant(strain_rate, vorticity)
+    if beyond_small_deformation(problem.modes, sphere_state(problem), DEFAULT_MAX_DEFORMATION):
+        return h, {"realizations": 0, "records": 0, "halvings": 0, "failures": [],
+                   "note": "the initial shape is beyond the small-deformation bound: no noisy pilot"}
     u0 = np.repeat(sphere_state(problem)[None], n_real, axis=0)
     failures = []
     for halvings in range(NOISY_PILOT_HALVINGS + 1):
@@ -189,6 +193,10 @@ def _accurate_step(problem, strain_rate: float, vorticity: float, *, record_dt: 
     """
     h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
     h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
+    if beyond_small_deformation(problem.modes, sphere_state(problem), PILOT_MAX_DEFORMATION):
+        # every pilot would stop at its first record, at any step: nothing to compare (the run reports it)
+        return h, {"rule": f"the stability limit (the initial shape is beyond max |r/r0 - 1| = "
+                           f"{PILOT_MAX_DEFORMATION:g}: no pilot can measure the step)", "stable_step": h}
     if strain_rate == 0.0 and vorticity == 0.0:
         # nothing to resolve but the equilibrium law, whose O(h) bias at the stability limit is up to
         # 3 % at the odd degrees and falls below ~1 % at a quarter of it (studies/fixed_area_law.py)
@@ -204,7 +212,7 @@ def _accurate_step(problem, strain_rate: float, vorticity: float, *, record_dt: 
         every = int(round(record_dt / step))
         r = STEPPERS[stepper].advance(quiet, u0.copy(), t0=0.0, record_dt=record_dt, n_records=n_rec, flow=flow,
                                       streams=[np.random.default_rng(0)], status=np.zeros((1, 3)),
-                                      max_deformation=0.8, step=record_dt / every)
+                                      max_deformation=PILOT_MAX_DEFORMATION, step=record_dt / every)
         if not r.ok:
             return None
         obs = section_observables(quiet.modes, r.u[0, n_rec // 2:], 1.0, q_obs)

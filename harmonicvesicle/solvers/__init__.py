@@ -9,7 +9,7 @@ batched (the same, blocks of realisations), ensemble (simulate_ensemble, realiza
 registered entries of STEPPERS), rk (the Dormand-Prince tableau and step controller).
 """
 
-from harmonicvesicle.solvers.core import DEFAULT_MAX_DEFORMATION
+from harmonicvesicle.solvers.core import DEFAULT_MAX_DEFORMATION, monitor_harmonics
 from harmonicvesicle.solvers.batched import batch_block
 from harmonicvesicle.solvers.deterministic import integrate_deterministic
 from harmonicvesicle.solvers.ensemble import realization_streams, simulate_ensemble
@@ -27,7 +27,7 @@ from harmonicvesicle.solvers import steppers  # noqa: F401  (importing it regist
 __all__ = ['A21', 'A31', 'A32', 'A41', 'A42', 'A43', 'A51', 'A52', 'A53', 'A54', 'A61', 'A62', 'A63', 'A64', 'A65',
            'A71', 'A73', 'A74', 'A75', 'A76', 'C2', 'C3', 'C4', 'C5', 'CONSTRAINT_FAILED', 'D1', 'D3', 'D4', 'D5',
            'D6', 'D7', 'DEFAULT_MAX_DEFORMATION', 'E1', 'E3', 'E4', 'E5', 'E6', 'E7', 'ENERGY_EXPANSION_INVALID',
-           'FlowProtocol', 'LEFT_SMALL_DEFORMATION', 'MOBILITY_NOT_POSITIVE', 'NON_FINITE', 'OK', 'STATUS_NAMES', 'STEPPERS', 'STEP_SIZE_UNDERFLOW',
+           'FlowProtocol', 'monitor_harmonics', 'LEFT_SMALL_DEFORMATION', 'MOBILITY_NOT_POSITIVE', 'NON_FINITE', 'OK', 'STATUS_NAMES', 'STEPPERS', 'STEP_SIZE_UNDERFLOW',
            'SolverResult', 'Status', 'Stepper', 'batch_block', 'choose_stepper', 'drift_jacobian',
            'integrate_deterministic', 'max_stable_step', 'new_step', 'realization_streams', 'simulate_ensemble',
            'status_message']

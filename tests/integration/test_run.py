@@ -304,7 +304,8 @@ def test_resume_and_kernel_errors_are_one_line(tmp_path, cache):
 
 def test_failed_runs_exit_non_zero(tmp_path, cache):
     """An excess area far outside the small-deformation expansion (expanded energy): every realisation stops;
-    the command says so (exit status 1) and never claims success. A step far above the stable one is no
+    the command says so (exit status 1) and never claims success; its initial shape is already beyond
+    max_deformation, so neither the pilots nor the retries try smaller steps. A step far above the stable one is no
     longer a loss: each realisation is started again at half its step until it runs (notices on stderr, exit
     0). With exact geometry that excess area is refused before the run (no radial-graph shape of the
     truncation has it): one line naming the field, exit status 2, nothing written."""
@@ -320,6 +321,7 @@ def test_failed_runs_exit_non_zero(tmp_path, cache):
     assert r.returncode == 1, (r.stdout, r.stderr)
     assert "failed: every realisation stopped" in r.stderr and "wrote" not in r.stdout
     assert "Traceback" not in r.stderr
+    assert "started again" not in r.stderr      # the initial shape is beyond the bound: no step can help
     r = _cli("run", _scene(tmp_path, big, name="exact.toml"), "-o", tmp_path / "exact.nc", "-q", cache=cache)
     _one_line_error(r, 2, "vesicle.excess_area = 50: exact geometry cannot represent excess area 50")
     assert not (tmp_path / "exact.nc").exists() and not (tmp_path / "exact.nc.part").exists()
