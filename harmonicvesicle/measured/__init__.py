@@ -27,6 +27,7 @@ or plots.
 * :mod:`~harmonicvesicle.measured.detection`: the contour in one frame (detect_contour);
 * :mod:`~harmonicvesicle.measured.records`: MeasuredRecords, polar_radius, the scale checks;
 * :mod:`~harmonicvesicle.measured.frames`: frames -> records (analyse_frames, its process pool);
+* :mod:`~harmonicvesicle.measured.tracking`: the same vesicle from frame to frame (track_vesicle, frame_jump);
 * :mod:`~harmonicvesicle.measured.contours`: contour files -> records (read_contour_file, analyse_contours);
 * :mod:`~harmonicvesicle.measured.noise`: the contour-noise floor, predicted and estimated;
 * :mod:`~harmonicvesicle.measured.summary`: the analysis of the records (measured_summary);
@@ -47,12 +48,13 @@ from harmonicvesicle.measured.output import EXTRA_RECORDS, write_measured
 from harmonicvesicle.measured.pipeline import analyse_input
 from harmonicvesicle.measured.records import MeasuredRecords, polar_radius
 from harmonicvesicle.measured.settings import (BLANK_FRAME, FRAME_NOT_IN_INPUT, FRAME_OK, FRAME_STATUS,
-                                               IMAGE_SUFFIXES, MISSING_POINTS, NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED, TOUCHES_BORDER, UNREADABLE,
-                                               DetectionSettings)
+                                               IMAGE_SUFFIXES, MISSING_POINTS, NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED,
+                                               TOUCHES_BORDER, UNREADABLE, VESICLE_JUMP, DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 
 __all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
-           'FRAME_OK', 'BLANK_FRAME', 'FRAME_NOT_IN_INPUT', 'NO_CONTOUR', 'NOT_STAR_SHAPED', 'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
+           'FRAME_OK', 'BLANK_FRAME', 'FRAME_NOT_IN_INPUT', 'VESICLE_JUMP', 'NO_CONTOUR', 'NOT_STAR_SHAPED',
+           'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
            'IMAGE_SUFFIXES',
            'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',
            'analyse_frames', 'analyse_contours', 'read_contour_file', 'write_measured', 'EXTRA_RECORDS',

@@ -21,8 +21,9 @@ from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.measured.detection import detect_contour
 from harmonicvesicle.measured.records import MeasuredRecords, _check_radius, _resolve_scale, polar_radius
 from harmonicvesicle.measured.settings import (FRAME_NOT_IN_INPUT, FRAME_OK, NOT_STAR_SHAPED, UNREADABLE,
-                                               DetectionSettings)
+                                               VESICLE_JUMP, DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
+from harmonicvesicle.measured.tracking import track_vesicle
 
 
 def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSettings, px: float, ysign: float,
@@ -119,8 +120,14 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
             status[i] = UNREADABLE
             radius[i], cen[i] = np.nan, np.nan
             source.errors[i] = f"frame size {s_} differs from the first frame's {first}"
+    jump = track_vesicle(source, status, radius, cen, contrast, slope, noise, settings, px, ysign)
     _check_radius(radius, px, source.path)
     notes = list(source.notes)
+    if jump.any():
+        lost = int(np.sum(status[jump > 0] == VESICLE_JUMP))
+        notes.append(f"{int(jump.sum())} frame(s) where the selection rule's contour did not continue the previous "
+                     f"frame's vesicle (first: frame {int(np.argmax(jump))}): {int(jump.sum()) - lost} tracked, "
+                     f"{lost} recorded as missing (vesicle_jump)")
     if source.errors:
         bad = sorted(source.errors)
         notes.append(f"{len(bad)} frame(s) of {source.path} could not be read (first: frame {bad[0]}: "
@@ -128,4 +135,4 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
     t = start_time_s + dt * np.arange(n)
     st = {**asdict(settings), "y_axis": "down" if y_down else "up"}
     return MeasuredRecords(t, status, radius, cen, str(source.path), px, dt, "frames", st, contrast, slope, noise,
-                           notes)
+                           notes, jump)

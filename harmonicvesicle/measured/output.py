@@ -40,6 +40,8 @@ EXTRA_RECORDS = (
      "a missing frame's theta and A are NaN; it is recorded, never dropped or interpolated (frame_status says why)"),
     ("frame_status", "1", "result of the contour detection of the frame",
      "codes: " + ", ".join(f"{k} {v}" for k, v in FRAME_STATUS.items())),
+    ("frame_jump", "1", "the selection rule's contour did not continue the previous frame's vesicle (1)",
+     "tracked (the contour enclosing the previous centroid, status ok) or refused (status vesicle_jump)"),
     ("contour_area", "um2", "area enclosed by the measured contour", "from the contour samples about the centroid"),
     ("centroid_x", "um", "x of the contour's area centroid in the frame (flow direction)", "from the frame's origin"),
     ("centroid_y", "um", "y of the contour's area centroid in the frame", "from the frame's origin"),
@@ -171,6 +173,7 @@ def _write_atomically(rec: MeasuredRecords, out: Path, directory: Path, segs, at
             w.append(rec.time, theta[None], A[None], np.full((1, n), np.nan), seg_idx, step=n,
                      u=np.zeros((1, 1)), rng_states=[{}], status=np.zeros((1, 3)),
                      extras={"frame_missing": missing[None], "frame_status": rec.status[None].astype(float),
+                             "frame_jump": (np.zeros(n) if rec.jump is None else rec.jump.astype(float))[None],
                              "contour_area": area[None], "centroid_x": cxy[None, :, 0],
                              "centroid_y": cxy[None, :, 1]})
             w.finish(summary)

@@ -37,6 +37,7 @@ class MeasuredRecords:
     slope: np.ndarray | None = None
     noise: np.ndarray | None = None
     notes: list = field(default_factory=list)
+    jump: np.ndarray | None = None              # 1 where the rule's contour did not continue the previous vesicle
 
     @property
     def missing(self) -> np.ndarray:

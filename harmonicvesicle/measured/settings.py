@@ -19,10 +19,13 @@ FRAME_OK, NO_CONTOUR, NOT_STAR_SHAPED, UNREADABLE, TOUCHES_BORDER, NO_POINTS, MI
 BLANK_FRAME = 7
 #: a record the input's numbering has but the input does not hold (a gap in a folder's frame numbers)
 FRAME_NOT_IN_INPUT = 8
+#: the frame's contour does not continue the previous frame's vesicle (centroid or size jump), and no contour
+#: enclosing the previous centroid does (harmonicvesicle.measured.tracking)
+VESICLE_JUMP = 9
 FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
                 UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points",
                 MISSING_POINTS: "missing_points", BLANK_FRAME: "blank_frame",
-                FRAME_NOT_IN_INPUT: "frame_not_in_input"}
+                FRAME_NOT_IN_INPUT: "frame_not_in_input", VESICLE_JUMP: "vesicle_jump"}
 #: a contour-file frame with missing points (NaN, NA or empty coordinates) is analysed on the points it has when
 #: at least this fraction of its listed points is there ...
 MIN_POINTS_FRACTION = 0.75
@@ -46,6 +49,8 @@ class DetectionSettings:
     block: int = 8                     # block size of the background and of the candidate search
     n_phi: int = 256                   # samples of the radius about the centroid
     refine: bool = True                # Newton refinement of the marching-squares vertices
+    track_max_shift: float = 0.5       # tracking: centroid shift between frames, in previous equivalent radii
+    track_radius_fraction: float = 0.2  # tracking: relative change of the equivalent radius between frames
 
     def __post_init__(self):
         if not (math.isfinite(self.smoothing_px) and 0.5 <= self.smoothing_px <= 10):
@@ -56,5 +61,9 @@ class DetectionSettings:
             raise ParameterError("central_fraction", self.central_fraction, "(0, 1]")
         if int(self.n_phi) < 64 or int(self.n_phi) & (int(self.n_phi) - 1):
             raise ParameterError("n_phi", self.n_phi, "a power of two >= 64")
+        if not (math.isfinite(self.track_max_shift) and self.track_max_shift > 0):
+            raise ParameterError("track_max_shift", self.track_max_shift, "> 0 (equivalent radii)")
+        if not (math.isfinite(self.track_radius_fraction) and 0 < self.track_radius_fraction < 1):
+            raise ParameterError("track_radius_fraction", self.track_radius_fraction, "(0, 1)")
         if int(self.block) < 2:
             raise ParameterError("block", self.block, "an integer >= 2")

@@ -17,7 +17,7 @@ SIZE, PX = 160, 0.2
 
 
 def draw(k: int, *, size=SIZE, centre=None, radius=22.0, ellipticity=0.12, background=20000.0, contrast=0.4,
-         halo=0.3, blur=1.5, noise=0.01, rng=None, extra=()):
+         halo=0.3, blur=1.5, noise=0.01, rng=None, extra=(), vesicle=True):
     """A vesicle of ``radius`` px (r = R (1 + e cos 2(phi - 0.05 k))) drawn as a dark interior with a bright halo
     2 px outside, blurred by a Gaussian PSF of ``blur`` px, with Gaussian pixel noise (sd noise x background);
     ``extra``: further discs (column, row, radius px, depth) drawn with the same profile."""
@@ -26,7 +26,7 @@ def draw(k: int, *, size=SIZE, centre=None, radius=22.0, ellipticity=0.12, backg
     cx, cy = (c0, c0) if centre is None else centre
     ph = np.arctan2(rr - cy, cc - cx)
     d = np.hypot(rr - cy, cc - cx) - radius * (1 + ellipticity * np.cos(2 * (ph - 0.05 * k)))
-    img = 1.0 - contrast * (d < 0) + halo * np.exp(-0.5 * ((d - 2.0) / 1.0) ** 2)
+    img = 1.0 - contrast * (d < 0) + halo * np.exp(-0.5 * ((d - 2.0) / 1.0) ** 2) if vesicle else np.ones_like(d)
     for (x, y, r, depth) in extra:
         dd = np.hypot(rr - y, cc - x) - r
         img = img - depth * (dd < 0) + halo * np.exp(-0.5 * ((dd - 2.0) / 1.0) ** 2) * (depth > 0)
