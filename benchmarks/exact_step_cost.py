@@ -2,14 +2,16 @@
 
 For q_max 4, 6, 8 (the kernel of ``TruncationKey(q)``, Delta 0.64, kT/kappa 0.04, lambda 1): the wall time per
 realisation-step of ``simulate_ensemble`` with energy "exact" (the default energy at this excess area: exact
-area, Helfrich energy and constraint by quadrature on the run-time grid ``spectral.exact_grid``) and with energy
+area, Helfrich energy and constraint by quadrature on the run-time grid ``spectral.exact_grid``, at its noisy
+tolerance) and with energy
 "expanded" (the cubic tables), the same fixed step (max_stable_step / 2 of the expanded problem at rest), the
 same ensemble and initial states, the single-realisation path (what a run of fewer than 8 realisations takes),
 exp_heun (the run's default stepper) and exp_euler, in a shear flow of the default scene's kind (its first
 segment: simple shear at S 30, the rates in t_kappa units) and at zero flow. One thread
 (numba.set_num_threads(1), BLAS on one thread), compiled and warmed beforehand, best of ``--repeat`` timings; the
 load average is printed (the machine may be shared). Also the cost of the exact pieces a step calls
-(``exact_compiled.exact_evaluate`` by ``want``), at the ensemble's states.
+(``exact_compiled.exact_evaluate`` by ``want``), at the ensemble's states, and how far the run grid moves
+the values and gradients against the noise-free grid (tol 1e-10) at the last states of the exact runs.
 
 Target (issue 24): exact at most 5 times expanded at q_max 6, at most 3 times at q_max 8.
 
@@ -34,7 +36,8 @@ from codegen.keys import TruncationKey  # noqa: E402
 from harmonicvesicle.config import default_scene  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
 from harmonicvesicle.model import problem_from_kernel, sphere_state  # noqa: E402
-from harmonicvesicle.model.exact_compiled import exact_evaluate  # noqa: E402
+from harmonicvesicle.model.exact_compiled import evaluate_on, exact_evaluate, geometry_tables  # noqa: E402
+from harmonicvesicle.model.spectral import EXACT_GRID_TOL, EXACT_GRID_TOL_NOISY, exact_grid  # noqa: E402
 from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ensemble  # noqa: E402
 
 DELTA, KT, LAM = 0.64, 0.04, 1.0
@@ -58,7 +61,21 @@ def _time(P, u0, h, n_steps, scheme, flow, repeat):
         res = simulate_ensemble(P, u0, t_end=n_steps * h, seed=2 + r, record_every=n_steps, **kw)
         best = min(best, time.perf_counter() - t)
         assert res.ok, res.message
-    return best / (n_steps * u0.shape[0]) * 1e6
+    return best / (n_steps * u0.shape[0]) * 1e6, res.u[:, -1]
+
+
+def grid_change_at(P, U):
+    """The run grid against the noise-free one (tol 1e-10) at the states U: max relative change of A, of F, of
+    F in kT, and of grad A, grad F relative to their max."""
+    fine = geometry_tables(P.modes, *exact_grid(P, EXACT_GRID_TOL))
+    out = np.zeros(5)
+    for u in U:
+        (a0, f0, _), ga0, ge0 = evaluate_on(P.geometry, u)
+        (a1, f1, _), ga1, ge1 = evaluate_on(fine, u)
+        out = np.maximum(out, [abs(a0 - a1) / a1, abs(f0 - f1) / f1, abs(f0 - f1) / KT,
+                               np.max(np.abs(ga0 - ga1)) / np.max(np.abs(ga1)),
+                               np.max(np.abs(ge0 - ge1)) / np.max(np.abs(ge1))])
+    return out, fine[0].shape[1], fine[1].shape[2]
 
 
 def _evaluate_time(P, U, want, calls=400, repeat=5):
@@ -83,15 +100,19 @@ def measure(q, n_real, n_steps, repeat, wants):
     u0 = np.array([sphere_state(exact, np.random.default_rng(i)) for i in range(n_real)])
     s, w = shear_rates()
     row = dict(q=q, n=exact.n_modes, grid=(exact.geometry[0].shape[1], exact.geometry[1].shape[2]), h=h)
+    states = []
     for flow_name, flow in (("shear", FlowProtocol.constant(s, w)), ("rest", None)):
         for scheme in SCHEMES:
             for name, P in (("expanded", expanded), ("exact", exact)):
-                row[flow_name, scheme, name] = _time(P, u0, h, n_steps, scheme, flow, repeat)
+                row[flow_name, scheme, name], last = _time(P, u0, h, n_steps, scheme, flow, repeat)
+                if name == "exact":
+                    states.append(last)
     row["evaluate"] = {k: _evaluate_time(exact, u0, k) for k in wants}
+    row["grid_change"], *row["fine_grid"] = grid_change_at(exact, np.concatenate(states))
     return row
 
 
-WANT_NAMES = {0: "values (A, F)", 1: "A and grad A", 2: "A, F and both gradients"}
+WANT_NAMES = {0: "values (A, F)", 1: "A and grad A", 2: "A, F and both gradients", 3: "A alone"}
 
 
 def report(rows, a, load):
@@ -114,6 +135,13 @@ def report(rows, a, load):
               "| q_max | " + " | ".join(f"want {k}: {WANT_NAMES.get(k, '')}" for k in rows[0]["evaluate"]) + " |",
               "|---|" + "---|" * len(rows[0]["evaluate"])]
     lines += [f"| {r['q']} | " + " | ".join(f"{v:.1f}" for v in r["evaluate"].values()) + " |" for r in rows]
+    lines += ["", f"The run grid (noisy problems: tol {EXACT_GRID_TOL_NOISY:g}) against the noise-free grid (tol "
+              f"{EXACT_GRID_TOL:g}) at the last states of the exact runs above (max over {len(SCHEMES) * 2} runs x "
+              f"{a.ensemble} realisations):", "",
+              "| q_max | run grid | tol 1e-10 grid | A (relative) | F (relative) | F (kT) | grad A (of max) | "
+              "grad F (of max) |", "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['q']} | {r['grid']} | {tuple(r['fine_grid'])} | " + " | ".join(f"{x:.1e}" for x in r["grid_change"])
+              + " |" for r in rows]
     target = {6: 5.0, 8: 3.0}
     verdicts = []
     for r in rows:

@@ -25,10 +25,22 @@ Agreement with ``ExactGeometry.evaluate``: values to ~1e-15 relative, gradients 
 (tests/unit/model/test_exact_compiled.py). Cost per call: benchmarks/results/exact_geometry_cost.md (the narrow BLAS
 products and the memory traffic of the 15 node fields dominate).
 
+What a noisy step needs besides (benchmarks/results/exact_step_cost.md, ``python benchmarks/exact_step_cost.py``):
+
+* ``exact_evaluate(want=3)``: the area alone (the jet's first derivatives, no analysis; about 0.55 of an
+  area-gradient evaluation), for the projection onto the area (``spectral.exact_project``);
+* ``exact_area_hessian_times``: the area-Hessian product in closed form (the derivative along v of the
+  area's weighted partials, second derivatives of a = R w at the nodes, the volume's du00 and dlambda), exact to
+  round-off on the grid, where a central difference of two gradients was off by 1e-9 to 1e-8 relative;
+  ``exact_gradients_hessian``: want 2 and H (Gamma grad A) in one call (the jet of u shared), what the step
+  calls at its start.
+
 Grid. ``choose_grid`` picks the smallest rule default_grid(L, K, pad) whose values and gradients at a
 representative state agree with those of the rule K + 4 to a tolerance. The quadrature error falls
 geometrically in the exactness degree D = K L + pad at a rate set by the amplitude of the shape (not by L):
-at a fixed excess area a small L needs a larger K (benchmarks/results/exact_geometry_cost.md).
+at a fixed excess area a small L needs a larger K (benchmarks/results/exact_geometry_cost.md). The run-time
+grid (``spectral.exact_grid``) steps K by 1 and uses tol 1e-10 without noise and 1e-6 with noise (its
+docstring says why).
 """
 
 from __future__ import annotations
@@ -465,6 +477,29 @@ def exact_evaluate(u, geo, want, ge, ga):
     Returns (area, energy, u00) as floats; if the shape is not a radial graph (R <= 0 at a node) or anything
     is non-finite, returns (nan, nan, nan) (and sets the gradients that ``want`` asks for to nan)."""
     P, T, trig, idx = geo
+    ns = 2 if T.shape[2] % 2 == 0 else 1        # half-periods (E and O parts), see _split_tables
+    c0, c1, T0s, T1s = _split_tables(T[0], ns)
+    return _evaluate(u, geo, want, ge, ga, np.empty((0, 1)), c0, c1, T0s, T1s)
+
+
+@njit(cache=True)
+def _jet_into(u, P, idx, nk, nsyn, c0, c1, T0s, T1s, J, row0, st, ns):
+    """Synthesis (Legendre sums, then J_s = G_s T_s by BLAS and the butterfly) of the nsyn jet blocks of u
+    into rows row0 .. row0 + nsyn nt of each half of J (halves st rows apart)."""
+    nt = P.shape[1]
+    G = np.empty((nsyn * nt, P.shape[3]))
+    _synthesis(u, P, idx, nk, G)
+    np.dot(_gather(G, c0), T0s, J[row0:row0 + nsyn * nt])
+    if ns == 2:
+        np.dot(_gather(G, c1), T1s, J[st + row0:st + row0 + nsyn * nt])
+        _butterfly(J[row0:], nsyn * nt, st, J.shape[1])
+
+
+@njit(cache=True)
+def _evaluate(u, geo, want, ge, ga, keep, c0, c1, T0s, T1s):
+    """exact_evaluate with the split Fourier tables given; with keep (ns 6 nt rows) the jet (R - r0, f_t, f_p)
+    of u is copied into its blocks 0, 1, 2 of each half before the node pass overwrites it."""
+    P, T, trig, idx = geo
     nt = P.shape[1]
     nph = T.shape[2]
     if nt == 0 or u.shape[0] != idx.shape[1]:
@@ -475,18 +510,16 @@ def exact_evaluate(u, geo, want, ge, ga):
     nk = 3 if jet2 else 2                # Legendre blocks (theta derivatives) of the synthesis
     nsyn = 6 if jet2 else 3              # jet blocks: (R, f_t, f_tt, f_p, f_tp, f_pp) or (R, f_t, f_p)
     nb = 9 if full else nsyn             # blocks of J: the jet, then (want 2) the area's partials
-    ns = 2 if nph % 2 == 0 else 1        # half-periods (E and O parts), see _split_tables
+    ns = 2 if nph % 2 == 0 else 1
     h = nph // ns
     st = nb * nt                         # rows of one half of J
-    c0, c1, T0s, T1s = _split_tables(T[0], ns)
-    # ---------------------------------------------------------------- synthesis: J_s = G_s T_s (BLAS)
-    G = np.empty((nsyn * nt, P.shape[3]))
-    _synthesis(u, P, idx, nk, G)
     J = np.empty((ns * st, h))           # rows s * st + k * nt + t: half s, block k, theta row t
-    np.dot(_gather(G, c0), T0s, J[:nsyn * nt])
-    if ns == 2:
-        np.dot(_gather(G, c1), T1s, J[st:st + nsyn * nt])
-        _butterfly(J, nsyn * nt, st, h)
+    _jet_into(u, P, idx, nk, nsyn, c0, c1, T0s, T1s, J, 0, st, ns)
+    if keep.shape[0] > 0:
+        for s in range(ns):
+            for k in range(3):
+                src = k if (k < 2 or not jet2) else 3
+                keep[s * 6 * nt + k * nt:s * 6 * nt + (k + 1) * nt] = J[s * st + src * nt:s * st + (src + 1) * nt]
     # ---------------------------------------------------------------- u00 (as ExactGeometry._u00)
     u00 = _volume_u00(J, trig, nt, h, ns, st)
     if not np.isfinite(u00):
@@ -597,29 +630,53 @@ def exact_area_hessian_times(u, v, geo, out):
     along v of the area gradient g_i = int a_R Y_i + a_t Y_i,t + a_p Y_i,p - lambda int R^2 Y_i (lambda =
     int a_R / int R^2), with R moving by phi + du00 (phi = sum v_i Y_i, the volume held):
     (H v)_i = int da_R Y_i + da_t Y_i,t + da_p Y_i,p - dlambda int R^2 Y_i - lambda int 2 R dR Y_i. One synthesis
-    of the two jets (u and v, first derivatives), one pass over the nodes, one analysis of three blocks: about
-    1.3 area-gradient evaluations, where the central difference of two gradients took two. Returns False (out
-    NaN) where the shape is not a radial graph or anything is non-finite."""
+    of the two jets (u and v, first derivatives), one pass over the nodes, one analysis of three blocks.
+    Returns False (out NaN) where the shape is not a radial graph or anything is non-finite. A step that needs
+    the gradients too calls :func:`exact_gradients_hessian` (the jet of u shared)."""
     P, T, trig, idx = geo
     nt = P.shape[1]
-    nph = T.shape[2]
-    n = u.shape[0]
-    if nt == 0 or n != idx.shape[1]:
+    if nt == 0 or u.shape[0] != idx.shape[1]:
         out[:] = np.nan
         return False
-    ns = 2 if nph % 2 == 0 else 1
-    h = nph // ns
-    st = 6 * nt                          # rows of one half of J: the jets of u, then of v
+    ns = 2 if T.shape[2] % 2 == 0 else 1
     c0, c1, T0s, T1s = _split_tables(T[0], ns)
-    G = np.empty((6 * nt, P.shape[3]))
-    _synthesis(u, P, idx, 2, G[:3 * nt])
-    _synthesis(v, P, idx, 2, G[3 * nt:])
-    J = np.empty((ns * st, h))
-    np.dot(_gather(G, c0), T0s, J[:st])
-    if ns == 2:
-        np.dot(_gather(G, c1), T1s, J[st:])
-        _butterfly(J, st, st, h)
-    u00 = _volume_u00(J, trig, nt, h, ns, st)
+    J = np.empty((ns * 6 * nt, T.shape[2] // ns))      # per half: the jets of u (blocks 0-2) and v (3-5)
+    _jet_into(u, P, idx, 2, 3, c0, c1, T0s, T1s, J, 0, 6 * nt, ns)
+    u00 = _volume_u00(J, trig, nt, J.shape[1], ns, 6 * nt)
+    return _hessian_from_jets(J, v, geo, u00, c0, c1, T0s, T1s, out)
+
+
+@njit(cache=True)
+def exact_gradients_hessian(u, geo, gamma, ge, ga, hv):
+    """exact_evaluate(u, geo, 2, ge, ga) and hv = (Hessian of the area) (gamma ga) in one call: the jet of u,
+    u00 and the Fourier tables shared (what a noisy step needs at its start: the drift's gradients and the
+    area-Hessian product along the projection direction Gamma grad A). Returns (area, energy, u00); on failure
+    NaN (and ge, ga, hv NaN)."""
+    P, T, trig, idx = geo
+    nt = P.shape[1]
+    ns = 2 if T.shape[2] % 2 == 0 else 1
+    c0, c1, T0s, T1s = _split_tables(T[0], ns)
+    J = np.empty((ns * 6 * nt, T.shape[2] // ns))
+    area, energy, u00 = _evaluate(u, geo, 2, ge, ga, J, c0, c1, T0s, T1s)
+    if not np.isfinite(area):
+        hv[:] = np.nan
+        return area, energy, u00
+    v = gamma * ga
+    if not _hessian_from_jets(J, v, geo, u00, c0, c1, T0s, T1s, hv):
+        return _fail(2, ge, ga)
+    return area, energy, u00
+
+
+@njit(cache=True)
+def _hessian_from_jets(J, v, geo, u00, c0, c1, T0s, T1s, out):
+    """The area-Hessian product from the jet of u in blocks 0-2 of each half of J (6 nt rows per half): the
+    jet of v into blocks 3-5, the node pass, the fixed-volume terms and the analysis of blocks 0-2."""
+    P, T, trig, idx = geo
+    nt = P.shape[1]
+    ns = 2 if T.shape[2] % 2 == 0 else 1
+    h = J.shape[1]
+    st = 6 * nt
+    _jet_into(v, P, idx, 2, 3, c0, c1, T0s, T1s, J, 3 * nt, st, ns)
     V2 = np.empty((ns * nt, h))
     V3 = np.empty((ns * nt, h))
     s_ar, s_dar, s_rdr, sv, nbad = _pointwise_area_hessian(J, V2, V3, trig, 1.0 + u00, nt, h, ns, st)
@@ -632,7 +689,7 @@ def exact_area_hessian_times(u, v, geo, out):
     Z = _fourier_analysis(J, 3 * nt, st, ns, h, c0, c1, T0s, T1s, P.shape[3])
     H = np.empty((2 * nt, P.shape[3]))
     _analysis(Z, 0, 2, P, idx, nt, H, out)
-    for i in range(n):
+    for i in range(out.shape[0]):
         if not np.isfinite(out[i]):
             out[:] = np.nan
             return False
@@ -682,13 +739,15 @@ def grid_change(modes, u, order, pad=12, step=4, want=2, _tables=None):
 MAX_GRID_DEGREE = 480      # the largest exactness degree D = K L + pad that choose_grid tries
 
 
-def choose_grid(modes, u_ref, tol=1e-10, order_min=4, pad=12, max_degree: int = MAX_GRID_DEGREE) -> tuple[int, int]:
-    """Smallest (n_theta, n_phi) = default_grid(L, K, pad) for K = order_min, order_min+2, ... whose values and
-    gradients at u_ref differ from those of the grid with K+4 by less than tol (values relative, gradients
+def choose_grid(modes, u_ref, tol=1e-10, order_min=4, pad=12, max_degree: int = MAX_GRID_DEGREE,
+                rung: int = 2) -> tuple[int, int]:
+    """Smallest (n_theta, n_phi) = default_grid(L, K, pad) for K = order_min, order_min + rung, ... whose values
+    and gradients at u_ref differ from those of the grid with K+4 by less than tol (values relative, gradients
     relative to their max, floored at 1e-3 of the value). The accuracy is set by the exactness degree
     D = K L + pad and the size of the shape, not by K alone (small q_max at large excess area needs a large
     K), so the ladder stops at D = ``max_degree``: raises ValueError naming the state's largest radial
-    deviation if it has not converged there, or if u_ref is not a radial graph."""
+    deviation if it has not converged there, or if u_ref is not a radial graph. ``rung`` 1 steps the degree
+    by L (the run-time grid: the smallest rule that meets tol, up to L in degree), 2 by 2 L."""
     modes = np.asarray(modes, dtype=np.int64).reshape(-1, 2)
     u_ref = np.ascontiguousarray(u_ref, dtype=np.float64)
     if u_ref.shape != (modes.shape[0],):
@@ -704,8 +763,8 @@ def choose_grid(modes, u_ref, tol=1e-10, order_min=4, pad=12, max_degree: int = 
         if not math.isfinite(last):
             raise ValueError(f"u_ref is not a radial graph (r <= 0 on the grid of order {K} or {K + 4}; "
                              f"largest radial deviation max|r - 1| = {_radial_deviation(modes, u_ref, L, K, pad):.3g})")
-        K += 2
-    K -= 2
+        K += rung
+    K -= rung
     raise ValueError(f"exact geometry grid not converged to {tol:g} by exactness degree {K * L + pad} (order {K}; "
                      f"last change {last:.3g}) at a state with largest radial deviation max|r - 1| = "
                      f"{_radial_deviation(modes, u_ref, L, K, pad):.3g}")

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_area_hessian_times, exact_evaluate
+from harmonicvesicle.model.exact_compiled import (EMPTY_GEOMETRY, exact_area_hessian_times, exact_evaluate,
+                                                  exact_gradients_hessian)
 
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
@@ -165,15 +166,27 @@ def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, ex
     return problem
 
 
-EXACT_GRID_TOL = 1e-10
+EXACT_GRID_TOL = 1e-10          # noise-free problems
+EXACT_GRID_TOL_NOISY = 1e-6     # problems with thermal noise (thermal > 0)
 
 
-def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int = 0) -> tuple[int, int]:
+def exact_grid(problem: SpectralProblem, tol: float | None = None, seed: int = 0) -> tuple[int, int]:
     """The quadrature grid of the exact geometry at run time: the smallest of the ladder of
-    :func:`exact_compiled.choose_grid` whose values and gradients agree to ``tol`` with a finer one, at
-    a reference shape of this excess area made rougher than the run's shapes: the prolate l = 2 shape
-    plus random higher modes of the thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))),
-    on the exact area."""
+    :func:`exact_compiled.choose_grid` (rungs of q_max in degree) whose values and gradients agree to ``tol``
+    with a finer one, at a reference shape of this excess area made rougher than the run's shapes: the prolate
+    l = 2 shape plus random higher modes of the thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))),
+    on the exact area.
+
+    Default ``tol``: EXACT_GRID_TOL (1e-10) without noise, where the ground-state tests check the energy to
+    1e-9 kappa (a grid at 1e-8 moved the q_max 2 ground-state energy by 5e-10, past that tolerance);
+    EXACT_GRID_TOL_NOISY (1e-6)
+    with noise, where the fixed-step stochastic schemes are accurate to the pilots' 1e-2 (the step changes
+    the sampled means by up to step_tolerance_relative = 0.02 when halved) and the law is resolved to ~1e-3
+    at best: a drift error of 1e-6 of the gradients is 4 orders below the step's own, and the energy moves by
+    at most ~1e-6 kT at the run's states (benchmarks/results/exact_step_cost.md: the run grid against the
+    1e-10 one at the states of noisy runs at q_max 4, 6, 8, ``python benchmarks/exact_step_cost.py``). The
+    constraint holds on the quadrature to 1e-14 either way; the quadrature's area differs from the 1e-10
+    grid's by < 1e-12 relative there."""
     from harmonicvesicle.model.exact_compiled import choose_grid
     from harmonicvesicle.model.exact_geometry import ExactGeometry
 
@@ -191,7 +204,9 @@ def exact_grid(problem: SpectralProblem, tol: float = EXACT_GRID_TOL, seed: int 
             u = u * math.sqrt(dA / a)
         else:
             raise ValueError("the scaling onto the exact area did not converge")
-        return choose_grid(modes, u, tol)
+        if tol is None:
+            tol = EXACT_GRID_TOL_NOISY if problem.thermal > 0 else EXACT_GRID_TOL
+        return choose_grid(modes, u, tol, rung=1)
     except ValueError as exc:
         raise ValueError(f"exact geometry cannot represent excess area {dA:g} in this truncation: the reference "
                          f"shape of the run-time grid ({exc})") from None
@@ -438,6 +453,19 @@ def model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga):
         for i in range(u.shape[0]):
             ge[i] = math.nan
             ga[i] = math.nan
+
+
+@njit(cache=True)
+def model_gradients_hessian(u, gamma, geo, ge, ga, hv):
+    """Exact geometry only (geo set): :func:`model_gradients` and hv = (Hessian of A/r0^2) (Gamma grad A) in one
+    evaluation (:func:`exact_compiled.exact_gradients_hessian`: the jet of u shared); NaN where the shape is
+    not a radial graph."""
+    a, f, u00 = exact_gradients_hessian(u, geo, gamma, ge, ga, hv)
+    if not math.isfinite(a):
+        for i in range(u.shape[0]):
+            ge[i] = math.nan
+            ga[i] = math.nan
+            hv[i] = math.nan
 
 
 @njit(cache=True)

@@ -41,7 +41,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from harmonicvesicle.model import flow_rates, model_area_hessian_times, model_gradients, tension
+from harmonicvesicle.model import (flow_rates, model_area_hessian_times, model_gradients, model_gradients_hessian,
+                                  tension)
 from harmonicvesicle.solvers.core import _project_robust, _shape_deviation
 from harmonicvesicle.solvers.flow import _flow_at
 from harmonicvesicle.solvers.registry import CONSTRAINT_FAILED, LEFT_SMALL_DEFORMATION, NON_FINITE, OK
@@ -78,7 +79,11 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     f = work[2]
     v = work[3]
     hv = work[4]
-    model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
+    fused = constrained and thermal > 0.0 and geo[0].shape[1] > 0
+    if fused:           # exact geometry: the gradients and H (Gamma grad A) in one evaluation (the jet shared)
+        model_gradients_hessian(u, gamma, geo, ge, ga, hv)
+    else:
+        model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga)
     flow_rates(u, s, w, strain_c, ri, rc, si, sv, f)
     sig = tension(f, gamma, ge, ga) if constrained else 0.0
     g = 0.0
@@ -101,7 +106,8 @@ def _exp_euler_step(u, h, s, w, strain_c, gamma, amp, thermal, correction, ito_f
     # normal part is then fixed by the projection, so the limit is the projected scheme's.
     sig_ref = sig
     if constrained and thermal > 0.0 and g > 0.0:
-        model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, hv)
+        if not fused:
+            model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, hv)
         vhv = 0.0
         tr = 0.0
         for i in range(n):

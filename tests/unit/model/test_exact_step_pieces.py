@@ -110,3 +110,25 @@ def test_projection_of_a_state_already_on_the_area_does_not_move_it(problem):
     res, evals = exact_project(y, P.gamma * _area_gradient(P, u), P.geometry, P.area0, 1e-14, math.nan)
     assert evals == 1 and abs(res) <= 1e-14 * P.area0
     assert np.array_equal(y, u)
+
+
+def test_fused_gradients_and_hessian_equal_the_separate_calls(problem):
+    """exact_gradients_hessian (the jet of u shared) against exact_evaluate(want 2) and exact_area_hessian_times
+    along Gamma grad A: the values and gradients to the bit (the same code path), the product to 1e-13 of its
+    size (the jet of u comes from the second-derivative synthesis there: the same sums, round-off only)."""
+    from harmonicvesicle.model.exact_compiled import exact_gradients_hessian
+
+    P = problem
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        u = sphere_state(P, rng)
+        ge, ga, hv = np.empty(P.n_modes), np.empty(P.n_modes), np.empty(P.n_modes)
+        vals = exact_gradients_hessian(u, P.geometry, P.gamma, ge, ga, hv)
+        ge1, ga1, hv1 = np.empty(P.n_modes), np.empty(P.n_modes), np.empty(P.n_modes)
+        vals1 = exact_evaluate(u, P.geometry, 2, ge1, ga1)
+        exact_area_hessian_times(u, P.gamma * ga1, P.geometry, hv1)
+        assert vals == vals1 and np.array_equal(ge, ge1) and np.array_equal(ga, ga1)
+        assert np.max(np.abs(hv - hv1)) < 1e-13 * np.max(np.abs(hv1))
+    bad = np.empty(P.n_modes)
+    exact_gradients_hessian(20.0 * sphere_state(P), P.geometry, P.gamma, ge, ga, bad)
+    assert np.all(np.isnan(bad)) and np.all(np.isnan(ge)) and np.all(np.isnan(ga))
