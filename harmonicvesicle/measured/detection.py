@@ -271,6 +271,24 @@ def detect_contour(frame: np.ndarray, settings: DetectionSettings = DetectionSet
     return Detection(FRAME_OK, poly, c, level, slope, noise, pol)
 
 
+#: a frame is flagged saturated when more than this fraction of the pixels near the vesicle sits at the limits of
+#: its integer type: a well exposed camera (the halo 4 noise sd below the top) puts a Gaussian tail of 3e-5 there
+SATURATION_FRACTION = 1e-3
+
+
+def saturation_fraction(frame: np.ndarray, contour: np.ndarray, limits) -> float:
+    """Fraction of the pixels in the vesicle's neighbourhood (the contour's bounding box widened by half its
+    size on each side) at the minimum or the maximum of the frame's integer type (``limits``); NaN where the
+    frame is float or has no contour."""
+    if limits is None or contour is None:
+        return math.nan
+    H, W = frame.shape
+    (r0, c0), (r1, c1) = contour.min(axis=0), contour.max(axis=0)
+    hr, hc = 0.5 * (r1 - r0), 0.5 * (c1 - c0)
+    win = frame[max(0, int(r0 - hr)):min(H, int(r1 + hr) + 1), max(0, int(c0 - hc)):min(W, int(c1 + hc) + 1)]
+    return float(np.mean((win <= limits[0]) | (win >= limits[1]))) if win.size else math.nan
+
+
 def _refine(ns: np.ndarray, poly: np.ndarray, level: float, iterations: int = 2):
     """Newton steps of the vertices along the gradient of the cubic spline of ns to the level; returns the
     refined closed polygon and the mean |grad| at it (per px)."""

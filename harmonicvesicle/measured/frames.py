@@ -18,7 +18,7 @@ from dataclasses import asdict
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.measured.detection import detect_contour
+from harmonicvesicle.measured.detection import SATURATION_FRACTION, detect_contour, saturation_fraction
 from harmonicvesicle.measured.records import MeasuredRecords, _check_radius, _resolve_scale, polar_radius
 from harmonicvesicle.measured.settings import (FRAME_NOT_IN_INPUT, FRAME_OK, NOT_STAR_SHAPED, UNREADABLE,
                                                VESICLE_JUMP, DetectionSettings)
@@ -34,6 +34,7 @@ def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSett
     radius = np.full((n, m), np.nan)
     cen = np.full((n, 2), np.nan)
     contrast, slope, noise = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    saturated = np.full(n, np.nan)
     shapes = [None] * n
     for k, i in enumerate(range(lo, hi)):
         frame = source.read(i)
@@ -46,13 +47,14 @@ def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSett
         contrast[k], slope[k], noise[k] = det.contrast, det.slope, det.noise
         if det.status != FRAME_OK:
             continue
+        saturated[k] = saturation_fraction(frame, det.contour, source.limits)
         xy = np.stack([det.contour[:, 1] * px, ysign * det.contour[:, 0] * px], axis=1)
         rad, c = polar_radius(xy, m)
         if rad is None:
             status[k] = NOT_STAR_SHAPED
             continue
         radius[k], cen[k] = rad, c
-    return status, radius, cen, contrast, slope, noise, shapes, dict(source.errors)
+    return status, radius, cen, contrast, slope, noise, shapes, dict(source.errors), saturated
 
 
 def _detect_worker(path, lo, hi, settings, px, ysign, noise_every):
@@ -106,6 +108,7 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
     cen = np.concatenate([p_[2] for p_ in parts])
     contrast, slope, noise = (np.concatenate([p_[k] for p_ in parts]) for k in (3, 4, 5))
     shapes = [s_ for p_ in parts for s_ in p_[6]]
+    saturated = np.concatenate([p_[8] for p_ in parts])
     errors = {}
     for p_ in parts:
         errors.update(p_[7])
@@ -128,6 +131,11 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
         notes.append(f"{int(jump.sum())} frame(s) where the selection rule's contour did not continue the previous "
                      f"frame's vesicle (first: frame {int(np.argmax(jump))}): {int(jump.sum()) - lost} tracked, "
                      f"{lost} recorded as missing (vesicle_jump)")
+    sat = np.nan_to_num(saturated) > SATURATION_FRACTION
+    if sat.any():
+        notes.append(f"{int(sat.sum())} frame(s) of {source.path} saturated near the vesicle (up to "
+                     f"{100 * np.nanmax(saturated):.2g} % of its neighbourhood at the limits of the pixel type; "
+                     "the contour there may be biased: expose less)")
     if source.errors:
         bad = sorted(source.errors)
         notes.append(f"{len(bad)} frame(s) of {source.path} could not be read (first: frame {bad[0]}: "
@@ -135,4 +143,4 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
     t = start_time_s + dt * np.arange(n)
     st = {**asdict(settings), "y_axis": "down" if y_down else "up"}
     return MeasuredRecords(t, status, radius, cen, str(source.path), px, dt, "frames", st, contrast, slope, noise,
-                           notes, jump)
+                           notes, jump, saturated)

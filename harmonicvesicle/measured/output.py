@@ -42,6 +42,9 @@ EXTRA_RECORDS = (
      "codes: " + ", ".join(f"{k} {v}" for k, v in FRAME_STATUS.items())),
     ("frame_jump", "1", "the selection rule's contour did not continue the previous frame's vesicle (1)",
      "tracked (the contour enclosing the previous centroid, status ok) or refused (status vesicle_jump)"),
+    ("saturated_fraction", "1", "fraction of the pixels near the vesicle at the limits of the frame's pixel type",
+     "the contour's bounding box widened by half its size; a frame above 1e-3 is said in the notes; NaN where the "
+     "frame is float or missing"),
     ("contour_area", "um2", "area enclosed by the measured contour", "from the contour samples about the centroid"),
     ("centroid_x", "um", "x of the contour's area centroid in the frame (flow direction)", "from the frame's origin"),
     ("centroid_y", "um", "y of the contour's area centroid in the frame", "from the frame's origin"),
@@ -174,6 +177,8 @@ def _write_atomically(rec: MeasuredRecords, out: Path, directory: Path, segs, at
                      u=np.zeros((1, 1)), rng_states=[{}], status=np.zeros((1, 3)),
                      extras={"frame_missing": missing[None], "frame_status": rec.status[None].astype(float),
                              "frame_jump": (np.zeros(n) if rec.jump is None else rec.jump.astype(float))[None],
+                             "saturated_fraction": (np.full(n, np.nan) if rec.saturated is None
+                                                    else rec.saturated)[None],
                              "contour_area": area[None], "centroid_x": cxy[None, :, 0],
                              "centroid_y": cxy[None, :, 1]})
             w.finish(summary)

@@ -38,6 +38,7 @@ class MeasuredRecords:
     noise: np.ndarray | None = None
     notes: list = field(default_factory=list)
     jump: np.ndarray | None = None              # 1 where the rule's contour did not continue the previous vesicle
+    saturated: np.ndarray | None = None         # fraction of the vesicle's neighbourhood at the pixel type's limits
 
     @property
     def missing(self) -> np.ndarray:

@@ -32,6 +32,7 @@ class FrameSource:
         self.names = names
         self.notes = list(notes)
         self.errors: dict[int, str] = {}
+        self.limits = None
         #: records the input numbers but does not hold (a gap in a folder's frame numbering)
         self.absent = frozenset(int(i) for i in absent)
 
@@ -47,6 +48,9 @@ class FrameSource:
             self.errors.setdefault(i, "no data")
             return None
         a = np.asarray(a)
+        #: the limits of the frame's integer type (a pixel there may be clipped), None for a float frame
+        self.limits = (float(np.iinfo(a.dtype).min), float(np.iinfo(a.dtype).max)) \
+            if np.issubdtype(a.dtype, np.integer) else None
         if a.ndim == 3 and a.shape[-1] in (3, 4):
             a = a[..., :3].mean(axis=-1)
         if a.ndim != 2:

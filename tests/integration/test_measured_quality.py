@@ -99,3 +99,25 @@ def test_repeated_or_decreasing_frame_numbers_are_refused_naming_the_file(tmp_pa
         err = capsys.readouterr().err
         assert rc == 2 and err.count("\n") == 1 and needle in err and "Traceback" not in err, err
         assert str(folder) in err and not out.exists()
+
+
+def test_a_saturated_8_bit_movie_is_said_in_one_line_and_recorded(tmp_path):
+    """An 8-bit movie exposed so that the halo (1.3 x background before the blur) is clipped at 255
+    (background 230): one warning line names the file and saturation, and saturated_fraction in the file is
+    above 1e-3 in every frame. The same vesicle exposed at background 120 (halo top ~150, 70 noise sd below
+    255): no warning, saturated_fraction 0 (the probability of a pixel at 255 or 0 there is < 1e-300)."""
+    import xarray as xr
+
+    from harmonicvesicle.measured import analyse_input
+
+    for bg, expect in ((230.0, True), (120.0, False)):
+        tif = _stack(tmp_path / f"b{int(bg)}.tif", [draw(k, background=bg) for k in range(4)], dtype=np.uint8)
+        lines = []
+        out, _ = analyse_input(tif, tmp_path / f"b{int(bg)}.nc", warn=lines.append)
+        said = [ln for ln in lines if "saturated" in ln]
+        sat = xr.load_dataset(out)["saturated_fraction"].values[0]
+        if expect:
+            assert len(said) == 1 and str(tif) in said[0] and "\n" not in said[0], lines
+            assert np.all(sat > 1e-3), sat
+        else:
+            assert not said and np.all(sat == 0), (lines, sat)
