@@ -49,11 +49,11 @@ from harmonicvesicle.measured.pipeline import analyse_input
 from harmonicvesicle.measured.records import MeasuredRecords, polar_radius
 from harmonicvesicle.measured.settings import (BLANK_FRAME, FRAME_NOT_IN_INPUT, FRAME_OK, FRAME_STATUS,
                                                IMAGE_SUFFIXES, MISSING_POINTS, NO_CONTOUR, NO_POINTS, NOT_STAR_SHAPED,
-                                               TOUCHES_BORDER, UNREADABLE, VESICLE_JUMP, DetectionSettings)
+                                               OUTLIER_POINTS, TOUCHES_BORDER, UNREADABLE, VESICLE_JUMP, DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 
 __all__ = ['DetectionSettings', 'FRAME_STATUS', 'analyse_input',
-           'FRAME_OK', 'BLANK_FRAME', 'FRAME_NOT_IN_INPUT', 'VESICLE_JUMP', 'NO_CONTOUR', 'NOT_STAR_SHAPED',
+           'FRAME_OK', 'BLANK_FRAME', 'FRAME_NOT_IN_INPUT', 'VESICLE_JUMP', 'OUTLIER_POINTS', 'NO_CONTOUR', 'NOT_STAR_SHAPED',
            'UNREADABLE', 'TOUCHES_BORDER', 'NO_POINTS', 'MISSING_POINTS',
            'IMAGE_SUFFIXES',
            'FrameSource', 'open_frames', 'Detection', 'detect_contour', 'polar_radius', 'MeasuredRecords',

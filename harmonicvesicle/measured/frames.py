@@ -19,9 +19,10 @@ import numpy as np
 
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.measured.detection import SATURATION_FRACTION, detect_contour, saturation_fraction
-from harmonicvesicle.measured.records import MeasuredRecords, _check_radius, _resolve_scale, polar_radius
+from harmonicvesicle.measured.records import (MeasuredRecords, _check_radius, _resolve_scale, outlier_points,
+                                              polar_radius)
 from harmonicvesicle.measured.settings import (FRAME_NOT_IN_INPUT, FRAME_OK, NOT_STAR_SHAPED, UNREADABLE,
-                                               VESICLE_JUMP, DetectionSettings)
+                                               OUTLIER_POINTS, VESICLE_JUMP, DetectionSettings)
 from harmonicvesicle.measured.sources import FrameSource, open_frames
 from harmonicvesicle.measured.tracking import track_vesicle
 
@@ -34,7 +35,7 @@ def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSett
     radius = np.full((n, m), np.nan)
     cen = np.full((n, 2), np.nan)
     contrast, slope, noise = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
-    saturated = np.full(n, np.nan)
+    saturated, outliers = np.full(n, np.nan), np.zeros(n)
     shapes = [None] * n
     for k, i in enumerate(range(lo, hi)):
         frame = source.read(i)
@@ -53,8 +54,12 @@ def _detect_range(source: FrameSource, lo: int, hi: int, settings: DetectionSett
         if rad is None:
             status[k] = NOT_STAR_SHAPED
             continue
+        outliers[k] = outlier_points(rad, px)
+        if outliers[k] > 0:
+            status[k] = OUTLIER_POINTS
+            continue
         radius[k], cen[k] = rad, c
-    return status, radius, cen, contrast, slope, noise, shapes, dict(source.errors), saturated
+    return status, radius, cen, contrast, slope, noise, shapes, dict(source.errors), saturated, outliers
 
 
 def _detect_worker(path, lo, hi, settings, px, ysign, noise_every):
@@ -108,7 +113,7 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
     cen = np.concatenate([p_[2] for p_ in parts])
     contrast, slope, noise = (np.concatenate([p_[k] for p_ in parts]) for k in (3, 4, 5))
     shapes = [s_ for p_ in parts for s_ in p_[6]]
-    saturated = np.concatenate([p_[8] for p_ in parts])
+    saturated, outliers = (np.concatenate([p_[k] for p_ in parts]) for k in (8, 9))
     errors = {}
     for p_ in parts:
         errors.update(p_[7])
@@ -143,4 +148,4 @@ def analyse_frames(source: FrameSource, *, pixel_size_um=None, frame_interval_s=
     t = start_time_s + dt * np.arange(n)
     st = {**asdict(settings), "y_axis": "down" if y_down else "up"}
     return MeasuredRecords(t, status, radius, cen, str(source.path), px, dt, "frames", st, contrast, slope, noise,
-                           notes, jump, saturated)
+                           notes, jump, saturated, outliers)

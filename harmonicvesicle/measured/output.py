@@ -45,6 +45,8 @@ EXTRA_RECORDS = (
     ("saturated_fraction", "1", "fraction of the pixels near the vesicle at the limits of the frame's pixel type",
      "the contour's bounding box widened by half its size; a frame above 1e-3 is said in the notes; NaN where the "
      "frame is float or missing"),
+    ("contour_outliers", "1", "contour points beyond 6 robust sigmas of the contour's Fourier series up to q = 8",
+     "dust or a neighbour on the membrane; a frame with any is missing (frame_status outlier_contour_points)"),
     ("contour_area", "um2", "area enclosed by the measured contour", "from the contour samples about the centroid"),
     ("centroid_x", "um", "x of the contour's area centroid in the frame (flow direction)", "from the frame's origin"),
     ("centroid_y", "um", "y of the contour's area centroid in the frame", "from the frame's origin"),
@@ -179,6 +181,7 @@ def _write_atomically(rec: MeasuredRecords, out: Path, directory: Path, segs, at
                              "frame_jump": (np.zeros(n) if rec.jump is None else rec.jump.astype(float))[None],
                              "saturated_fraction": (np.full(n, np.nan) if rec.saturated is None
                                                     else rec.saturated)[None],
+                             "contour_outliers": (np.zeros(n) if rec.outliers is None else rec.outliers)[None],
                              "contour_area": area[None], "centroid_x": cxy[None, :, 0],
                              "centroid_y": cxy[None, :, 1]})
             w.finish(summary)

@@ -39,6 +39,7 @@ class MeasuredRecords:
     notes: list = field(default_factory=list)
     jump: np.ndarray | None = None              # 1 where the rule's contour did not continue the previous vesicle
     saturated: np.ndarray | None = None         # fraction of the vesicle's neighbourhood at the pixel type's limits
+    outliers: np.ndarray | None = None          # outlier contour points (records.outlier_points) per frame
 
     @property
     def missing(self) -> np.ndarray:
@@ -87,6 +88,32 @@ def polar_radius(xy: np.ndarray, n_phi: int):
     if not np.all(np.isfinite(rad)) or np.any(rad <= 0):
         return None, None
     return rad, np.array([xc, yc])
+
+
+#: outlier contour points: the radius's deviation from its Fourier series up to OUTLIER_Q beyond OUTLIER_K robust
+#: standard deviations (1.4826 x the median absolute deviation of the residual, at least 0.01 px). For Gaussian
+#: residuals P(|z| > 6) = 2.0e-9 per sample, 5e-7 per frame of 256 samples: a clean frame is flagged about once in
+#: two million (fewer still with OUTLIER_RUN neighbouring samples required); dust or a neighbour touching the membrane moves a few samples by pixels (tens of sigma)
+OUTLIER_Q, OUTLIER_K, OUTLIER_RUN = 8, 6.0, 3
+
+
+def outlier_points(rad: np.ndarray, pixel_size: float) -> int:
+    """The number of samples of a radius (n_phi,) further than OUTLIER_K robust sigmas from its smooth part (the
+    Fourier series up to q = OUTLIER_Q)."""
+    f = np.fft.rfft(rad)
+    f[OUTLIER_Q + 1:] = 0.0
+    res = rad - np.fft.irfft(f, rad.size)
+    sigma = max(1.4826 * float(np.median(np.abs(res - np.median(res)))), 0.01 * pixel_size)
+    far = np.abs(res) > OUTLIER_K * sigma
+    # counted only in runs of OUTLIER_RUN or more neighbouring samples: dust spans many (a 3 px speck on a
+    # 22 px vesicle: ~11 of 256), a noise excursion (correlated over ~2 px of arc) a sample or two
+    run = np.ones_like(far)
+    for s_ in range(OUTLIER_RUN):
+        run &= np.roll(far, -s_)
+    hit = np.zeros_like(far)
+    for s_ in range(OUTLIER_RUN):
+        hit |= np.roll(run, s_)
+    return int(np.sum(hit))
 
 
 def _check_positive(name, value, what):

@@ -22,10 +22,14 @@ FRAME_NOT_IN_INPUT = 8
 #: the frame's contour does not continue the previous frame's vesicle (centroid or size jump), and no contour
 #: enclosing the previous centroid does (harmonicvesicle.measured.tracking)
 VESICLE_JUMP = 9
+#: contour points far from the contour's smooth part (dust or a neighbour on the membrane,
+#: harmonicvesicle.measured.records.outlier_points): the frame is recorded as missing
+OUTLIER_POINTS = 10
 FRAME_STATUS = {FRAME_OK: "ok", NO_CONTOUR: "no_closed_contour", NOT_STAR_SHAPED: "not_star_shaped",
                 UNREADABLE: "unreadable_frame", TOUCHES_BORDER: "cut_by_the_frame_border", NO_POINTS: "no_points",
                 MISSING_POINTS: "missing_points", BLANK_FRAME: "blank_frame",
-                FRAME_NOT_IN_INPUT: "frame_not_in_input", VESICLE_JUMP: "vesicle_jump"}
+                FRAME_NOT_IN_INPUT: "frame_not_in_input", VESICLE_JUMP: "vesicle_jump",
+                OUTLIER_POINTS: "outlier_contour_points"}
 #: a contour-file frame with missing points (NaN, NA or empty coordinates) is analysed on the points it has when
 #: at least this fraction of its listed points is there ...
 MIN_POINTS_FRACTION = 0.75

@@ -14,6 +14,7 @@ pytest.importorskip("skimage")
 tifffile = pytest.importorskip("tifffile")
 
 SIZE, PX = 160, 0.2
+C0 = (SIZE - 1) / 2.0
 
 
 def draw(k: int, *, size=SIZE, centre=None, radius=22.0, ellipticity=0.12, background=20000.0, contrast=0.4,
@@ -121,3 +122,24 @@ def test_a_saturated_8_bit_movie_is_said_in_one_line_and_recorded(tmp_path):
             assert np.all(sat > 1e-3), sat
         else:
             assert not said and np.all(sat == 0), (lines, sat)
+
+
+def test_dust_crossing_the_membrane_flags_the_frame_and_leaves_it_out(tmp_path):
+    """A dark speck of 3 px radius (as dark as the interior) centred on the membrane in frames 3..5 of ten
+    bulges the contour outward by up to ~3 px over a few samples (the clean contour's noise is ~0.02 px:
+    over 100 robust sigmas): those frames are missing with the status outlier_contour_points and
+    contour_outliers > 0; the seven clean frames are analysed exactly as without the dust (the same frames
+    drawn with the same noise: equal to the last bit) and none is flagged (false-alarm probability 5e-7 per
+    frame at the stated 6 sigma)."""
+    R = 22.0
+    dust = [(C0 + R * (1 + 0.12), C0, 3.0, 0.4)]           # on the membrane at phi = 0 (k = 3..5: ~0.2 rad turn)
+    clean = [draw(k) for k in range(10)]
+    dusty = [draw(k, extra=dust if 3 <= k <= 5 else ()) for k in range(10)]
+    a = analyse_frames(open_frames(_stack(tmp_path / "a.tif", clean)))
+    b = analyse_frames(open_frames(_stack(tmp_path / "b.tif", dusty)))
+    names = [FRAME_STATUS[int(s)] for s in b.status]
+    assert names == ["ok"] * 3 + ["outlier_contour_points"] * 3 + ["ok"] * 4, names
+    assert np.all(b.outliers[3:6] > 0) and np.all(b.outliers[[0, 1, 2, 6, 7, 8, 9]] == 0)
+    assert np.all(a.outliers == 0) and np.all(a.status == 0)
+    keep = [0, 1, 2, 6, 7, 8, 9]
+    assert np.array_equal(a.radius[keep], b.radius[keep])
