@@ -2,45 +2,15 @@
 project's renderer): a blank frame, a gap in a folder's numbering, a saturated 8-bit movie, dust on the
 membrane. Each gets its own record or flag, never a silent wrong value."""
 
-import math
-
 import numpy as np
 import pytest
-from scipy import ndimage as ndi
+from drawn_frames import C0, PX, SIZE, draw  # noqa: F401
+from drawn_frames import stack as _stack
 
 from harmonicvesicle.measured import FRAME_STATUS, analyse_frames, open_frames
 
 pytest.importorskip("skimage")
 tifffile = pytest.importorskip("tifffile")
-
-SIZE, PX = 160, 0.2
-C0 = (SIZE - 1) / 2.0
-
-
-def draw(k: int, *, size=SIZE, centre=None, radius=22.0, ellipticity=0.12, background=20000.0, contrast=0.4,
-         halo=0.3, blur=1.5, noise=0.01, rng=None, extra=(), vesicle=True):
-    """A vesicle of ``radius`` px (r = R (1 + e cos 2(phi - 0.05 k))) drawn as a dark interior with a bright halo
-    2 px outside, blurred by a Gaussian PSF of ``blur`` px, with Gaussian pixel noise (sd noise x background);
-    ``extra``: further discs (column, row, radius px, depth) drawn with the same profile."""
-    rr, cc = np.mgrid[0:size, 0:size].astype(float)
-    c0 = (size - 1) / 2.0 if centre is None else None
-    cx, cy = (c0, c0) if centre is None else centre
-    ph = np.arctan2(rr - cy, cc - cx)
-    d = np.hypot(rr - cy, cc - cx) - radius * (1 + ellipticity * np.cos(2 * (ph - 0.05 * k)))
-    img = 1.0 - contrast * (d < 0) + halo * np.exp(-0.5 * ((d - 2.0) / 1.0) ** 2) if vesicle else np.ones_like(d)
-    for (x, y, r, depth) in extra:
-        dd = np.hypot(rr - y, cc - x) - r
-        img = img - depth * (dd < 0) + halo * np.exp(-0.5 * ((dd - 2.0) / 1.0) ** 2) * (depth > 0)
-    img = ndi.gaussian_filter(img, blur)
-    rng = rng or np.random.default_rng(k)
-    return background * (img + noise * rng.standard_normal(img.shape))
-
-
-def _stack(path, frames, dtype=np.uint16):
-    info = np.iinfo(dtype)
-    a = np.clip(np.rint(np.asarray(frames)), info.min, info.max).astype(dtype)
-    tifffile.imwrite(path, a, imagej=True, resolution=(1 / PX, 1 / PX), metadata={"unit": "um", "finterval": 0.1})
-    return path
 
 
 def test_an_all_zero_frame_is_a_blank_frame_not_cut_by_the_border(tmp_path):

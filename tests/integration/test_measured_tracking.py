@@ -1,11 +1,12 @@
 """Measured vesicles: tracking across frames. A larger neighbour drifting into the central third must not
-replace the vesicle (frames drawn here with numpy, tests/integration/test_measured_quality.draw)."""
+replace the vesicle (frames drawn here with numpy, tests/drawn_frames.draw)."""
 
 import numpy as np
 import pytest
 
 from harmonicvesicle.measured import FRAME_STATUS, DetectionSettings, analyse_frames, open_frames
-from tests.integration.test_measured_quality import _stack, draw
+from drawn_frames import draw
+from drawn_frames import stack as _stack
 
 pytest.importorskip("skimage")
 
