@@ -179,10 +179,9 @@ def exact_grid(problem: SpectralProblem, tol: float | None = None, seed: int = 0
 
     Default ``tol``: EXACT_GRID_TOL (1e-10) without noise, where the ground-state tests check the energy to
     1e-9 kappa (a grid at 1e-8 moved the q_max 2 ground-state energy by 5e-10, past that tolerance);
-    EXACT_GRID_TOL_NOISY (1e-6)
-    with noise, where the fixed-step stochastic schemes are accurate to the pilots' 1e-2 (the step changes
-    the sampled means by up to step_tolerance_relative = 0.02 when halved) and the law is resolved to ~1e-3
-    at best: a drift error of 1e-6 of the gradients is 4 orders below the step's own, and the energy moves by
+    EXACT_GRID_TOL_NOISY (1e-6) with noise, where the fixed-step stochastic schemes are accurate to the
+    pilots' 1e-2 (the step changes the sampled means by up to step_tolerance_relative = 0.02 when halved) and
+    the law is resolved to ~1e-3 at best: a drift error of 1e-6 of the gradients is 4 orders below the step's own, and the energy moves by
     at most ~1e-6 kT at the run's states (benchmarks/results/exact_step_cost.md: the run grid against the
     1e-10 one at the states of noisy runs at q_max 4, 6, 8, ``python benchmarks/exact_step_cost.py``). The
     constraint holds on the quadrature to 1e-14 either way; the quadrature's area differs from the 1e-10
