@@ -284,7 +284,7 @@ def winding_period(theta, dt: float) -> WindingPeriod:
 # ------------------------------------------------------------ the period of a stretch
 #: why a period is what it is: CF flag codes of the run's period_reason and period_method
 PERIOD_REASONS = {0: "measured", 1: "steady", 2: "no_significant_peak", 3: "too_few_revolutions",
-                  4: "too_short", 5: "not_finite"}
+                  4: "too_short", 5: "not_finite", 6: "irregular_winding"}
 PERIOD_METHODS = {0: "none", 1: "theta_winding", 2: "spectrum_theta", 3: "spectrum_A2"}
 _REASON_CODE = {v: k for k, v in PERIOD_REASONS.items()}
 
@@ -308,7 +308,9 @@ def stretch_period(theta, a2, dt: float, regime: int, *, alpha: float = PEAK_ALP
 
     * TU: one revolution of the major axis, from the winding of theta (:func:`winding_period`; the
       experiments' halved A_2 frequency is the same quantity), with the spread of the revolutions; NaN
-      ("too_few_revolutions") below one full revolution;
+      ("too_few_revolutions") below one full revolution, and NaN ("irregular_winding") where neither theta
+      nor A_2 has a significant spectral peak: the same test as a TR period, so that an axis that winds by
+      rotational diffusion (a flickering vesicle at rest, oriented at random) is not given a period;
     * TR: the period of the oscillation, 1/f of the significant spectral peak (:func:`spectral_peak`) of
       theta or of A_2, whichever is more significant (theta's when A_2's peak is its second harmonic,
       i.e. theta has a significant peak within 2 W of half A_2's frequency); NaN
@@ -339,6 +341,9 @@ def stretch_period(theta, a2, dt: float, regime: int, *, alpha: float = PEAK_ALP
     p_used = chosen.p_value if chosen is not None else float(np.nanmin([pt.p_value, pa.p_value, 1.0]))
     short = pt.reason == "too_short" and pa.reason == "too_short"
     if regime == TU:
+        if wind.reason == "measured" and chosen is None:       # winds, but no regular rotation: no period
+            return StretchPeriod(math.nan, math.nan, 0, _REASON_CODE["irregular_winding"], wind, spectral, sm,
+                                 p_used)
         if wind.reason == "measured":
             return StretchPeriod(wind.period, wind.spread, 1, 0, wind, spectral, sm, p_used)
         return StretchPeriod(math.nan, math.nan, 0, _REASON_CODE["too_few_revolutions"], wind, spectral, sm, p_used)

@@ -71,6 +71,32 @@ def test_tumbling_period_recovered_from_the_winding_in_red_noise():
     assert pk.significant and abs(2 / pk.frequency / T - 1) < 0.02
 
 
+def test_an_axis_winding_by_rotational_diffusion_gets_no_period():
+    """A vesicle at rest, oriented at random: its axis angle is a random walk (rotational diffusion, here
+    D = 0.02 rad^2 per sample, so it winds ~5-10 times over 4000 samples) and A_2 fluctuates as an AR(1) with
+    no oscillation. The rule calls it TU and the winding gives a number, but neither theta nor A_2 has a
+    significant spectral peak (the TR test, alpha 1 %): the period is NaN with the reason irregular_winding,
+    on each of 10 seeds (the test's false-alarm rate is at most 2.3 % at alpha 1 %, so a pass of all 10
+    fails with a chance of about 0.2 at worst; the seeds are fixed). A regular rotation with the same noise
+    keeps its winding period."""
+    dt, n = 1.0, 4000
+    kept = 0
+    for seed in range(10):
+        rng = np.random.default_rng(100 + seed)
+        psi = np.cumsum(rng.normal(0.0, math.sqrt(2 * 0.02), n))
+        theta = np.angle(np.exp(2j * psi)) / 2                       # the axis angle in (-pi/2, pi/2]
+        a2 = 1.0 + lfilter([1.0], [1.0, -0.95], rng.normal(0.0, 0.05, n))
+        w = an.winding_period(theta, dt)
+        sp = an.stretch_period(theta, a2, dt, TU)
+        if w.reason == "measured":
+            kept += 1
+            assert math.isnan(sp.period) and an.PERIOD_REASONS[sp.reason] == "irregular_winding", (seed, sp)
+    assert kept >= 5                                                # the winding alone would have given a period
+    theta, a2 = _tumbling(n, dt, 80.0, np.random.default_rng(7))
+    sp = an.stretch_period(theta, a2, dt, TU)
+    assert an.PERIOD_REASONS[sp.reason] == "measured" and abs(sp.period / 80.0 - 1) < 0.01
+
+
 def test_trembling_period_recovered_in_red_noise():
     """theta oscillating about a small mean (TR by the rule) with phase diffusion and red noise, A_2 with
     the same period plus red noise: the TR period is 1/f of the significant spectral peak, within 2 %."""
