@@ -10,7 +10,8 @@ exp_heun (the run's default stepper) and exp_euler, in a shear flow of the defau
 segment: simple shear at S 30, the rates in t_kappa units) and at zero flow. One thread
 (numba.set_num_threads(1), BLAS on one thread), compiled and warmed beforehand, best of ``--repeat`` timings; the
 load average is printed (the machine may be shared). Also the cost of the exact pieces a step calls
-(``exact_compiled.exact_evaluate`` by ``want``), at the ensemble's states, and how far the run grid moves
+(``exact_compiled.exact_evaluate`` by ``want``, ``exact_step.exact_gradients_hessian``, ``exact_step.
+exact_line_project``), at the ensemble's states, and how far the run grid moves
 the values and gradients against the noise-free grid (tol 1e-10) at the last states of the exact runs.
 
 Target (issue 24): exact at most 5 times expanded at q_max 6, at most 3 times at q_max 8.
@@ -37,7 +38,9 @@ from harmonicvesicle.config import default_scene  # noqa: E402
 from harmonicvesicle.kernels.cache import kernel_for  # noqa: E402
 from harmonicvesicle.model import problem_from_kernel, sphere_state  # noqa: E402
 from harmonicvesicle.model.exact_compiled import evaluate_on, exact_evaluate, geometry_tables  # noqa: E402
+from harmonicvesicle.model.exact_step import exact_gradients_hessian, exact_line_project  # noqa: E402
 from harmonicvesicle.model.spectral import EXACT_GRID_TOL, EXACT_GRID_TOL_NOISY, exact_grid  # noqa: E402
+from harmonicvesicle.solvers.core import AREA_TOL  # noqa: E402
 from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ensemble  # noqa: E402
 
 DELTA, KT, LAM = 0.64, 0.04, 1.0
@@ -79,15 +82,31 @@ def grid_change_at(P, U):
 
 
 def _evaluate_time(P, U, want, calls=400, repeat=5):
-    """Wall time of one exact_evaluate(want) call (us) over the states U, best of repeat."""
+    """Wall time of one exact-geometry call (us) over the states U, best of repeat: exact_evaluate(want) for
+    want 0-3; "hessian": exact_step.exact_gradients_hessian (the step's first evaluation); "project":
+    exact_step.exact_line_project from U moved off the area by 1e-2 / l of a normal draw (a noisy step's size)
+    along Gamma grad A."""
     n = P.n_modes
-    ge, ga = np.empty(n), np.empty(n)
-    exact_evaluate(U[0], P.geometry, want, ge, ga)
+    ge, ga, hv = np.empty(n), np.empty(n), np.empty(n)
+    rng = np.random.default_rng(0)
+    X = U + 1e-2 * rng.normal(size=U.shape) / P.modes[:, 0]
+    D = np.array([P.gamma * evaluate_on(P.geometry, u, 1)[1] for u in U])
+
+    def call(c):
+        k = c % U.shape[0]
+        if want == "hessian":
+            exact_gradients_hessian(U[k], P.geometry, P.gamma, ge, ga, hv)
+        elif want == "project":
+            exact_line_project(X[k].copy(), D[k], P.geometry, P.area0, AREA_TOL)
+        else:
+            exact_evaluate(U[k], P.geometry, want, ge, ga)
+
+    call(0)
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
         for c in range(calls):
-            exact_evaluate(U[c % U.shape[0]], P.geometry, want, ge, ga)
+            call(c)
         best = min(best, time.perf_counter() - t)
     return best / calls * 1e6
 
@@ -107,12 +126,13 @@ def measure(q, n_real, n_steps, repeat, wants):
                 row[flow_name, scheme, name], last = _time(P, u0, h, n_steps, scheme, flow, repeat)
                 if name == "exact":
                     states.append(last)
-    row["evaluate"] = {k: _evaluate_time(exact, u0, k) for k in wants}
+    row["evaluate"] = {k: _evaluate_time(exact, u0, int(k) if k.isdigit() else k) for k in wants}
     row["grid_change"], *row["fine_grid"] = grid_change_at(exact, np.concatenate(states))
     return row
 
 
-WANT_NAMES = {0: "values (A, F)", 1: "A and grad A", 2: "A, F and both gradients", 3: "A alone"}
+WANT_NAMES = {0: "values (A, F)", 1: "A and grad A", 2: "A, F and both gradients", 3: "A alone",
+              "hessian": "want 2 and H (Gamma grad A)", "project": "projection onto A0"}
 
 
 def report(rows, a, load):
@@ -131,8 +151,10 @@ def report(rows, a, load):
                 e, x = r[flow, scheme, "expanded"], r[flow, scheme, "exact"]
                 lines.append(f"| {r['q']} | {r['n']} | {r['grid']} | {r['h']:.3g} | {flow} | {scheme} | {e:.1f} | "
                              f"{x:.1f} | {x / e:.2f} |")
-    lines += ["", "One `exact_evaluate` call at the ensemble's states (us):", "",
-              "| q_max | " + " | ".join(f"want {k}: {WANT_NAMES.get(k, '')}" for k in rows[0]["evaluate"]) + " |",
+    lines += ["", "One exact-geometry call at the ensemble's states (us; the docstring of _evaluate_time says which):", "",
+              "| q_max | " + " | ".join(f"{'want ' + k if k.isdigit() else k}: "
+                                       f"{WANT_NAMES.get(int(k) if k.isdigit() else k, '')}"
+                                       for k in rows[0]["evaluate"]) + " |",
               "|---|" + "---|" * len(rows[0]["evaluate"])]
     lines += [f"| {r['q']} | " + " | ".join(f"{v:.1f}" for v in r["evaluate"].values()) + " |" for r in rows]
     lines += ["", f"The run grid (noisy problems: tol {EXACT_GRID_TOL_NOISY:g}) against the noise-free grid (tol "
@@ -160,7 +182,8 @@ def main():
     ap.add_argument("--ensemble", type=int, default=4)
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--want", type=int, nargs="+", default=[0, 1, 2], help="exact_evaluate modes timed")
+    ap.add_argument("--want", nargs="+", default=["0", "1", "2", "3", "hessian", "project"],
+                    help="calls timed: exact_evaluate modes 0-3, hessian, project")
     ap.add_argument("--out", default="benchmarks/results/exact_step_cost.md")
     a = ap.parse_args()
     numba.set_num_threads(1)

@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from harmonicvesicle.model.exact_compiled import (EMPTY_GEOMETRY, exact_area_hessian_times, exact_evaluate,
-                                                  exact_gradients_hessian)
+from harmonicvesicle.model.exact_compiled import EMPTY_GEOMETRY, exact_evaluate
+from harmonicvesicle.model.exact_step import exact_area_hessian_times, exact_gradients_hessian, exact_line_project
 
 EMPTY_INDEX4 = np.zeros((0, 4), dtype=np.int64)
 EMPTY_COEF2 = np.zeros((0, 2), dtype=np.float64)
@@ -457,7 +457,7 @@ def model_gradients(u, quad, ci, cc, qi, qc, geo, ge, ga):
 @njit(cache=True)
 def model_gradients_hessian(u, gamma, geo, ge, ga, hv):
     """Exact geometry only (geo set): :func:`model_gradients` and hv = (Hessian of A/r0^2) (Gamma grad A) in one
-    evaluation (:func:`exact_compiled.exact_gradients_hessian`: the jet of u shared); NaN where the shape is
+    evaluation (:func:`exact_step.exact_gradients_hessian`: the jet of u shared); NaN where the shape is
     not a radial graph."""
     a, f, u00 = exact_gradients_hessian(u, geo, gamma, ge, ga, hv)
     if not math.isfinite(a):
@@ -480,7 +480,7 @@ def model_values(u, quad, ci, cc, qi, qc, geo, area_constant, energy_constant):
 
 @njit(cache=True)
 def model_area_hessian_times(u, v, quad, ci, cc, qi, qc, geo, out):
-    """(Hessian of A/r0^2) v; exact geometry: :func:`exact_compiled.exact_area_hessian_times` (the derivative
+    """(Hessian of A/r0^2) v; exact geometry: :func:`exact_step.exact_area_hessian_times` (the derivative
     of the exact area gradient along v, in closed form on the quadrature grid: exact to round-off; NaN where
     the shape is not a radial graph)."""
     if geo[0].shape[1] == 0:
@@ -494,75 +494,11 @@ def model_project(u, direction, quad, ci, cc, qi, qc, geo, area_constant, area0,
     """Move u along ``direction`` until A(u) = area0; returns the residual A - area0.
 
     Expanded: :func:`project_to_area` (the exact polynomial along the line). Exact geometry:
-    :func:`exact_project` from the exact slope grad A(u) . d (one area-gradient evaluation, then area values
-    only)."""
+    :func:`exact_step.exact_line_project` (Newton on mu -> A(u + mu d) with the exact slope grad A . d, from
+    mu = 0; every iterate from the jets of u and d synthesised once)."""
     if geo[0].shape[1] == 0:
         return project_to_area(u, direction, quad, ci, cc, qi, qc, area_constant, area0, tol)
-    return exact_project(u, direction, geo, area0, tol, math.nan)[0]
-
-
-@njit(cache=True)
-def exact_project(u, direction, geo, area0, tol, slope):
-    """Exact geometry: the root of r(mu) = A(u + mu d) - area0 nearest 0 (|r| <= tol area0), u moved there; returns
-    (residual, number of exact evaluations).
-
-    ``slope``: an estimate of r'(0) = grad A(u) . d (NaN: computed, by one area-gradient evaluation). The
-    iteration evaluates the area alone (exact_evaluate want 3, no analysis: about a third of an area-gradient
-    evaluation): each step is Newton's on the quadratic through the last three points (divided differences;
-    with the exact slope at 0 the first two are (0, 0)), the plain secant where the curvature is not known or
-    not resolved above round-off. Convergence is superlinear (order about 1.8) from a residual of the step's
-    size; the stopping test is the same as before (the residual itself below tol area0), so the constraint
-    holds to the same tolerance. Where it fails to converge (30 evaluations) or the slope vanishes, u is left
-    at the last point and its residual returned; a non-finite area returns NaN (u unchanged)."""
-    n = u.shape[0]
-    dummy = np.empty(0)
-    ga = np.empty(n)
-    x = np.empty(n)
-    if math.isfinite(slope) and slope != 0.0:
-        r = exact_evaluate(u, geo, 3, dummy, dummy)[0] - area0
-        s_prev = math.nan                      # an estimate only: no divided difference at 0
-    else:
-        r = exact_evaluate(u, geo, 1, dummy, ga)[0] - area0
-        slope = 0.0
-        for i in range(n):
-            slope += ga[i] * direction[i]
-        s_prev = slope                         # f[0, 0]: the exact slope (Hermite)
-    evals = 1
-    if not math.isfinite(r):
-        return math.nan, evals
-    if abs(r) <= tol * area0:
-        return r, evals
-    m_a = 0.0                                  # the point before the last (for the curvature)
-    m_b = 0.0                                  # the last point, its residual r and slope estimate
-    d = slope
-    mu = 0.0
-    for _ in range(30):
-        if d == 0.0 or not math.isfinite(d):
-            break
-        mu = m_b - r / d
-        for i in range(n):
-            x[i] = u[i] + mu * direction[i]
-        r_new = exact_evaluate(x, geo, 3, dummy, dummy)[0] - area0
-        evals += 1
-        if not math.isfinite(r_new):
-            return math.nan, evals
-        if abs(r_new) <= tol * area0:
-            r = r_new
-            break
-        sec = (r_new - r) / (mu - m_b)          # f[m_b, mu]
-        d = sec
-        if math.isfinite(s_prev) and abs(r) > 1e-9 * area0:
-            c = (sec - s_prev) / (mu - m_a)     # f[m_a, m_b, mu]: resolved above round-off only
-            d = sec + c * (mu - m_b)            # the slope at mu of the quadratic through the three points
-            if not (abs(d - sec) <= 0.5 * abs(sec)):
-                d = sec
-        s_prev = sec
-        m_a = m_b
-        m_b = mu
-        r = r_new
-    for i in range(n):
-        u[i] = u[i] + mu * direction[i]
-    return r, evals
+    return exact_line_project(u, direction, geo, area0, tol)[0]
 
 
 @njit(cache=True)

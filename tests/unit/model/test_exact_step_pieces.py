@@ -1,9 +1,10 @@
 """The exact-geometry pieces a noisy step calls besides the gradients: the area-Hessian product and the projection
-onto the exact area (harmonicvesicle.model.exact_compiled.exact_area_hessian_times, spectral.exact_project).
+onto the exact area (harmonicvesicle.model.exact_step: exact_area_hessian_times, exact_gradients_hessian,
+exact_line_project).
 
 References: central differences of the compiled exact area gradient (exact_evaluate want 1) with Richardson
-extrapolation, and Newton's iteration on the exact area along the line with the exact slope (the projection
-as it was before the area-only evaluations).
+extrapolation, and Newton's iteration on the exact area along the line with exact_evaluate at every iterate
+(the projection as it was before the jets were synthesised once).
 """
 
 import math
@@ -13,8 +14,9 @@ import pytest
 
 from codegen.keys import TruncationKey
 from harmonicvesicle.kernels.cache import kernel_for
-from harmonicvesicle.model.exact_compiled import exact_area_hessian_times, exact_evaluate
-from harmonicvesicle.model.spectral import exact_project, problem_from_kernel, sphere_state
+from harmonicvesicle.model.exact_compiled import exact_evaluate
+from harmonicvesicle.model.exact_step import exact_area_hessian_times, exact_gradients_hessian, exact_line_project
+from harmonicvesicle.model.spectral import problem_from_kernel, sphere_state
 
 DELTA = 0.64
 
@@ -66,23 +68,24 @@ def test_area_hessian_product_is_nan_off_the_radial_graphs(problem):
 
 
 def _newton(P, x, d, tol):
-    """Newton on mu -> A(x + mu d) - A0 with the exact slope, from 0, until |residual| <= tol A0."""
+    """Newton on mu -> A(x + mu d) - A0 with the exact slope, from 0, until |residual| <= tol A0; (point, count)."""
     mu = 0.0
-    for _ in range(30):
+    for k in range(30):
         y = x + mu * d
         ga = np.empty(P.n_modes)
         a = exact_evaluate(y, P.geometry, 1, np.empty(0), ga)[0]
         if abs(a - P.area0) <= tol * P.area0:
-            return y
+            return y, k + 1
         mu -= (a - P.area0) / (ga @ d)
     raise AssertionError("Newton did not converge")
 
 
-def test_projection_lands_on_the_exact_area_where_newton_does(problem):
+def test_projection_is_newton_on_the_exact_area(problem):
     """States moved off the area as a noisy step moves them (relative area residuals 1e-5 to 3e-3) are projected
-    along Gamma grad A: from the exact slope (NaN hint) and from a slope estimate off by 5 %, the residual is
-    within the tolerance 1e-14 A0 and the point is Newton's root to 1e-12 of max|u| (two roots of the same
-    smooth function, each within 1e-14 A0 / slope of it)."""
+    along Gamma grad A: the residual is within the tolerance 1e-14 A0 (and so is the area of the stored state,
+    synthesised afresh), the point is Newton's on exact_evaluate to 1e-12 of max|u| (two roots of the same
+    function, each within 1e-14 A0 / slope of it) and the iteration takes as many evaluations (the same iterates
+    to round-off)."""
     P = problem
     rng = np.random.default_rng(3)
     l = P.modes[:, 0].astype(float)
@@ -91,33 +94,35 @@ def test_projection_lands_on_the_exact_area_where_newton_does(problem):
         ga = _area_gradient(P, u)
         d = P.gamma * ga
         x = u + size * rng.normal(size=P.n_modes) / l
-        ref = _newton(P, x, d, 1e-14)
-        for hint in (math.nan, 1.05 * float(ga @ d)):
-            y = x.copy()
-            res, evals = exact_project(y, d, P.geometry, P.area0, 1e-14, hint)
-            assert abs(res) <= 1e-14 * P.area0, (size, hint, res)
-            a = exact_evaluate(y, P.geometry, 3, np.empty(0), np.empty(0))[0]
-            assert abs(a - P.area0) <= 1e-14 * P.area0
-            assert np.max(np.abs(y - ref)) < 1e-12 * np.max(np.abs(ref)), (size, hint)
-            assert evals < 30
+        ref, n_ref = _newton(P, x, d, 1e-14)
+        y = x.copy()
+        res, evals = exact_line_project(y, d, P.geometry, P.area0, 1e-14)
+        assert abs(res) <= 1e-14 * P.area0, (size, res)
+        a = exact_evaluate(y, P.geometry, 3, np.empty(0), np.empty(0))[0]
+        assert abs(a - P.area0) <= 1e-14 * P.area0
+        assert np.max(np.abs(y - ref)) < 1e-12 * np.max(np.abs(ref)), size
+        assert evals == n_ref, (evals, n_ref)
 
 
 def test_projection_of_a_state_already_on_the_area_does_not_move_it(problem):
-    """A state on the area to 1e-15 returns after one evaluation, unchanged to the bit."""
+    """A state on the area to 1e-15 returns after one evaluation, unchanged to the bit; a shape that is not a
+    radial graph returns NaN and is left as it was."""
     P = problem
     u = sphere_state(P, np.random.default_rng(11))
     y = u.copy()
-    res, evals = exact_project(y, P.gamma * _area_gradient(P, u), P.geometry, P.area0, 1e-14, math.nan)
+    res, evals = exact_line_project(y, P.gamma * _area_gradient(P, u), P.geometry, P.area0, 1e-14)
     assert evals == 1 and abs(res) <= 1e-14 * P.area0
     assert np.array_equal(y, u)
+    bad = 20.0 * u
+    y = bad.copy()
+    res, _ = exact_line_project(y, u, P.geometry, P.area0, 1e-14)
+    assert math.isnan(res) and np.array_equal(y, bad)
 
 
 def test_fused_gradients_and_hessian_equal_the_separate_calls(problem):
     """exact_gradients_hessian (the jet of u shared) against exact_evaluate(want 2) and exact_area_hessian_times
     along Gamma grad A: the values and gradients to the bit (the same code path), the product to 1e-13 of its
     size (the jet of u comes from the second-derivative synthesis there: the same sums, round-off only)."""
-    from harmonicvesicle.model.exact_compiled import exact_gradients_hessian
-
     P = problem
     rng = np.random.default_rng(5)
     for _ in range(3):
