@@ -16,6 +16,7 @@ or does not match its digest is computed again and replaced. HARMONICVESICLE_PIL
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -78,23 +79,20 @@ def _digest_into(h, obj) -> None:
         raise TypeError(f"cannot digest {type(obj).__name__}")
 
 
-_CODE_DIGEST = []
-
-
+@functools.lru_cache(maxsize=1)
 def _code_digest() -> str:
-    """sha256 of the sources the pilots run (model, solvers, observe, this module) and the numpy/numba versions."""
-    if not _CODE_DIGEST:
-        import numba
+    """sha256 of the sources the pilots run (model, solvers, observe, this module) and the numpy/numba versions;
+    read once per process."""
+    import numba
 
-        pkg = Path(__file__).resolve().parents[1]
-        h = hashlib.sha256(f"numpy {np.__version__} numba {numba.__version__}".encode())
-        files = [Path(__file__).resolve()] + sorted(p for d in ("model", "solvers", "observe")
-                                                    for p in (pkg / d).glob("*.py"))
-        for p in files:
-            h.update(p.name.encode())
-            h.update(p.read_bytes())
-        _CODE_DIGEST.append(h.hexdigest())
-    return _CODE_DIGEST[0]
+    pkg = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256(f"numpy {np.__version__} numba {numba.__version__}".encode())
+    files = [Path(__file__).resolve()] + sorted(p for d in ("model", "solvers", "observe")
+                                                for p in (pkg / d).glob("*.py"))
+    for p in files:
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
 
 
 def pilot_key(problem, strain_rate: float, vorticity: float, **settings) -> str:
@@ -157,10 +155,11 @@ def _stable_with_noise(problem, h: float, strain_rate: float, vorticity: float, 
         n_rec = max(1, min(n_rec, int(duration / rec_dt * (1 + 1e-12))))
     n_real = NOISY_PILOT_REALIZATIONS if ensemble is None else max(1, min(NOISY_PILOT_REALIZATIONS, ensemble))
     flow = FlowProtocol.constant(strain_rate, vorticity)
-    if beyond_small_deformation(problem.modes, sphere_state(problem), DEFAULT_MAX_DEFORMATION):
+    start = sphere_state(problem)
+    if beyond_small_deformation(problem.modes, start, DEFAULT_MAX_DEFORMATION):
         return h, {"realizations": 0, "records": 0, "halvings": 0, "failures": [],
                    "note": "the initial shape is beyond the small-deformation bound: no noisy pilot"}
-    u0 = np.repeat(sphere_state(problem)[None], n_real, axis=0)
+    u0 = np.repeat(start[None], n_real, axis=0)
     failures = []
     for halvings in range(NOISY_PILOT_HALVINGS + 1):
         step = h / 2 ** halvings
@@ -191,9 +190,10 @@ def _accurate_step(problem, strain_rate: float, vorticity: float, *, record_dt: 
     studies/fixed_area_law.py) is up to 3 % at the odd degrees at the limit and about 1 % at a
     quarter of it. Returns (step, what was measured).
     """
-    h = max_stable_step(problem, strain_rate, vorticity, sphere_state(problem))
+    start = sphere_state(problem)
+    h = max_stable_step(problem, strain_rate, vorticity, start)
     h = record_dt / math.ceil(record_dt / h * (1 - 1e-12))
-    if beyond_small_deformation(problem.modes, sphere_state(problem), PILOT_MAX_DEFORMATION):
+    if beyond_small_deformation(problem.modes, start, PILOT_MAX_DEFORMATION):
         # every pilot would stop at its first record, at any step: nothing to compare (the run reports it)
         return h, {"rule": f"the stability limit (the initial shape is beyond max |r/r0 - 1| = "
                            f"{PILOT_MAX_DEFORMATION:g}: no pilot can measure the step)", "stable_step": h}
