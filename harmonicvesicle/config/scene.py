@@ -34,7 +34,7 @@ from harmonicvesicle.config.tomlfile import read_toml
 
 Q_MAX_RANGE = (2, Q_MAX_MAX)
 ENERGY_CHOICES = ("auto", "exact", "expanded")
-HYDRODYNAMICS_CHOICES = ("leading", "second")
+HYDRODYNAMICS_CHOICES = ("leading", "second", "exact")
 # The largest excess area at which the expanded energy of each order agrees with exact geometry at every
 # q_max of the validity map (ground-state energy within 0.1 kappa, tension within 0.1 |sigma| + 0.5; README,
 # "Where the expansion holds"; studies/results/validity_map/). model.energy = "auto" uses the expansion up to
@@ -59,9 +59,16 @@ class ModelOptions:
     odd_modes: bool = option(True, "bool", "odd degrees (trilobed shapes)")
     out_of_plane: bool = option(True, "bool", "modes antisymmetric under z -> -z; must be true with noise")
     noise: bool = option(True, "bool", "thermal noise (the stochastic integrator)")
-    hydrodynamics: str = option("leading", "choice", "leading order, or second order (shape-dependent mobility, "
+    hydrodynamics: str = option("leading", "choice", "leading order, second order (shape-dependent mobility, "
                                 "strain x shape and the spin; with noise: excess area within the mobility validity "
-                                "map)", choices=HYDRODYNAMICS_CHOICES)
+                                "map), or \"exact\": the Stokes problem solved by boundary integrals (noise free, "
+                                "exact geometry; docs/stokes.md)", choices=HYDRODYNAMICS_CHOICES)
+    stokes_tolerance: float = option(1e-3, "float", "model.hydrodynamics = \"exact\": the grid degree p of the "
+                                     "boundary integrals is the smallest whose rates of the modes differ from those "
+                                     "at p + 2 by at most this fraction (at the start shape, first flow)", lower=0.0,
+                                     upper=0.1)
+    stokes_degree: int = option(0, "int", "model.hydrodynamics = \"exact\": the grid degree p itself (>= q_max + 1; "
+                                "0: chosen by model.stokes_tolerance)", lower=0, lower_open=False, upper=32)
     energy_order: int = option(3, "int", "order of the expanded energy and area", lower=3, lower_open=False,
                                upper=4)
     energy: str = option("auto", "choice", "\"exact\" (area, volume and Helfrich energy by quadrature), "
@@ -135,6 +142,8 @@ class Scene:
 
     def __post_init__(self):
         eta_m = self.vesicle.membrane_viscosity_Pa_s_m
+        if self.model.hydrodynamics == "exact":
+            _check_exact_hydrodynamics(self.model, eta_m)
         if eta_m > 0 and self.model.hydrodynamics == "second":
             raise ParameterError("vesicle.membrane_viscosity_Pa_s_m", eta_m,
                                  "0 with model.hydrodynamics = \"second\"",
@@ -159,6 +168,8 @@ class Scene:
     def energy_model(self) -> str:
         """"exact" or "expanded": model.energy, with "auto" resolved by the validity map (EXPANSION_TRUSTED_DELTA)."""
         e = self.model.energy
+        if self.model.hydrodynamics == "exact":      # the boundary integrals solve the exact surface
+            return "exact"
         if e == "auto":
             return "expanded" if self.vesicle.excess_area <= EXPANSION_TRUSTED_DELTA[self.model.energy_order] \
                 else "exact"
@@ -169,15 +180,23 @@ class Scene:
         """kT / kappa (0 without noise)."""
         return 1.0 / self.vesicle.bending_rigidity_kT if self.model.noise else 0.0
 
+    @property
+    def kernel_hydrodynamics(self) -> str:
+        """The hydrodynamics of the kernel: the scene's, or "leading" for exact hydrodynamics (whose kernel gives
+        only the modes, the exact geometry and the area: the boundary integrals replace its mobility)."""
+        return "leading" if self.model.hydrodynamics == "exact" else self.model.hydrodynamics
+
     def truncation(self):
-        """The smallest truncation key that is exact for this scene's effects."""
+        """The smallest truncation key that is exact for this scene's effects (exact hydrodynamics too keeps
+        the noise-free truncation's symmetries: a planar linear flow and Stokes flow preserve the shape's
+        inversion and z -> -z symmetries)."""
         from codegen.keys import TruncationKey
 
         m = self.model
         if m.noise:
-            return TruncationKey(m.q_max, odd=m.odd_modes, symmetric_only=False, hydrodynamics=m.hydrodynamics,
+            return TruncationKey(m.q_max, odd=m.odd_modes, symmetric_only=False, hydrodynamics=self.kernel_hydrodynamics,
                                  energy_order=m.energy_order)
-        return TruncationKey(m.q_max, odd=False, symmetric_only=True, hydrodynamics=m.hydrodynamics,
+        return TruncationKey(m.q_max, odd=False, symmetric_only=True, hydrodynamics=self.kernel_hydrodynamics,
                              energy_order=m.energy_order)
 
     def full_truncation(self):
@@ -185,7 +204,7 @@ class Scene:
         from codegen.keys import TruncationKey
 
         m = self.model
-        return TruncationKey(m.q_max, odd=True, symmetric_only=False, hydrodynamics=m.hydrodynamics,
+        return TruncationKey(m.q_max, odd=True, symmetric_only=False, hydrodynamics=self.kernel_hydrodynamics,
                              energy_order=m.energy_order)
 
     def segment_groups(self) -> list[dict]:
@@ -311,6 +330,31 @@ def default_sample_interval(segments) -> float:
         f = Fraction(d).limit_denominator(10 ** 6)
         g = Fraction(math.gcd(g.numerator * f.denominator, f.numerator * g.denominator), g.denominator * f.denominator)
     return float(g) / math.ceil(float(g) / target * (1 - 1e-12))
+
+
+def _check_exact_hydrodynamics(model: ModelOptions, eta_m: float) -> None:
+    """The effects model.hydrodynamics = "exact" refuses (one line each, naming the field)."""
+    if model.noise:
+        raise ParameterError("model.noise", True, "false with model.hydrodynamics = \"exact\"",
+                             "model.noise = true: exact hydrodynamics runs noise free (thermal noise would need the "
+                             "square root of the boundary-integral mobility; docs/stokes.md); allowed: model.noise = "
+                             "false, or model.hydrodynamics = \"leading\" or \"second\"")
+    if model.energy == "expanded":
+        raise ParameterError("model.energy", "expanded", "\"exact\" or \"auto\" with model.hydrodynamics = "
+                             "\"exact\"", "model.energy = \"expanded\": the boundary integrals solve the exact "
+                             "surface; allowed: \"exact\" or \"auto\" with model.hydrodynamics = \"exact\"")
+    if 0 < model.stokes_degree < model.q_max + 1:
+        raise ParameterError("model.stokes_degree", model.stokes_degree, f"0 or >= q_max + 1 = {model.q_max + 1}",
+                             f"model.stokes_degree = {model.stokes_degree}: the grid must hold the shapes of degree "
+                             f"q_max = {model.q_max} exactly; allowed: 0 (chosen by model.stokes_tolerance) or "
+                             f"{model.q_max + 1} .. 32")
+    if model.stokes_tolerance <= 0:
+        raise ParameterError("model.stokes_tolerance", model.stokes_tolerance, "0 < tolerance <= 0.1")
+    if eta_m > 0:
+        raise ParameterError("vesicle.membrane_viscosity_Pa_s_m", eta_m, "0 with model.hydrodynamics = \"exact\"",
+                             f"vesicle.membrane_viscosity_Pa_s_m = {eta_m:g}: the boundary integrals have no membrane "
+                             "viscosity; allowed: 0 with model.hydrodynamics = \"exact\" (or model.hydrodynamics = "
+                             "\"leading\")")
 
 
 # ------------------------------------------------------------------ validation helpers

@@ -5,7 +5,7 @@ the monitors, the writer and the analysis read the :class:`RunPlan` (and the ana
 :class:`~harmonicvesicle.analysis.AnalysisSpec`). Decided here: the truncation key and kernel, the
 bound model, the stepper (from the solvers' registry) and its step per flow segment (chosen by
 accuracy, :mod:`harmonicvesicle.runtime.step_choice`), sampling and chunks, the energy monitor,
-the output schema and its size. May import config, kernels, model, solvers, analysis, io.
+the output schema and its size. May import config, kernels, model, solvers, stokes, analysis, io.
 """
 
 from __future__ import annotations
@@ -23,11 +23,12 @@ from harmonicvesicle.config import Scene, SceneQuantities
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.io import record_bytes
 from harmonicvesicle.kernels import announce_compilation, kernel_for
-from harmonicvesicle.model import functional, geometry_tables, model_drift, problem_from_kernel
+from harmonicvesicle.model import functional, geometry_tables, model_drift, problem_from_kernel, sphere_state
 from harmonicvesicle.model.spectral import exact_grid
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor
 from harmonicvesicle.runtime.step_choice import cached_accuracy_step
 from harmonicvesicle.solvers import STEPPERS, FlowProtocol, Status, choose_stepper
+from harmonicvesicle.stokes import stepper as boundary_integral   # registers the exact-hydrodynamics stepper
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,31 @@ def _bind_model(scene: Scene, q: SceneQuantities, kernel):
                              "radial graph r(theta, phi) of this model") from None
 
 
+def _bind_boundary_integrals(scene: Scene, problem):
+    """The boundary-integral problem of model.hydrodynamics = "exact": the grid degree given, or chosen by
+    model.stokes_tolerance at the start shape in the first segment's flow (stokes.stepper.choose_degree)."""
+    m, tk = scene.model, scene.t_kappa_s
+    p, err = m.stokes_degree, math.nan
+    if not p:
+        seg = next((f for f in scene.flow if f.strain_rate_per_s > 0 or f.vorticity_per_s > 0), scene.flow[0])
+        p, err = boundary_integral.choose_degree(problem, sphere_state(problem), seg.strain_rate_per_s * tk,
+                                                 seg.vorticity_per_s * tk, scene.vesicle.viscosity_contrast,
+                                                 m.stokes_tolerance)
+    return boundary_integral.bind(problem, p=p, viscosity_contrast=scene.vesicle.viscosity_contrast,
+                                  degree_error=err)
+
+
 def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float,
                   cache_dir: str | None = None):
     """Per flow segment the step (t_kappa) and how it was chosen (the pilots' choice read from their cache
     where the same pilot ran before: step_choice.cached_accuracy_step)."""
+    if stepper == boundary_integral.NAME:
+        if scene.run.step_s is not None:
+            return tuple(scene.run.step_s / tk for _ in scene.flow), tuple({"rule": "run.step_s"} for _ in scene.flow)
+        rule = {"rule": f"stability: min({boundary_integral.MAX_STEP:g}, Delta/2, {boundary_integral.FLOW_STEP:g}/(s + "
+                        "|omega|)) t_kappa, dividing the sample interval"}
+        return (tuple(boundary_integral.stable_step(scene.vesicle.excess_area, s, w, dt)
+                      for s, w in zip(flow.strain_rate, flow.vorticity)), tuple(dict(rule) for _ in scene.flow))
     if not STEPPERS[stepper].stochastic:
         return tuple(math.nan for _ in scene.flow), tuple({"rule": "adaptive"} for _ in scene.flow)
     if scene.run.step_s is not None:
@@ -146,11 +168,23 @@ def _file_attrs(scene: Scene, q: SceneQuantities, kernel, problem, stepper, step
                          else f"expanded to order {scene.model.energy_order} in the modes"),
         "energy_monitor": (f"exact geometry on a {grid} grid; bound {scene.run.max_energy_error_kT:g} kT, action "
                            f"{scene.run.energy_error_action if not problem.exact else 'none (exact energy)'}"),
+        "hydrodynamics": _hydrodynamics_attr(scene, problem),
         "source": "harmonicvesicle run",
         **({"membrane_viscosity_Pa_s_m": scene.vesicle.membrane_viscosity_Pa_s_m,       # eta_m and eta_m/(eta r0)
             "membrane_viscosity_group": scene.membrane_viscosity_group}
            if scene.vesicle.membrane_viscosity_Pa_s_m else {}),
     }
+
+
+def _hydrodynamics_attr(scene: Scene, problem) -> str:
+    h = scene.model.hydrodynamics
+    if h != "exact":
+        return f"{h} order (spectral model)"
+    err = getattr(problem, "degree_error", math.nan)
+    how = (f"chosen by model.stokes_tolerance = {scene.model.stokes_tolerance:g}: the modes' rates differ from "
+           f"those at p + 2 by {err:.2g} relative" if math.isfinite(err) else "model.stokes_degree")
+    return (f"exact: boundary integrals on a grid of degree p = {problem.p} ({how}), the modes read back at every "
+            "record")
 
 
 def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
@@ -163,12 +197,14 @@ def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,
     kernel = kernel_for(key, cache_dir)
     announce_compilation([model_drift, functional])   # numba's first compilation in a fresh install: say so
     problem, monitor_geometry = _bind_model(scene, q, kernel)
+    if scene.model.hydrodynamics == "exact":
+        problem = _bind_boundary_integrals(scene, problem)
     tk = q.t_kappa_s
     flow = FlowProtocol.segments([s.duration_s / tk for s in scene.flow],
                                  [s.strain_rate_per_s * tk for s in scene.flow],
                                  [s.vorticity_per_s * tk for s in scene.flow])
     dt = scene.run.sample_interval_s / tk
-    stepper = choose_stepper(scene.model.noise, scene.model.q_max)
+    stepper = choose_stepper(scene.model.noise, scene.model.q_max, scene.model.hydrodynamics)
     n_real = scene.run.ensemble if scene.model.noise else 1
     n_samples = int(round(q.duration_s / scene.run.sample_interval_s))
     n_extra = len(EXTRA_RECORDS)

@@ -66,15 +66,18 @@ def register(st: Stepper) -> Stepper:
     return st
 
 
-def choose_stepper(noise: bool, q_max: int) -> str:
+def choose_stepper(noise: bool, q_max: int, hydrodynamics: str = "leading") -> str:
     """The stepper a scene runs with: the one place where it is chosen.
 
     With noise ``exp_heun`` (at equal accuracy far cheaper than ``exp_euler``: its deterministic
     error is second order; README, "default step"); noise free ``lawson_dp5`` up to q_max 7 and
     ``radau`` from q_max 8 on,
     where the off-diagonal couplings (l^4 growth of the cubic forces' Jacobian) make the explicit
-    pair's stability limit, not its accuracy, set the step.
+    pair's stability limit, not its accuracy, set the step. Exact hydrodynamics (noise free):
+    ``boundary_integral`` (registered by harmonicvesicle.stokes.stepper).
     """
+    if hydrodynamics == "exact":
+        return "boundary_integral"
     if noise:
         return "exp_heun"
     return "radau" if q_max >= 8 else "lawson_dp5"

@@ -52,29 +52,40 @@ def quasi_spherical(grid: SphereGrid, delta: float) -> Surface:
     return Surface(grid, s.coeffs / r0)
 
 
-def equatorial_radius(surface: Surface, n: int = 64, iterations: int = 30) -> np.ndarray:
-    """r(phi_j) of the section z = 0 at the polar angles phi_j = 2 pi j/n (module docstring)."""
+def solve_on_parameter(surface: Surface, theta: np.ndarray, phi: np.ndarray, equations, iterations: int = 30,
+                       tol: float = 1e-13):
+    """Newton's method on the parameters (theta_i, phi_i) of the points X(theta_i, phi_i) of the surface for two
+    equations per point, ``equations(X) -> (n, 2)`` (central differences of the expansion, step 1e-6). Returns
+    the points X (n, 3); raises FloatingPointError if the residual does not fall below ``tol``."""
     p, c = surface.grid.p, surface.coeffs
-    target = 2.0 * math.pi * np.arange(n) / n
-    ct, st = np.cos(target), np.sin(target)
-    th, ph = np.full(n, 0.5 * math.pi), target.copy()
+    th, ph = np.array(theta, dtype=float), np.array(phi, dtype=float)
 
     def residual(t, f):
         X = basis_at(p, t, f) @ c
-        return np.stack([X[:, 2], st * X[:, 0] - ct * X[:, 1]], axis=-1), X
+        return equations(X), X
 
     h = 1e-6
     for _ in range(iterations):
         F, X = residual(th, ph)
-        if np.max(np.abs(F)) < 1e-13:
-            break
+        if np.max(np.abs(F)) < tol:
+            return X
         dt_ = (residual(th + h, ph)[0] - residual(th - h, ph)[0]) / (2 * h)
         dp_ = (residual(th, ph + h)[0] - residual(th, ph - h)[0]) / (2 * h)
         det = dt_[:, 0] * dp_[:, 1] - dp_[:, 0] * dt_[:, 1]
         th = th - (dp_[:, 1] * F[:, 0] - dp_[:, 0] * F[:, 1]) / det
         ph = ph - (-dt_[:, 1] * F[:, 0] + dt_[:, 0] * F[:, 1]) / det
-    else:
-        raise RuntimeError("the equatorial section did not converge")
+    raise FloatingPointError("Newton's method on the surface's parameters did not converge")
+
+
+def equatorial_radius(surface: Surface, n: int = 64, iterations: int = 30) -> np.ndarray:
+    """r(phi_j) of the section z = 0 at the polar angles phi_j = 2 pi j/n (module docstring)."""
+    target = 2.0 * math.pi * np.arange(n) / n
+    ct, st = np.cos(target), np.sin(target)
+    try:
+        X = solve_on_parameter(surface, np.full(n, 0.5 * math.pi), target,
+                               lambda X: np.stack([X[:, 2], st * X[:, 0] - ct * X[:, 1]], axis=-1), iterations)
+    except FloatingPointError:
+        raise RuntimeError("the equatorial section did not converge") from None
     return np.hypot(X[:, 0], X[:, 1])
 
 

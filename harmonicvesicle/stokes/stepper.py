@@ -1,0 +1,230 @@
+"""The boundary-integral vesicle as a registered stepper of the run: ``model.hydrodynamics = "exact"``.
+
+Stage: stokes. Registers ``boundary_integral`` in the solvers' registry, so that the run loop, the
+observers, the writer, the analysis and the resume treat it as they treat the spectral model's steppers.
+
+The run's state stays the model's modes (``SpectralProblem.modes``, the volume constant u00 from the exact
+geometry): at the start of every record interval the star shape r = r0 (1 + u00 + sum u_lm Y_lm) is built
+as a parametric surface of degree p >= q_max + 1 (``Surface.from_modes``, exact), advanced by
+``vesicle_step`` (semi-implicit in bending and tension, any viscosity contrast) in the flow
+u_inf = s (y, x, 0) + omega (y, -x, 0) of the protocol, the excess area and r0 restored after every step
+(``restore_excess_area``), and at the record the modes are read back: the radius |X| along the rays of a
+grid of degree 2p (Newton on the surface's parameter for each ray, :func:`radial_function`), its harmonics
+of degree <= q_max, then the model's own radial projection onto the exact area. So the boundary integrals
+evolve the same shapes as the spectral model (a Galerkin truncation of the shape at q_max at every record),
+and a record interval is a function of the modes alone: a resumed run continues as an uninterrupted one
+(chunks end on records). The recorded tension is the area mean of the tension field (kappa/r0^2).
+
+A realisation stops as the spectral steppers stop: ``left_small_deformation`` when max |r/r0 - 1 - u00|
+over the monitor's directions exceeds ``max_deformation``, ``non_finite`` when the solve fails (GMRES not
+converged, a shape that is no longer a star shape, non-finite values); the run loop then retries the record
+interval at half the step, as for every fixed-step stepper.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from harmonicvesicle.model import SpectralProblem, exact_evaluate, model_drift, onto_area, single_thread_blas
+from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, NON_FINITE, OK, SolverResult, Stepper,
+                                     monitor_harmonics, register)
+from harmonicvesicle.stokes.harmonics import SphereGrid
+from harmonicvesicle.stokes.surface import Surface
+from harmonicvesicle.stokes.tank_treading import restore_excess_area, solve_on_parameter
+from harmonicvesicle.stokes.vesicle import vesicle_step
+
+NAME = "boundary_integral"
+GMRES_TOL = 1e-9             # relative residual of each step's solve
+MAX_STEP = 0.1               # t_kappa: the step's stability limit measured in tank-treading (docs/stokes.md)
+FLOW_STEP = 0.05             # the step times s + |omega| at most (the flow's terms are explicit)
+
+
+@dataclass(frozen=True)
+class BoundaryIntegralProblem:
+    """The spectral problem (modes, exact geometry, area) with what the boundary integrals add: the grid degree
+    ``p`` and the viscosity contrast. Every attribute the run reads of a problem is the spectral one's."""
+
+    spectral: SpectralProblem
+    p: int
+    viscosity_contrast: float
+    degree_error: float = math.nan     # the rates' relative difference to p + 2 where p was chosen by accuracy
+
+    def __getattr__(self, name):            # modes, n_modes, exact, geometry, area0, ... of the spectral problem
+        if name == "spectral":
+            raise AttributeError(name)
+        return getattr(self.spectral, name)
+
+    @property
+    def excess_area(self) -> float:
+        return float(self.spectral.area0 - self.spectral.area_constant)
+
+
+def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float,
+         degree_error: float = math.nan) -> BoundaryIntegralProblem:
+    """The problem of the boundary-integral stepper; p must hold the modes' star shapes exactly (>= q_max + 1)."""
+    from harmonicvesicle.errors import ParameterError
+
+    l_max = int(np.max(problem.modes[:, 0]))
+    if not problem.exact:
+        raise ParameterError("model.energy", "expanded", "\"exact\" or \"auto\" with model.hydrodynamics = "
+                             "\"exact\" (the boundary integrals use the exact surface)")
+    if int(p) != p or p < l_max + 1:
+        raise ParameterError("model.stokes_degree", p, f"an integer >= q_max + 1 = {l_max + 1}")
+    return BoundaryIntegralProblem(problem, int(p), float(viscosity_contrast), float(degree_error))
+
+
+def mode_rates(problem: SpectralProblem, surface: Surface, s: float, w: float, lam: float, read: SphereGrid,
+               dt: float = 1e-3) -> np.ndarray:
+    """The rates of the model's modes (degree <= q_max of |X| along the rays of ``read``) over one semi-implicit
+    step of ``dt`` from ``surface`` in the flow (s, w): what a record interval of the run integrates."""
+    idx = problem.modes[:, 0] ** 2 + problem.modes[:, 0] + problem.modes[:, 1]
+    new, _, _ = vesicle_step(surface, dt, 1.0, s, w, 1.0, lam=lam, tol=1e-11)
+    before = read.analysis(radial_function(surface, read))[idx]
+    return (read.analysis(radial_function(new, read))[idx] - before) / dt
+
+
+def choose_degree(problem: SpectralProblem, u: np.ndarray, s: float, w: float, lam: float, tol: float,
+                  p_max: int = 16) -> tuple[int, float]:
+    """The grid degree p of the boundary integrals chosen by accuracy: the smallest p >= max(q_max + 1, 4) at
+    which the rates of the model's modes (``mode_rates``) of the shape u in the flow (s, w) differ from those at
+    p + 2 by at most ``tol`` times their largest value. Returns (p, that relative difference); the search stops
+    at p_max (its difference returned whether or not it passes)."""
+    l_max = int(np.max(problem.modes[:, 0]))
+    trial = BoundaryIntegralProblem(problem, l_max + 1, lam)
+    read = SphereGrid(2 * p_max + 4)
+    p = max(l_max + 1, 4)
+    prev = mode_rates(problem, surface_of(trial, SphereGrid(p), u), s, w, lam, read)
+    while True:
+        nxt = mode_rates(problem, surface_of(trial, SphereGrid(p + 2), u), s, w, lam, read)
+        err = float(np.max(np.abs(prev - nxt)) / max(np.max(np.abs(nxt)), 1e-300))
+        if err <= tol or p >= p_max:
+            return p, err
+        p, prev = p + 2, nxt
+
+
+def stable_step(excess_area: float, strain_rate: float, vorticity: float, record_dt: float) -> float:
+    """The default step (t_kappa): at most MAX_STEP, Delta/2 (the odd-mode limit at small Delta) and
+    FLOW_STEP/(s + |omega|), rounded down to divide the record interval."""
+    h = min(MAX_STEP, excess_area / 2.0, FLOW_STEP / max(abs(strain_rate) + abs(vorticity), 1e-300))
+    return record_dt / max(1, math.ceil(record_dt / h - 1e-9))
+
+
+def surface_of(problem: BoundaryIntegralProblem, grid: SphereGrid, u: np.ndarray) -> Surface:
+    """The star shape of the modes u (r0 = 1, u00 from the exact volume)."""
+    sp = problem.spectral
+    ge, ga = np.empty(sp.n_modes), np.empty(sp.n_modes)
+    u00 = exact_evaluate(np.ascontiguousarray(u, dtype=float), sp.geometry, np.int64(0), ge, ga)[2]
+    return Surface.from_modes(grid, sp.modes, u, u00)
+
+
+def radial_function(surface: Surface, grid: SphereGrid, iterations: int = 30) -> np.ndarray:
+    """|X| along the rays r_hat of ``grid``'s nodes: for each ray the parameter (theta, phi) with X parallel to
+    r_hat (X . e_theta = X . e_phi = 0 of the ray), by Newton from the ray's own angles (``solve_on_parameter``).
+    Raises FloatingPointError if it does not converge or a ray meets the surface behind the centre (not a star
+    shape)."""
+    rhat = grid.unit_vectors().reshape(-1, 3)
+    th0 = np.repeat(grid.theta, grid.n_phi)
+    ph0 = np.tile(grid.phi, grid.n_theta)
+    e_t = np.stack([np.cos(th0) * np.cos(ph0), np.cos(th0) * np.sin(ph0), -np.sin(th0)], axis=-1)
+    e_p = np.stack([-np.sin(ph0), np.cos(ph0), np.zeros_like(ph0)], axis=-1)
+    X = solve_on_parameter(surface, th0, ph0, lambda X: np.stack([np.einsum("ij,ij->i", X, e_t),
+                                                                    np.einsum("ij,ij->i", X, e_p)], axis=-1),
+                           iterations)
+    r = np.einsum("ij,ij->i", X, rhat)
+    if not np.all(r > 0):
+        raise FloatingPointError("the surface is not a star shape about its centre")
+    return r.reshape(grid.shape)
+
+
+def modes_of(problem: BoundaryIntegralProblem, surface: Surface, read_grid: SphereGrid) -> np.ndarray:
+    """The model's modes of a surface (r0 = 1): the harmonics of degree <= q_max of |X| along the rays, then the
+    model's radial projection onto the exact area."""
+    sp = problem.spectral
+    c = read_grid.analysis(radial_function(surface, read_grid))
+    u = c[sp.modes[:, 0] ** 2 + sp.modes[:, 0] + sp.modes[:, 1]].copy()
+    return onto_area(sp, u)
+
+
+def model_tension(problem: BoundaryIntegralProblem, u: np.ndarray, s: float, w: float) -> float:
+    """The spectral model's tension (leading order, exact geometry) of the modes u in the flow (s, w): the
+    first step of every record interval takes it as the tension whose geometric stiffness is implicit
+    (``vesicle_step``'s ``sigma_implicit``; later steps take the previous step's field). A stabiliser
+    only: it acts on the normal velocity, so a steady shape does not depend on it; computed from the modes, so
+    a record interval depends on the modes alone."""
+    sp = problem.spectral
+    out = np.empty(sp.n_modes)
+    sig = model_drift(np.ascontiguousarray(u, dtype=float), float(s), float(w), sp.strain_coefficient, sp.gamma,
+                      *sp.tables, sp.geometry, *sp.flow_tables, sp.hydro, out)
+    return float(sig) if math.isfinite(sig) else 0.0
+
+
+def _flow_at(flow, t: float) -> tuple[float, float]:
+    k = int(np.searchsorted(flow.starts, t + 1e-12 * max(1.0, abs(t)), side="right") - 1)
+    return float(flow.strain_rate[max(k, 0)]), float(flow.vorticity[max(k, 0)])
+
+
+def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, step, Y):
+    """One realisation over n_records records: (records u, mean tensions, status row, steps taken)."""
+    grid, read = SphereGrid(problem.p), SphereGrid(2 * problem.p)
+    every = max(1, int(round(record_dt / step)))
+    rec_u = np.full((n_records, u.shape[0]), np.nan)
+    rec_s = np.full(n_records, np.nan)
+    delta, area0 = problem.excess_area, float(problem.spectral.area0)
+    guess, n = None, 0
+    for k in range(n_records):
+        try:
+            surf = surface_of(problem, grid, u)
+            sigma = model_tension(problem, u, *_flow_at(flow, t0 + (k * every + 0.5) * step))
+            for j in range(every):
+                s, w = _flow_at(flow, t0 + (k * every + j + 0.5) * step)
+                stats = {}
+                new, _, sigma = vesicle_step(surf, step, 1.0, s, w, 1.0, area0=area0,
+                                             lam=problem.viscosity_contrast, tol=GMRES_TOL, stats=stats,
+                                             guess=guess, sigma_implicit=sigma)
+                guess = stats["solution"]
+                surf = restore_excess_area(new, delta, 1.0)
+                n += 1
+            u_new = modes_of(problem, surf, read)
+            if not np.all(np.isfinite(u_new)):
+                raise FloatingPointError("non-finite modes")
+        except (FloatingPointError, RuntimeError, ValueError, np.linalg.LinAlgError):
+            return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n
+        dev = float(np.max(np.abs(Y @ u_new)))
+        if dev > max_deformation:
+            return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n
+        u = u_new
+        rec_u[k] = u
+        rec_s[k] = float(surf.integrate(sigma)) / surf.area
+    return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n
+
+
+def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
+            rtol=None, atol=None) -> SolverResult:
+    """The registry's interface (solvers.Stepper.advance): U (n_realizations, n_modes) advanced in place."""
+    n_real = U.shape[0]
+    t_out = t0 + record_dt * (np.arange(n_records) + 1)
+    rec_u = np.full((n_real, n_records, U.shape[1]), np.nan)
+    rec_s = np.full((n_real, n_records), np.nan)
+    st = np.array(status, dtype=float, copy=True)
+    steps = np.zeros(n_real, dtype=np.int64)
+    Y = monitor_harmonics(problem.modes)
+    with single_thread_blas(), np.errstate(all="ignore"):
+        for e in range(n_real):
+            if st[e, 0] != OK:
+                continue
+            rec_u[e], rec_s[e], row, steps[e] = _advance_one(problem, U[e].copy(), t0, record_dt, n_records, flow,
+                                                             max_deformation, step, Y)
+            st[e] = row
+            good = np.all(np.isfinite(rec_u[e]), axis=-1)
+            if np.any(good):
+                U[e] = rec_u[e][np.nonzero(good)[0][-1]]
+    return SolverResult(t_out, rec_u, rec_s, st, NAME, step, [], n_steps=steps, n_evals=steps)
+
+
+register(Stepper(NAME, False, False, None, None, 1,
+                 "boundary integrals of the Stokes problem (single and double layer, rotation-based singular "
+                 "quadrature), semi-implicit in bending and tension, the membrane locally inextensible; the "
+                 "modes read back at every record (harmonicvesicle.stokes.stepper)", advance=advance))
