@@ -169,7 +169,10 @@ def _flow_at(flow, t: float) -> tuple[float, float]:
 def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, step, Y):
     """One realisation over n_records records: (records u, mean tensions, status row, steps taken)."""
     grid, read = SphereGrid(problem.p), SphereGrid(2 * problem.p)
-    every = max(1, int(round(record_dt / step)))
+    if not math.isfinite(step):          # a caller without the plan's step (the attractor search): the default
+        step = stable_step(problem.excess_area, *_flow_at(flow, t0), record_dt)
+    every = max(1, math.ceil(record_dt / step - 1e-9))      # at most ``step``, dividing the record interval
+    step = record_dt / every
     rec_u = np.full((n_records, u.shape[0]), np.nan)
     rec_s = np.full(n_records, np.nan)
     delta, area0 = problem.excess_area, float(problem.spectral.area0)

@@ -72,15 +72,19 @@ class _Search:
     def run(self, U, t0, record_dt, n_records):
         return self.stepper.advance(self.P, U, t0=t0, record_dt=record_dt, n_records=n_records, flow=self.plan.flow,
                                     streams=self.rng, status=self.status, max_deformation=self.plan.max_deformation,
-                                    step=math.nan, rtol=self.opts.rtol, atol=self.opts.atol)
+                                    step=self.plan.steps[0], rtol=self.opts.rtol, atol=self.opts.atol)
 
     def refine(self, ta, ua, lon_a, path_a):
         """The maximum of n_z between ta and ta + 2 dt, on re-integrated samples."""
         P, plan, opts, idx, scale = self.P, self.plan, self.opts, self.idx, self.scale
         tf = ta + np.linspace(0.0, 2 * self.dt, REFINE_SAMPLES + 1)
-        r = integrate_deterministic(P, ua, tf, flow=plan.flow, rtol=opts.rtol, atol=opts.atol,
-                                    max_deformation=plan.max_deformation, method=plan.stepper, t0=ta)
-        uf = r.u[0]
+        if self.stepper.adaptive:
+            r = integrate_deterministic(P, ua, tf, flow=plan.flow, rtol=opts.rtol, atol=opts.atol,
+                                        max_deformation=plan.max_deformation, method=plan.stepper, t0=ta)
+            uf = r.u[0]
+        else:                            # a fixed-step stepper (exact hydrodynamics): its records from ta
+            U = np.array(ua, dtype=float)[None].copy()
+            uf = np.concatenate([U, self.run(U, ta, 2 * self.dt / REFINE_SAMPLES, REFINE_SAMPLES).u[0]])
         if not np.all(np.isfinite(uf)):
             return None
         nz = _unit_vector(uf, idx)[:, 2]

@@ -59,8 +59,8 @@ def test_a_bound_problem_refuses_what_the_surface_cannot_hold(cache):
 
 def test_the_grid_degree_is_chosen_by_the_stated_accuracy(cache):
     """choose_degree returns the smallest p whose rates of the modes differ from p + 2's by at most the
-    tolerance: at q_max 2, Delta 0.1 in shear chi 1 the difference falls with p (measured 1.0e-2, 1.4e-3,
-    7.0e-4, 4.9e-6 at p 4, 5, 6, 8), so 1e-2 and 1e-3 pick smaller degrees than 1e-5, and each stated difference
+    tolerance: at q_max 2, Delta 0.1 in shear chi 1 the difference falls with p (measured against p 12: 1.0e-2,
+    1.4e-3, 7.0e-4, 4.9e-6 at p 4, 5, 6, 8), so 1e-2 and 1e-3 pick smaller degrees than 1e-5, and each stated difference
     is below its tolerance."""
     P = _problem(2, 0.1, cache=cache)
     u = _shape(P)
