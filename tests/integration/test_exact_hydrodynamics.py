@@ -68,17 +68,22 @@ def test_an_exact_run_writes_the_same_file_and_resumes_exactly(tmp_path, cache):
 
 
 @pytest.mark.slow
-def test_the_exact_runs_tank_treading_angle_is_the_solvers(tmp_path, cache):
-    """The run settles (600 s = 6.1 t_kappa) to the tank-treading angle of the free boundary-integral vesicle
-    (docs/stokes.md: 0.675449 at Delta 0.1, chi 1, p 10, no read-back): within 1e-3, the sum of the
-    truncation of the shape at q_max 2 (3.6e-4: the run's q_max-2 shapes at p 8 settle at 0.67509) and of the
-    grid error at the degree the default tolerance 1e-3 chooses (p 6; p 5 to 8 moved the angle by 4.4e-4)."""
-    sc = _scene(tmp_path, duration=600.0, degree="")
+def test_the_exact_runs_tank_treading_angle_is_the_free_solvers(tmp_path, cache):
+    """At q_max 4 the run (its shapes read back as modes at every record) settles (600 s = 6.1 t_kappa) to the
+    tank-treading angle of the free boundary-integral vesicle (docs/stokes.md: 0.675449 at Delta 0.1, chi 1,
+    p 10, no read-back), within 3e-4: the grid error at p 8 (3.3e-5 from p 8 to 10), the shape's truncation at
+    q_max 4 (6e-5: the read-back run at p 8 settles at 0.675422, the free one at 0.675482) and the record
+    interval's share (1.3e-5 from 0.1 to 0.5 t_kappa), three times over. (At q_max 2 the truncation alone
+    costs 1e-3 and depends on the record interval: docs/stokes.md.)"""
+    text = textwrap.dedent(EXACT.format(duration=600.0, degree="stokes_degree = 8")).replace("q_max = 2", "q_max = 4")
+    p = tmp_path / "tt.toml"
+    p.write_text(text)
+    sc = load_scene(p)
     path = run_scene(with_output(sc, str(tmp_path / "tt.nc")), cache_dir=cache)
     with xr.open_dataset(path) as ds:
         th = ds["theta"].values.ravel()
-        assert abs(th[-1] - th[-6]) < 2e-4                       # settled
-        assert abs(th[-1] - 0.675449) < 1e-3, th[-1]
+        assert abs(th[-1] - th[-6]) < 1e-4                       # settled
+        assert abs(th[-1] - 0.675449) < 3e-4, th[-1]
 
 
 @pytest.mark.parametrize("extra, field", [
