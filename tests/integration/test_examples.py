@@ -21,7 +21,7 @@ from harmonicvesicle.runtime.run import run_scene
 from harmonicvesicle.sweeps import run_sweep, sweep_from_dict
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-SCENES = ("scene_all_regimes.toml", "scene_measured_example.toml")
+SCENES = ("scene_all_regimes.toml", "scene_measured_example.toml", "scene_exact_hydrodynamics.toml")
 SWEEPS = ("kfm_Lambda_chi10.toml", "ltv_S_Lambda.toml")
 
 # what every run file has (dimensions realization, time, q, segment), whatever the scene
@@ -67,6 +67,20 @@ def test_scene_all_regimes(tmp_path, cache):
     assert [g.label for g in sc.flow] == ["TT", "TR", "TU"] and sc.model.noise
     path = run_scene(sc, cache_dir=cache)
     assert not _check_run_file(path, sc, 3)            # output.modes = false
+
+
+def test_scene_exact_hydrodynamics(tmp_path, cache):
+    """The exact-hydrodynamics example (noise free, boundary integrals) runs, cut to two records on a coarse
+    grid (model.stokes_degree 5), to a complete file written by the boundary-integral stepper."""
+    d, _ = read_toml(EXAMPLES / "scene_exact_hydrodynamics.toml", "scene file")
+    d["flow"][0]["duration_s"] = 2 * d["run"]["sample_interval_s"]
+    d["model"]["stokes_degree"] = 5
+    sc = with_output(scene_from_dict(d), str(tmp_path / "exact.nc"))
+    assert sc.model.hydrodynamics == "exact" and not sc.model.noise
+    path = run_scene(sc, cache_dir=cache)
+    _check_run_file(path, sc, 1)
+    with xr.open_dataset(path) as ds:
+        assert ds.attrs["integrator"] == "boundary_integral"
 
 
 def test_scene_measured_example(tmp_path, cache):
