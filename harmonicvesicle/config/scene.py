@@ -69,6 +69,9 @@ class ModelOptions:
                                      upper=0.1)
     stokes_degree: int = option(0, "int", "model.hydrodynamics = \"exact\": the grid degree p itself (>= q_max + 1; "
                                 "0: chosen by model.stokes_tolerance)", lower=0, lower_open=False, upper=32)
+    stokes_time_order: int = option(2, "int", "model.hydrodynamics = \"exact\": 2, each record interval the Richardson "
+                                    "combination of the steps h and h/2 (second order in time, three times the "
+                                    "steps), or 1, the first-order step h alone", lower=1, lower_open=False, upper=2)
     energy_order: int = option(3, "int", "order of the expanded energy and area", lower=3, lower_open=False,
                                upper=4)
     energy: str = option("auto", "choice", "\"exact\" (area, volume and Helfrich energy by quadrature), "

@@ -104,7 +104,7 @@ def _bind_boundary_integrals(scene: Scene, problem):
                                                  seg.vorticity_per_s * tk, scene.vesicle.viscosity_contrast,
                                                  m.stokes_tolerance)
     return boundary_integral.bind(problem, p=p, viscosity_contrast=scene.vesicle.viscosity_contrast,
-                                  degree_error=err)
+                                  degree_error=err, time_order=m.stokes_time_order)
 
 
 def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float,
@@ -183,8 +183,10 @@ def _hydrodynamics_attr(scene: Scene, problem) -> str:
     err = getattr(problem, "degree_error", math.nan)
     how = (f"chosen by model.stokes_tolerance = {scene.model.stokes_tolerance:g}: the modes' rates differ from "
            f"those at p + 2 by {err:.2g} relative" if math.isfinite(err) else "model.stokes_degree")
-    return (f"exact: boundary integrals on a grid of degree p = {problem.p} ({how}), the modes read back at every "
-            "record")
+    order = ("second order in time (Richardson, steps h and h/2)" if problem.time_order == 2
+             else "first order in time")
+    return (f"exact: boundary integrals on a grid of degree p = {problem.p} ({how}), {order}, the modes read back "
+            "at every record")
 
 
 def make_plan(scene: Scene, *, truncation=None, cache_dir: str | None = None,

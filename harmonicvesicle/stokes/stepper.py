@@ -15,6 +15,10 @@ evolve the same shapes as the spectral model (a Galerkin truncation of the shape
 and a record interval is a function of the modes alone: a resumed run continues as an uninterrupted one
 (chunks end on records). The recorded tension is the area mean of the tension field (kappa/r0^2).
 
+Time: the semi-implicit step is of first order; by default (time order 2) every record interval is integrated
+with the step h and with h/2 from the same modes and the record is 2 u(h/2) - u(h), projected onto the area
+(Richardson extrapolation: second order, three times the steps; a steady shape is the same for both).
+
 A realisation stops as the spectral steppers stop: ``left_small_deformation`` when max |r/r0 - 1 - u00|
 over the monitor's directions exceeds ``max_deformation``, ``non_finite`` when the solve fails (GMRES not
 converged, a shape that is no longer a star shape, non-finite values); the run loop then retries the record
@@ -51,6 +55,7 @@ class BoundaryIntegralProblem:
     p: int
     viscosity_contrast: float
     degree_error: float = math.nan     # the rates' relative difference to p + 2 where p was chosen by accuracy
+    time_order: int = 2                # 2: Richardson extrapolation of the steps h and h/2; 1: the step h alone
 
     def __getattr__(self, name):            # modes, n_modes, exact, geometry, area0, ... of the spectral problem
         if name == "spectral":
@@ -62,8 +67,8 @@ class BoundaryIntegralProblem:
         return float(self.spectral.area0 - self.spectral.area_constant)
 
 
-def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float,
-         degree_error: float = math.nan) -> BoundaryIntegralProblem:
+def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float, degree_error: float = math.nan,
+         time_order: int = 2) -> BoundaryIntegralProblem:
     """The problem of the boundary-integral stepper; p must hold the modes' star shapes exactly (>= q_max + 1)."""
     from harmonicvesicle.errors import ParameterError
 
@@ -73,7 +78,9 @@ def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float,
                              "\"exact\" (the boundary integrals use the exact surface)")
     if int(p) != p or p < l_max + 1:
         raise ParameterError("model.stokes_degree", p, f"an integer >= q_max + 1 = {l_max + 1}")
-    return BoundaryIntegralProblem(problem, int(p), float(viscosity_contrast), float(degree_error))
+    if time_order not in (1, 2):
+        raise ParameterError("model.stokes_time_order", time_order, "1 or 2")
+    return BoundaryIntegralProblem(problem, int(p), float(viscosity_contrast), float(degree_error), int(time_order))
 
 
 def mode_rates(problem: SpectralProblem, surface: Surface, s: float, w: float, lam: float, read: SphereGrid,
@@ -149,11 +156,12 @@ def modes_of(problem: BoundaryIntegralProblem, surface: Surface, read_grid: Sphe
 
 
 def model_tension(problem: BoundaryIntegralProblem, u: np.ndarray, s: float, w: float) -> float:
-    """The spectral model's tension (leading order, exact geometry) of the modes u in the flow (s, w): the
-    first step of every record interval takes it as the tension whose geometric stiffness is implicit
-    (``vesicle_step``'s ``sigma_implicit``; later steps take the previous step's field). A stabiliser
-    only: it acts on the normal velocity, so a steady shape does not depend on it; computed from the modes, so
-    a record interval depends on the modes alone."""
+    """The spectral model's tension (leading order, exact geometry) of the modes u in the flow (s, w): every
+    step of a record interval takes it, at the interval's start, as the tension whose geometric stiffness is
+    implicit (``vesicle_step``'s ``sigma_implicit``). A stabiliser only: it acts on the normal velocity, so a
+    steady shape does not depend on it; computed from the modes, so a record interval depends on the modes
+    alone; the same for every step of the interval, so the steps h and h/2 are one scheme whose error expands
+    in powers of h (what the Richardson combination needs)."""
     sp = problem.spectral
     out = np.empty(sp.n_modes)
     sig = model_drift(np.ascontiguousarray(u, dtype=float), float(s), float(w), sp.strain_coefficient, sp.gamma,
@@ -166,8 +174,29 @@ def _flow_at(flow, t: float) -> tuple[float, float]:
     return float(flow.strain_rate[max(k, 0)]), float(flow.vorticity[max(k, 0)])
 
 
+def _interval(problem, grid, read, u, t_start, n_sub, h, flow, guess):
+    """One record interval from the modes u: n_sub semi-implicit steps of h from the star surface of u, Delta and
+    r0 restored after each; returns (modes read back, mean tension, GMRES guess for the next interval)."""
+    delta, area0 = problem.excess_area, float(problem.spectral.area0)
+    surf = surface_of(problem, grid, u)
+    stiff = model_tension(problem, u, *_flow_at(flow, t_start + 0.5 * h))
+    for j in range(n_sub):
+        s, w = _flow_at(flow, t_start + (j + 0.5) * h)
+        stats = {}
+        new, _, sigma = vesicle_step(surf, h, 1.0, s, w, 1.0, area0=area0, lam=problem.viscosity_contrast,
+                                     tol=GMRES_TOL, stats=stats, guess=guess, sigma_implicit=stiff)
+        guess = stats["solution"]
+        surf = restore_excess_area(new, delta, 1.0)
+    u_new = modes_of(problem, surf, read)
+    if not np.all(np.isfinite(u_new)):
+        raise FloatingPointError("non-finite modes")
+    return u_new, float(surf.integrate(sigma)) / surf.area, guess
+
+
 def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, step, Y):
-    """One realisation over n_records records: (records u, mean tensions, status row, steps taken)."""
+    """One realisation over n_records records: (records u, mean tensions, status row, steps taken). Time order 2:
+    each interval is integrated with the step h and with h/2 from the same modes, and the records are the
+    Richardson combination 2 u(h/2) - u(h) (then the area projection), of second order in h."""
     grid, read = SphereGrid(problem.p), SphereGrid(2 * problem.p)
     if not math.isfinite(step):          # a caller without the plan's step (the attractor search): the default
         step = stable_step(problem.excess_area, *_flow_at(flow, t0), record_dt)
@@ -175,32 +204,26 @@ def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, st
     step = record_dt / every
     rec_u = np.full((n_records, u.shape[0]), np.nan)
     rec_s = np.full(n_records, np.nan)
-    delta, area0 = problem.excess_area, float(problem.spectral.area0)
-    guess, n = None, 0
+    guesses, n = [None, None], 0
     for k in range(n_records):
+        t_start = t0 + k * record_dt
         try:
-            surf = surface_of(problem, grid, u)
-            sigma = model_tension(problem, u, *_flow_at(flow, t0 + (k * every + 0.5) * step))
-            for j in range(every):
-                s, w = _flow_at(flow, t0 + (k * every + j + 0.5) * step)
-                stats = {}
-                new, _, sigma = vesicle_step(surf, step, 1.0, s, w, 1.0, area0=area0,
-                                             lam=problem.viscosity_contrast, tol=GMRES_TOL, stats=stats,
-                                             guess=guess, sigma_implicit=sigma)
-                guess = stats["solution"]
-                surf = restore_excess_area(new, delta, 1.0)
-                n += 1
-            u_new = modes_of(problem, surf, read)
-            if not np.all(np.isfinite(u_new)):
-                raise FloatingPointError("non-finite modes")
+            a, sig_a, guesses[0] = _interval(problem, grid, read, u, t_start, every, step, flow, guesses[0])
+            n += every
+            if problem.time_order == 2:
+                b, sig_b, guesses[1] = _interval(problem, grid, read, u, t_start, 2 * every, 0.5 * step, flow,
+                                                 guesses[1])
+                n += 2 * every
+                a, sig_a = onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a
+                if not np.all(np.isfinite(a)):
+                    raise FloatingPointError("non-finite modes")
         except (FloatingPointError, RuntimeError, ValueError, np.linalg.LinAlgError):
             return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n
-        dev = float(np.max(np.abs(Y @ u_new)))
+        dev = float(np.max(np.abs(Y @ a)))
         if dev > max_deformation:
             return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n
-        u = u_new
-        rec_u[k] = u
-        rec_s[k] = float(surf.integrate(sigma)) / surf.area
+        u = a
+        rec_u[k], rec_s[k] = u, sig_a
     return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n
 
 
@@ -227,7 +250,9 @@ def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_
     return SolverResult(t_out, rec_u, rec_s, st, NAME, step, [], n_steps=steps, n_evals=steps)
 
 
-register(Stepper(NAME, False, False, None, None, 1,
+register(Stepper(NAME, False, False, None, None, 2,
                  "boundary integrals of the Stokes problem (single and double layer, rotation-based singular "
-                 "quadrature), semi-implicit in bending and tension, the membrane locally inextensible; the "
-                 "modes read back at every record (harmonicvesicle.stokes.stepper)", advance=advance))
+                 "quadrature), semi-implicit in bending and tension, the membrane locally inextensible; each record "
+                 "interval the Richardson combination of the steps h and h/2 (second order; model.stokes_time_order "
+                 "= 1: the first-order step h alone); the modes read back at every record "
+                 "(harmonicvesicle.stokes.stepper)", advance=advance))

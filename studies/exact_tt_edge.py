@@ -1,0 +1,143 @@
+"""The tank-treading edge and angle of exact hydrodynamics against the spectral model's leading and second
+orders, noise free, by the same scene and the same rule.
+
+At each Lambda of a grid (four-roll mill at fixed S, or simple shear), three scenes differ in one field,
+model.hydrodynamics = "leading", "second", "exact" (everything else the same: Delta, lambda, kappa, r0, q_max,
+noise free, exact geometry, the prolate start along x, one flow segment of --t-kappa t_kappa); each is run by
+``harmonicvesicle.runtime.run_scene`` and classified by the run's own analysis (the experiments' rule on
+windows of theta, the file's ``regime``); its TT angle is the mean theta of the analysed part. The TT edge of
+each order is the midpoint between its last TT grid point and the next one, with half the grid step as its
+uncertainty.
+
+The exact runs use model.stokes_tolerance = --tolerance (the grid degree p it chooses is in the table), the
+step --step-tk t_kappa and the first-order step (model.stokes_time_order = 1): a steady shape depends on
+neither; the run loop halves the step if a record interval fails.
+
+    python studies/exact_tt_edge.py [--delta 0.64] [--S 10] [--lambdas 0.8 1.0 1.1 1.2 1.3 1.4] [--q-max 4]
+
+writes studies/results/exact_edges/NAME.md and NAME.csv (the csv's first line is the command) and keeps the
+runs' files in studies/results/exact_edges/runs/ (a finished file is reused; --overwrite recomputes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "results" / "exact_edges"
+T_KAPPA_S = 98.20976970901584        # eta r0^3/kappa of the scene below (r0 10 um, 10 mPa s, 25 kT at 295 K)
+ORDERS = ("leading", "second", "exact")
+
+
+def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name):
+    sample = step_tk * T_KAPPA_S
+    n = max(2, round(t_kappa / step_tk))
+    model = {"q_max": q_max, "noise": False, "hydrodynamics": hydro, "energy": "exact"}
+    run = {"sample_interval_s": sample, "chunk_samples": 20}
+    if hydro == "exact":
+        model["stokes_tolerance"] = tolerance
+        model["stokes_time_order"] = 1       # a steady shape does not depend on the step: the cheaper first order
+        run["step_s"] = sample
+    return {"name": name,
+            "vesicle": {"radius_um": 10.0, "excess_area": delta, "viscosity_contrast": 1.0,
+                        "bending_rigidity_kT": 25.0},
+            "medium": {"viscosity_mPa_s": 10.0, "temperature_K": 295.0},
+            "flow": [{"duration_s": n * sample, "S": S, "Lambda": Lam}],
+            "model": model, "run": run, "output": {"path": name + ".nc"}}
+
+
+def run_point(d: dict, path: Path, overwrite: bool) -> dict:
+    import xarray as xr
+
+    from harmonicvesicle.config import scene_from_dict
+    from harmonicvesicle.config.scene import with_output
+    from harmonicvesicle.runtime.run import run_scene
+
+    t0 = time.perf_counter()
+    if overwrite or not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            path.unlink()
+        run_scene(with_output(scene_from_dict(d), str(path)), progress=False)
+    with xr.open_dataset(path) as ds:
+        th = ds["theta"].values.ravel()
+        return {"regime": int(ds["regime"].values.ravel()[0]), "theta_mean": float(ds["theta_mean"].values.ravel()[0]),
+                "theta_last_period_change": float(np.ptp(th[-max(2, th.size // 10):])),
+                "hydrodynamics_attr": ds.attrs.get("hydrodynamics", ""), "wall_s": time.perf_counter() - t0}
+
+
+def edge(lams, regimes) -> tuple:
+    """(midpoint between the last TT point and the next, half the step); NaN if TT everywhere or nowhere."""
+    for a, b, ra, rb in zip(lams, lams[1:], regimes, regimes[1:]):
+        if ra == 0 and rb != 0:
+            return 0.5 * (a + b), 0.5 * (b - a)
+    return math.nan, math.nan
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--delta", type=float, default=0.64)
+    ap.add_argument("--S", type=float, default=10.0)
+    ap.add_argument("--lambdas", type=float, nargs="+", default=[0.8, 1.0, 1.1, 1.2, 1.3, 1.4])
+    ap.add_argument("--q-max", type=int, default=4)
+    ap.add_argument("--t-kappa", type=float, default=15.0, help="length of each run (t_kappa)")
+    ap.add_argument("--tolerance", type=float, default=1e-2, help="model.stokes_tolerance of the exact runs")
+    ap.add_argument("--step-tk", type=float, default=0.1, help="the exact runs' step and every run's sample interval")
+    ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
+    ap.add_argument("--name", default="exact_tt_edge")
+    ap.add_argument("--overwrite", action="store_true")
+    a = ap.parse_args(argv)
+    command = "python studies/exact_tt_edge.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    rows = []
+    for Lam in sorted(a.lambdas):
+        for h in a.orders:
+            name = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + (f"_tol{a.tolerance:g}" if h == "exact" else "")
+            d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name)
+            r = run_point(d, OUT / "runs" / (name + ".nc"), a.overwrite)
+            rows.append({"delta": a.delta, "S": a.S, "Lambda": Lam, "q_max": a.q_max, "hydrodynamics": h, **r})
+            print(json.dumps(rows[-1]), flush=True)
+    write(rows, a, command)
+
+
+def write(rows, a, command):
+    OUT.mkdir(parents=True, exist_ok=True)
+    with open(OUT / (a.name + ".csv"), "w", newline="") as fh:
+        fh.write(f"# {command}\n")
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", 3: "TT-"}
+    lams = sorted({r["Lambda"] for r in rows})
+    lines = ["# Tank-treading edge and angle: exact hydrodynamics against the leading and second orders", "",
+             f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
+             f"lambda 1, q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: "
+             "the run's regime and, in TT, its angle theta (rad).", "",
+             "| Lambda | " + " | ".join(a.orders) + " |", "|---|" + "---|" * len(a.orders)]
+    for L in lams:
+        cells = []
+        for h in a.orders:
+            r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
+            cells.append(names.get(r["regime"], str(r["regime"])) + (f" {r['theta_mean']:.4f}" if r["regime"] == 0 else ""))
+        lines.append(f"| {L:g} | " + " | ".join(cells) + " |")
+    lines += ["", "TT edges (midpoint between the last TT point and the next, +- half the step):", ""]
+    for h in a.orders:
+        sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
+        e, u = edge([x["Lambda"] for x in sub], [x["regime"] for x in sub])
+        lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
+    ex = [x for x in rows if x["hydrodynamics"] == "exact"]
+    if ex:
+        lines += ["", "Exact runs: " + "; ".join(sorted({x["hydrodynamics_attr"] for x in ex}))]
+    with open(OUT / (a.name + ".md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
