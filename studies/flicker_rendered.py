@@ -246,15 +246,45 @@ def options(argv=None) -> argparse.Namespace:
     return a
 
 
-def main(argv=None) -> int:
-    a = options(argv)
-    deltas = a.delta_list
+def recorded_command(script: str, argv=None) -> str:
+    """The command line that reproduces the results: ``python studies/SCRIPT`` and its options, less --work and
+    --out (where the files go does not change the results)."""
     args = list(argv if argv is not None else sys.argv[1:])
-    for opt in ("--work", "--out"):            # where the files go does not change the results
+    for opt in ("--work", "--out"):
         while opt in args:
             i = args.index(opt)
             del args[i:i + 2]
-    command = " ".join(["python studies/flicker_rendered.py", *args])
+    return " ".join([f"python studies/{script}", *args])
+
+
+def write_csv(path: Path, command: str, *tables: list[dict]) -> None:
+    """The command on the first line (after '# '), then each table with its header."""
+    with open(path, "w", newline="") as f:
+        f.write(f"# {command}\n")
+        for rows in tables:
+            w = csv.DictWriter(f, list(rows[0]))
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def write_md(path: Path, lines: list[str]) -> int:
+    """The markdown file of the lines, printed too; 0 (the exit status)."""
+    path.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+def fit_cells(r: dict) -> str:
+    """'kappa +- error | z | Delta +- error | z | mean tension +- error' of a fit row, for a markdown table."""
+    return (f"{r['kappa']:.2f} +- {r['kappa_error']:.2f} | {r['kappa_z']:+.2f} | {r['delta_fit']:.5f} +- "
+            f"{r['delta_error']:.5f} | {r['delta_z']:+.2f} | {r['mean_tension']:.2f} +- {r['mean_tension_error']:.2f}")
+
+
+def main(argv=None) -> int:
+    a = options(argv)
+    deltas = a.delta_list
+    command = recorded_command("flicker_rendered.py", argv)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(a.work) if a.work else Path(tmp)
@@ -262,13 +292,7 @@ def main(argv=None) -> int:
         rows = [r for d in deltas for r in one_delta(d, a, work)]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    keys = list(rows[0])
-    with open(out / "flicker_rendered.csv", "w", newline="") as f:
-        f.write(f"# {command}\n")
-        w = csv.DictWriter(f, keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    write_csv(out / "flicker_rendered.csv", command, rows)
     lines = [f"`{command}`", "",
              f"Rendered frames of zero-flow runs (kappa {KAPPA_KT:g} kT, R {RADIUS_UM:g} um, q_max {Q_MAX}, one "
              f"realisation of {a.duration:g} s sampled every {SAMPLE_S:g} s after {a.spinup:g} s left out, step "
@@ -279,18 +303,14 @@ def main(argv=None) -> int:
              "| Delta | input | R [um] | kappa [kT] | z | Delta fitted | z | mean tension (law) | z | chi2/dof |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['delta']:g} | {r['input']} | {r['mean_radius_um']:.4f} | {r['kappa']:.2f} +- "
-                     f"{r['kappa_error']:.2f} | {r['kappa_z']:+.2f} | {r['delta_fit']:.5f} +- {r['delta_error']:.5f} | "
-                     f"{r['delta_z']:+.2f} | {r['mean_tension']:.2f} +- {r['mean_tension_error']:.2f} "
+        lines.append(f"| {r['delta']:g} | {r['input']} | {r['mean_radius_um']:.4f} | {fit_cells(r)} "
                      f"({r['law_tension']:.2f}) | {r['tension_z']:+.2f} | {r['chi2_dof']:.2f} |")
     lines += ["", "| Delta | PSF fitted [px] | T_6^2 | floor/signal (q 2..6, max) | run's recorded tension | "
               "predicted at the scene |", "|---|---|---|---|---|---|"]
     for r in rows[::5]:
         lines.append(f"| {r['delta']:g} | {r['psf_px']:.3f} | {r['T2_q6']:.4f} | {r['floor_over_signal']:.2e} | "
                      f"{r['run_tension']:.2f} +- {r['run_tension_error']:.2f} | {r['recorded_at_scene']:.2f} |")
-    (out / "flicker_rendered.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
-    return 0
+    return write_md(out / "flicker_rendered.md", lines)
 
 
 if __name__ == "__main__":

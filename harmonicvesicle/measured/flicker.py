@@ -231,9 +231,11 @@ def relaxation_time(l, kappa_kT: float, sigma_bar: float, radius_um: float, came
 
 def exposure_factor(exposure_s, tau_s):
     """Variance of an exponentially correlated variable averaged over the exposure, per its variance:
-    2 (tau/tau_e)^2 (tau_e/tau - 1 + exp(-tau_e/tau)); 1 at tau_e = 0, 2 tau/tau_e for tau_e >> tau."""
-    x = np.asarray(exposure_s, dtype=np.float64) / np.asarray(tau_s, dtype=np.float64)
-    small = x < 1e-4
+    2 (tau/tau_e)^2 (tau_e/tau - 1 + exp(-tau_e/tau)); 1 at tau_e = 0, 2 tau/tau_e for tau_e >> tau. Complex tau
+    (the fixed-area law's tension integral) gives the function's analytic continuation."""
+    kind = np.complex128 if np.iscomplexobj(tau_s) else np.float64
+    x = np.asarray(exposure_s, dtype=np.float64) / np.asarray(tau_s, dtype=kind)
+    small = np.abs(x) < 1e-4
     xs = np.where(small, 1.0, x)
     exact = 2.0 * (np.expm1(-xs) + xs) / xs ** 2
     return np.where(small, 1.0 - x / 3.0 + x ** 2 / 12.0, exact)

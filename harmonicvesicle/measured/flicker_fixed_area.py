@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from harmonicvesicle.errors import ParameterError
-from harmonicvesicle.measured.flicker import FlickerFit, FlickerSpectrum, equatorial_weights, fit_range
+from harmonicvesicle.measured.flicker import (Camera, FlickerFit, FlickerSpectrum, equatorial_weights,
+                                              exposure_factor, fit_range, relaxation_time)
 
 QUADRATURE_POINTS = 801              # trapezoid nodes in t, omega = W sinh(t) (docs/flicker.md: 1e-12 converged)
 
@@ -87,10 +88,17 @@ def _tension_weights(l, n_l, kappa_delta: float):
     return s, np.exp(logw) * width * np.cosh(t) * trap, c
 
 
-def fixed_area_moments(kappa_kT: float, excess_area: float, l_max: int, odd_modes: bool = True) -> FixedAreaMoments:
+def fixed_area_moments(kappa_kT: float, excess_area: float, l_max: int, odd_modes: bool = True,
+                       camera: Camera | None = None, radius_um: float | None = None) -> FixedAreaMoments:
     """<u_lm^2> of delta(A - 4 pi - Delta) exp(-F/kT) for the quadratic energy and area (module docstring), per
     real mode of each degree l = 2..l_max, with the Gaussian law's variance at the saddle tension and the law's
-    mean tension sigma_bar. Exact but for the quadrature (1e-12, docs/flicker.md)."""
+    mean tension sigma_bar. Exact but for the quadrature (1e-12, docs/flicker.md).
+
+    With ``camera`` (a nonzero exposure; ``radius_um`` then needed) the variance is that of the mode averaged over
+    the exposure, by the tension integral with each Gaussian law's exposure factor inside it:
+    int w(s) v_l(s) E(tau_e/tau_l(s)) ds / int w ds, tau_l(s) flicker's leading-order relaxation time at tension s
+    (complex along the line; E continued analytically). An approximation, not exact: the constrained dynamics is
+    not a mixture of Ornstein-Uhlenbeck processes of fixed tension (docs/flicker.md measures it against runs)."""
     if not (math.isfinite(kappa_kT) and kappa_kT > 0):
         raise ParameterError("kappa_kT", kappa_kT, "a number > 0")
     if not (math.isfinite(excess_area) and excess_area > 0):
@@ -100,15 +108,22 @@ def fixed_area_moments(kappa_kT: float, excess_area: float, l_max: int, odd_mode
     Z = float(np.sum(w).real)
     k = (l - 1.0) * (l + 2.0)
     inv = 1.0 / (l[:, None] * (l[:, None] + 1.0) + s[None, :])
+    if camera is not None and camera.exposure_s > 0:
+        if not (radius_um is not None and math.isfinite(radius_um) and radius_um > 0):
+            raise ParameterError("radius_um", radius_um, "a radius in um > 0 (the exposure correction needs it)")
+        inv = inv * exposure_factor(camera.exposure_s, relaxation_time(l[:, None], kappa_kT, s[None, :], radius_um,
+                                                                       camera))
     var = (inv @ w).real / (Z * kappa_kT * k)
     return FixedAreaMoments(degrees=l, variance=var, gaussian_variance=1.0 / (kappa_kT * k * (l * (l + 1.0) + c)),
                             saddle_tension=float(c), mean_tension=float(np.sum(w * s).real / Z))
 
 
-def fixed_area_spectrum(q, kappa_kT: float, excess_area: float, l_max: int, odd_modes: bool = True):
+def fixed_area_spectrum(q, kappa_kT: float, excess_area: float, l_max: int, odd_modes: bool = True,
+                        camera: Camera | None = None, radius_um: float | None = None):
     """<|c_q|^2> at each q (2..l_max) of the fixed-area law: sum_l K_lq^2 <u_lq^2> over l = q..l_max, l + q even
-    (flicker.py's projection; the law's variance is the same for every m of a degree)."""
-    mom = fixed_area_moments(kappa_kT, excess_area, l_max, odd_modes)
+    (flicker.py's projection; the law's variance is the same for every m of a degree); with ``camera``, averaged
+    over its exposure (:func:`fixed_area_moments`)."""
+    mom = fixed_area_moments(kappa_kT, excess_area, l_max, odd_modes, camera, radius_um)
     out = []
     for k in np.atleast_1d(q):
         l, wq = equatorial_weights(int(k), l_max)
@@ -201,14 +216,15 @@ class FixedAreaFit:
 
 def fixed_area_fitter(modes_l_max: int, odd_modes: bool = True):
     """A fit function for :func:`~harmonicvesicle.measured.flicker.flicker_input` (``--modes-l-max``): the
-    fixed-area fit of the modes l = 2..modes_l_max on q_min .. min(q_max, modes_l_max), in flicker's form. The law
-    has no exposure correction: a camera with a nonzero exposure is a one-line error."""
+    fixed-area fit of the modes l = 2..modes_l_max on q_min .. min(q_max, modes_l_max), in flicker's form. It
+    does not apply the law's exposure correction (fit_flicker_fixed_area's ``camera``): a camera with a nonzero
+    exposure is a one-line error."""
     modes_per_degree(modes_l_max, odd_modes)
 
     def fit(spec, *, q_min, q_max, l_max, camera):
         if camera is not None and camera.exposure_s > 0:
-            raise ParameterError("--exposure", camera.exposure_s, "0 with --modes-l-max (the fixed-area law has no "
-                                 "exposure correction)")
+            raise ParameterError("--exposure", camera.exposure_s, "0 with --modes-l-max (the command does not apply "
+                                 "the fixed-area law's exposure correction)")
         return fit_flicker_fixed_area(spec, l_max=modes_l_max, q_min=q_min, q_max=min(q_max, modes_l_max),
                                       odd_modes=odd_modes).as_flicker_fit(q_max)
     return fit
@@ -228,14 +244,16 @@ def _start(q, y, w, l_max, odd_modes):
 
 
 def fit_flicker_fixed_area(spec: FlickerSpectrum, *, l_max: int, q_min: int = 2, q_max: int | None = None,
-                           odd_modes: bool = True) -> FixedAreaFit:
+                           odd_modes: bool = True, camera: Camera | None = None) -> FixedAreaFit:
     """Fit kappa [kT] and Delta of the fixed-area law of the modes l = 2..l_max (all of them present: a
     simulation's truncation) to the spectrum minus its noise floor at the q of
     :func:`~harmonicvesicle.measured.flicker.fit_range` (q_max defaults to l_max), with fit_flicker's error model:
     weights 1/(standard error^2 + floor error^2), the standard error the measured relative error times the model,
     iterated from the data's weights; least squares on (ln kappa, ln Delta), covariance (J^T W J)^-1 at the optimum
     (not scaled by the reduced chi-square). The mean tension's error by the delta method (its gradient in
-    (ln kappa, ln Delta) by central differences). No exposure correction: a run's section is instantaneous."""
+    (ln kappa, ln Delta) by central differences). ``camera``: the model averaged over its exposure
+    (:func:`fixed_area_moments`, the spectrum's mean radius in the relaxation times); the mean tension is the law's,
+    of the instantaneous shape."""
     from scipy.optimize import least_squares
     from scipy.stats import chi2
 
@@ -250,7 +268,7 @@ def fit_flicker_fixed_area(spec: FlickerSpectrum, *, l_max: int, q_min: int = 2,
     k0, d0 = _start(q, y, 1.0 / err ** 2, l_max, odd_modes)
 
     def model(p):
-        return fixed_area_spectrum(q, math.exp(p[0]), math.exp(p[1]), l_max, odd_modes)
+        return fixed_area_spectrum(q, math.exp(p[0]), math.exp(p[1]), l_max, odd_modes, camera, spec.mean_radius_um)
 
     p = np.array([math.log(k0), math.log(d0)])
     for _ in range(3):          # data weights, then twice the model's (as fit_flicker)
