@@ -325,8 +325,8 @@ def _header(ds, scene: dict, n_real: int) -> list:
                 f"vesicle: r0 = {_given(ves.get('radius_um'), ' um')}, excess area {_given(ves.get('excess_area'))}, "
                 f"lambda = {_given(ves.get('viscosity_contrast'))}, "
                 f"kappa = {_given(ves.get('bending_rigidity_kT'), ' kT')}; q_max = {_given(model.get('q_max'))}, "
-                f"noise = {_given(model.get('noise'))}, {n_real} realisation(s); "
-                f"sample interval {_given(run.get('sample_interval_s'), ' s')}"]
+                f"noise = {_given(model.get('noise'))}, hydrodynamics {model.get('hydrodynamics', 'leading')}, "
+                f"{n_real} realisation(s); sample interval {_given(run.get('sample_interval_s'), ' s')}"]
     px = ds.attrs.get("pixel_size_um")
     lines = [f"harmonicvesicle measured report: {name}", complete,
              f"measured: {ds.attrs.get('measured_input', '?')} ({ds.attrs.get('measured_kind', '?')}), "
