@@ -84,9 +84,12 @@ def test_preconditioned_step_is_the_same_step_in_fewer_iterations():
 
 
 def test_uniform_tension_is_found_at_small_deformation():
-    """r = 1 + 1e-3 Y_20 + 5e-4 Y_31: the preconditioned step reaches the residual 1e-12 in fewer than 20
-    iterations (the unpreconditioned one needs 201)."""
+    """r = 1 + 1e-3 Y_20 + 5e-4 Y_31: near the sphere, where the preconditioner is the exact inverse of the step
+    up to O(1e-3), the preconditioned step reaches the residual 1e-12 in fewer than a fifth of the
+    unpreconditioned iterations of the same GMRES (measured 19 against 201 with an earlier scipy, 23 against 234 with
+    scipy 1.17: the absolute counts depend on the library's GMRES, their ratio on the preconditioner)."""
     s = Surface.from_modes(SphereGrid(6), np.array([[2, 0], [3, 1]]), [1e-3, 5e-4], 0.0)
-    stats = {}
-    vesicle_step(s, 0.05, stats=stats, tol=1e-12)
-    assert stats["iterations"] < 20
+    pre, plain = {}, {}
+    vesicle_step(s, 0.05, stats=pre, tol=1e-12)
+    vesicle_step(s, 0.05, stats=plain, tol=1e-12, precondition=False)
+    assert pre["iterations"] < plain["iterations"] / 5
