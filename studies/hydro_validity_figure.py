@@ -1,0 +1,175 @@
+"""The hydrodynamic validity map as one figure, drawn from the committed results of three studies
+(nothing is recomputed):
+
+(a) the relative error of the modes' rates of the spectral model's leading and second orders against the
+    boundary integrals, against Delta (``studies/results/stokes_rates/stokes_rates.csv``, written by
+    ``python studies/stokes_rates.py``), with the expansion's slopes 1/2 and 1 for reference;
+(b) the tank-treading angle's error relative to pi/4 - theta (simple shear, chi 1, lambda 1) of the leading
+    formula and the spectral orders at q_max 2 and 4 against the settled exact angle at the finest grid degree
+    run at each Delta (``studies/results/stokes_tt/``, ``python studies/stokes_tt_inclination.py``), and the
+    exact angle's change from the next coarser degree (the solver's own uncertainty, dotted);
+(c) the TT angle against Lambda at Delta 0.64, S 10 in the mill of the leading, second and exact
+    hydrodynamics (``studies/results/exact_edges/exact_tt_edge.csv``, ``python studies/exact_tt_edge.py``)
+    beside the experiments' line 0.83 - 0.56 Lambda, and each order's TT edge.
+
+    python studies/hydro_validity_figure.py
+
+writes studies/results/hydro_validity/hydro_validity.png and hydro_validity.md (the numbers drawn).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+RES = Path(__file__).resolve().parent / "results"
+OUT = RES / "hydro_validity"
+
+# (Delta, file of the finest degree, file of the next coarser degree) for panel (b): the references of
+# docs/stokes.md's two tank-treading tables
+TT_REFERENCES = [
+    (0.02, "stokes_tt_p8_d002", "stokes_tt"),
+    (0.05, "stokes_tt_p10_small", "stokes_tt_p8"),
+    (0.1, "stokes_tt_p10_small", "stokes_tt_p8"),
+    (0.2, "stokes_tt_map_p12", "stokes_tt_map_p10"),
+    (0.4, "stokes_tt_map_p10", "stokes_tt_map_p8"),
+    (0.64, "stokes_tt_map_p12", "stokes_tt_map_p10"),
+]
+TT_COLUMNS = [("theta_leading_formula", "leading formula"), ("theta_leading_q4", "leading q_max 4"),
+              ("theta_second_q2", "second q_max 2"), ("theta_second_q4", "second q_max 4")]
+EXPERIMENTS_LINE = (0.83, -0.56)
+
+
+def read_csv(path: Path) -> list[dict]:
+    with open(path) as f:
+        lines = [ln for ln in f if not ln.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def row_at(rows: list[dict], delta: float) -> dict:
+    for r in rows:
+        if abs(float(r["delta"]) - delta) < 1e-9:
+            return r
+    raise KeyError(delta)
+
+
+def rates_panel() -> dict:
+    rows = read_csv(RES / "stokes_rates" / "stokes_rates.csv")
+    out: dict = {}
+    for r in rows:
+        out.setdefault(float(r["lam"]), []).append(
+            (float(r["delta"]), float(r["leading_error"]), float(r["second_error"]),
+             float(r["exact_p_plus_2_difference"])))
+    return {lam: sorted(v) for lam, v in out.items()}
+
+
+def tt_panel() -> list[dict]:
+    out = []
+    for delta, fine, coarse in TT_REFERENCES:
+        rf = row_at(read_csv(RES / "stokes_tt" / f"{fine}.csv"), delta)
+        rc = row_at(read_csv(RES / "stokes_tt" / f"{coarse}.csv"), delta)
+        th = float(rf["theta_exact"])
+        dev = math.pi / 4 - th
+        entry = {"delta": delta, "theta_exact": th, "solver": abs(th - float(rc["theta_exact"])) / dev,
+                 "p": int(rf["p"]), "p_coarse": int(rc["p"])}
+        for col, _ in TT_COLUMNS:
+            entry[col] = (float(rf[col]) - th) / dev
+        out.append(entry)
+    return out
+
+
+def edge_panel() -> dict:
+    rows = read_csv(RES / "exact_edges" / "exact_tt_edge.csv")
+    out: dict = {}
+    for r in rows:
+        out.setdefault(r["hydrodynamics"], []).append(
+            (float(r["Lambda"]), int(r["regime"]), float(r["theta_mean"])))
+    return {k: sorted(v) for k, v in out.items()}
+
+
+def tt_edge(points) -> tuple[float, float] | None:
+    """The midpoint between the last TT grid point (regime 0) and the next one, +- half the step."""
+    for (l0, g0, _), (l1, g1, _) in zip(points, points[1:]):
+        if g0 == 0 and g1 != 0:
+            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
+    return None
+
+
+def main():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    OUT.mkdir(parents=True, exist_ok=True)
+    rates, tt, edges = rates_panel(), tt_panel(), edge_panel()
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
+
+    a = ax[0]
+    for lam, mk in zip(sorted(rates), "os^"):
+        d = [v[0] for v in rates[lam]]
+        a.loglog(d, [v[1] for v in rates[lam]], "C0" + mk + "-", ms=5, label=f"leading, lambda {lam:g}")
+        a.loglog(d, [v[2] for v in rates[lam]], "C1" + mk + "-", ms=5, label=f"second, lambda {lam:g}")
+    d1 = [v[0] for v in rates[1.0]]
+    a.loglog(d1, [v[3] for v in rates[1.0]], "k:", label="solver, p to p + 2")
+    d0, l0, s0 = rates[1.0][0][:3]
+    a.loglog([d0, 0.64], [l0, l0 * (0.64 / d0) ** 0.5], "C0--", lw=0.8, label="Delta^(1/2)")
+    a.loglog([d0, 0.64], [s0, s0 * (0.64 / d0)], "C1--", lw=0.8, label="Delta^1")
+    a.set_xlabel("Delta")
+    a.set_ylabel("max |du/dt - exact| / max |exact|")
+    a.set_title("(a) rates of the modes (q_max 4, shear chi 1)")
+    a.legend(fontsize=7)
+
+    b = ax[1]
+    ds = [e["delta"] for e in tt]
+    for (col, label), c in zip(TT_COLUMNS, ("C0", "C2", "C1", "C3")):
+        b.loglog(ds, [abs(e[col]) for e in tt], c + "o-", ms=4, label=label)
+    b.loglog(ds, [e["solver"] for e in tt], "k:", label="exact angle: change from the coarser p")
+    b.set_xticks(ds)
+    b.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    b.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    b.set_xlabel("Delta")
+    b.set_ylabel("|theta - theta_exact| / (pi/4 - theta_exact)")
+    b.set_title("(b) TT angle in shear (chi 1, lambda 1)")
+    b.legend(fontsize=7)
+
+    c = ax[2]
+    lines = []
+    for hydro, col in (("leading", "C0"), ("second", "C1"), ("exact", "k")):
+        pts = edges.get(hydro, [])
+        tt_pts = [(lv, th) for lv, g, th in pts if g == 0]
+        c.plot([p[0] for p in tt_pts], [p[1] for p in tt_pts], col + "o-", label=hydro)
+        e = tt_edge(pts)
+        if e is not None:
+            c.axvspan(e[0] - e[1], e[0] + e[1], color=col, alpha=0.12)
+        lines.append((hydro, pts, e))
+    lam = [0.8, 1.32]
+    c.plot(lam, [EXPERIMENTS_LINE[0] + EXPERIMENTS_LINE[1] * v for v in lam], "C2--",
+           label="experiments 0.83 - 0.56 Lambda")
+    c.axvline(1.32, color="C2", lw=0.8, ls=":")
+    c.set_xlabel("Lambda")
+    c.set_ylabel("TT angle theta (rad)")
+    c.set_title("(c) Delta 0.64, S 10, mill: TT angle, TT edges shaded")
+    c.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(OUT / "hydro_validity.png", dpi=110)
+
+    md = ["# The hydrodynamic validity map: the numbers drawn", "",
+          "Written by `python studies/hydro_validity_figure.py` from the committed results (the figure: "
+          "`hydro_validity.png`).", "", "(b) TT angle in shear, relative error against the exact angle:", "",
+          "| Delta | exact (p) | solver (p to coarser) | " + " | ".join(lbl for _, lbl in TT_COLUMNS) + " |",
+          "|---" * (3 + len(TT_COLUMNS)) + "|"]
+    for e in tt:
+        md.append(f"| {e['delta']:g} | {e['theta_exact']:.6f} ({e['p']}) | {e['solver']:.1e} ({e['p_coarse']}) | "
+                  + " | ".join(f"{100 * e[col]:+.2f} %" for col, _ in TT_COLUMNS) + " |")
+    md += ["", "(c) TT edges at Delta 0.64, S 10, mill (midpoint of the last TT point and the next, +- half "
+           "the step):", ""]
+    for hydro, pts, e in lines:
+        md.append(f"- {hydro}: " + (f"{e[0]:.3f} +- {e[1]:.3f}" if e else "not bracketed by the grid"))
+    (OUT / "hydro_validity.md").write_text("\n".join(md) + "\n")
+    print("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()

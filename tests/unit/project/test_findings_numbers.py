@@ -1,0 +1,111 @@
+"""The docs' central numbers agree with the committed results they quote.
+
+Each check recomputes a number from a results file under ``studies/results/`` by the study's own rule (the
+bootstrap edges as written, the TT edge as the midpoint between the last TT grid point and the next) and
+requires the docs to print it to the precision they print it with: a rerun study that changes a number then
+fails here until the docs say the new one.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+RESULTS = ROOT / "studies" / "results"
+FINDINGS = ROOT / "docs" / "findings.md"
+STOKES = ROOT / "docs" / "stokes.md"
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path) as f:
+        return list(csv.DictReader(ln for ln in f if not ln.startswith("#")))
+
+
+def _section(path: Path, heading: str) -> str:
+    text = path.read_text(encoding="utf-8")
+    start = text.index("\n## " + heading)
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end > 0 else None]
+
+
+def _table_row(path: Path, prefix: str, section: str | None = None) -> str:
+    text = _section(path, section) if section else path.read_text(encoding="utf-8")
+    rows = [ln for ln in text.splitlines() if ln.startswith(prefix)]
+    assert len(rows) == 1, f"{path.name}: {len(rows)} rows start with {prefix!r}"
+    return rows[0]
+
+
+def _tt_edge(points: list[tuple[float, int]]):
+    """Midpoint between the last TT grid point (regime 0) and the next one, and half the step."""
+    points = sorted(points)
+    for (l0, g0), (l1, g1) in zip(points, points[1:]):
+        if g0 == 0 and g1 != 0:
+            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
+    return None
+
+
+def test_the_edge_statistics_in_the_findings_are_the_results_files():
+    rows = {(r["set"], float(r["S"])): r for r in _rows(RESULTS / "edge_statistics" / "edge_statistics.csv")}
+    tu_row = _table_row(FINDINGS, "| TR/TU divider")
+    for S in (10.0, 30.0):
+        r = rows[("tu_c+tu_d", S)]
+        s = f"{float(r['value']):.2f} +- {float(r['se']):.2f}"
+        assert s in tu_row, f"TU edge at S {S:g}: the results give {s}"
+    tt_row = _table_row(FINDINGS, "| TT below Lambda = 1.32")
+    for S in (10.0, 30.0):
+        r = rows[("tt_a", S)]
+        s = f"{float(r['value']):.3f} / {float(r['logit_edge']):.3f}"
+        assert s in tt_row, f"TT edge at S {S:g} (linear / logit): the results give {s}"
+
+
+def test_the_exact_tt_edges_and_angles_in_the_docs_are_the_results_files():
+    rows = _rows(RESULTS / "exact_edges" / "exact_tt_edge.csv")
+    by = {}
+    for r in rows:
+        by.setdefault(r["hydrodynamics"], []).append((float(r["Lambda"]), int(r["regime"]), float(r["theta_mean"])))
+    tt_row = _table_row(FINDINGS, "| TT below Lambda = 1.32")
+    stokes = _section(STOKES, "The tank-treading edge and angle at the experiments' Delta")
+    for hydro in ("leading", "second", "exact"):
+        edge = _tt_edge([(lv, g) for lv, g, _ in by[hydro]])
+        assert edge is not None, f"{hydro}: the grid does not bracket the TT edge"
+        s = f"{edge[0]:.2f} +- {edge[1]:.2f}"
+        assert s in tt_row, f"{hydro} TT edge: the results give {s}"
+        assert s in stokes, f"docs/stokes.md: the {hydro} TT edge {s}"
+    exact = sorted((lv, th) for lv, g, th in by["exact"] if g == 0)
+    s = ", ".join(f"{th:.3f}" for lv, th in exact if 0.75 < lv < 1.15)
+    assert s in _table_row(FINDINGS, "| TT inclination"), f"exact TT angles at Lambda 0.8-1.1: {s}"
+    for lv, th in exact:
+        assert f"| {lv:g}" in stokes and f"TT {th:.4f}" in stokes, f"docs/stokes.md: exact TT {th:.4f} at {lv:g}"
+
+
+def test_the_baseline_ingredients_in_the_findings_are_the_results_files():
+    rows = {r["variant"]: r for r in _rows(RESULTS / "ingredients" / "ingredients.csv")}
+    b = rows["baseline"]
+    s = f"{float(b['tt_intercept']):.3f} - {-float(b['tt_slope']):.3f} Lambda"
+    assert s in _table_row(FINDINGS, "| TT inclination"), f"the baseline TT line: the results give {s}"
+    se = f"(+-{float(b['tt_intercept_se']):.3f}, +-{float(b['tt_slope_se']):.3f})"
+    assert se in _table_row(FINDINGS, "| TT inclination"), f"the baseline TT line's errors: {se}"
+
+
+def _printed_equal(printed: str, value: float) -> bool:
+    """Does the printed decimal equal ``value`` to the precision it is printed with (half its last digit)?"""
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    return abs(float(printed) - value) <= 0.5 * 10 ** (-decimals) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("delta", [0.0025, 0.01, 0.04, 0.16, 0.64])
+def test_the_rates_table_in_the_stokes_notes_is_the_results_file(delta):
+    rows = [r for r in _rows(RESULTS / "stokes_rates" / "stokes_rates.csv") if float(r["delta"]) == delta]
+    by_lam = {float(r["lam"]): r for r in rows}
+    line = _table_row(STOKES, f"| {delta:g} | ", "Where the expansions hold")
+    cells = [c.strip() for c in line.strip().strip("|").split("|")]
+    for cell, col in ((cells[1], "leading_error"), (cells[2], "second_error")):
+        printed = re.findall(r"([0-9.]+) %", cell)
+        assert len(printed) == 3, cell
+        for p, lam in zip(printed, (1.0, 5.0, 0.2)):
+            v = 100 * float(by_lam[lam][col])
+            assert _printed_equal(p, v), f"Delta {delta:g}, lambda {lam:g}, {col}: docs {p} %, results {v:.4g} %"
