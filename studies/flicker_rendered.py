@@ -6,9 +6,11 @@ tests/integration/test_flicker_fixed_area_runs.py) is drawn by ``harmonicvesicle
 halo, an illumination gradient, pixel noise), the first ``--spinup`` seconds of frames are left out (the run
 starts from the l = 2 ellipsoid), and the stack goes through ``harmonicvesicle flicker --modes-l-max 6 --q-min 2
 --q-max 6`` (the fixed-area law of the run's truncation, the blur correction applied with the PSF fitted to the
-edge profile). The same spectrum without the blur correction (the command's flicker_variance and noise floor
-times blur_transfer^2) is fitted again, and so is the spectrum of the run's own sections at the same records (the
-exact contours: the rendering and the contour analysis left out), so that
+edge profile; render's PSF is a 2-D Gaussian, so that correction is the one its frames need). The same spectrum
+without the blur correction (the command's flicker_variance and noise floor times blur_transfer^2) is fitted again,
+and with c_q normalised by the sections' mean radius (the membrane's) instead of the frames' half-contrast radius,
+and so is the spectrum of the run's own sections at the same records (the exact contours: the rendering and the
+contour analysis left out), so that
 
 * fit - truth is the whole measurement's error (statistical + bias), to be compared with the stated error, and
 * frames - sections is the rendering's and the analysis's own bias, nearly free of the run's statistics (the same
@@ -188,16 +190,9 @@ def one_delta(delta: float, a, work: Path) -> list[dict]:
     membrane.variance, membrane.variance_error = membrane.variance * scale, membrane.variance_error * scale
     membrane.noise_floor, membrane.noise_floor_error = membrane.noise_floor * scale, membrane.noise_floor_error * scale
     membrane.mean_radius_um = R_sec
-    normal = file_spectrum(out, False)          # render's PSF acts along the normal: only the 1 px smoothing is 2-D
-    T2s = blur_transfer(normal.q, normal.mean_radius_um / a.pixel_size, 1.0) ** 2
-    f = scale / T2s
-    normal.variance, normal.variance_error = normal.variance * f, normal.variance_error * f
-    normal.noise_floor, normal.noise_floor_error = normal.noise_floor * f, normal.noise_floor_error * f
-    normal.mean_radius_um = R_sec
     for name, spec in (("frames, blur corrected", file_spectrum(out, True)),
                        ("frames, not corrected", file_spectrum(out, False)),
-                       ("frames, blur corrected, R of the sections", membrane),
-                       ("frames, smoothing corrected only, R of the sections", normal), ("run's sections", sec)):
+                       ("frames, blur corrected, R of the sections", membrane), ("run's sections", sec)):
         fit = fit_flicker_fixed_area(spec, l_max=Q_MAX)
         rows.append(dict(delta=delta, input=name, frames=spec.frames, mean_radius_um=spec.mean_radius_um,
                          kappa=fit.kappa_kT, kappa_error=fit.kappa_error,
@@ -307,7 +302,7 @@ def main(argv=None) -> int:
                      f"({r['law_tension']:.2f}) | {r['tension_z']:+.2f} | {r['chi2_dof']:.2f} |")
     lines += ["", "| Delta | PSF fitted [px] | T_6^2 | floor/signal (q 2..6, max) | run's recorded tension | "
               "predicted at the scene |", "|---|---|---|---|---|---|"]
-    for r in rows[::5]:
+    for r in rows[::4]:
         lines.append(f"| {r['delta']:g} | {r['psf_px']:.3f} | {r['T2_q6']:.4f} | {r['floor_over_signal']:.2e} | "
                      f"{r['run_tension']:.2f} +- {r['run_tension_error']:.2f} | {r['recorded_at_scene']:.2f} |")
     return write_md(out / "flicker_rendered.md", lines)

@@ -4,14 +4,23 @@ Stage: a consumer of a run file (with its modes, ``output.modes = true``). Each 
 section r(pi/2, phi) (:func:`harmonicvesicle.observe.section.equatorial_radius`, the 3D origin at the frame
 centre, x along the columns = the flow direction, y up = against the rows) is drawn as
 
-    I(x) = I0 (1 + g x/L) [1 + P(d(x))] + noise,
+    I(x) = I0 (1 + g x/L) [1 + (G_s * O)(x)] + noise,
 
-* d the signed distance to the contour (negative inside), taken along the local normal,
-  d = (rho - r(phi)) / sqrt(1 + (r'/r)^2) (exact on the contour, first order off it);
-* P the edge profile (:func:`edge_profile`): a step of depth ``contrast`` (the darker interior of a
-  vesicle with a denser inner solution) blurred by a Gaussian point-spread function of ``blur_px``,
-  plus the phase-contrast halo, a bright Gaussian ring of height ``halo`` just outside the membrane,
-  blurred by the same function;
+* O the object: a step of depth ``contrast`` inside the contour (the darker interior of a vesicle with a denser
+  inner solution) plus the phase-contrast halo, a bright Gaussian ring of height ``halo`` and width
+  ``halo_width_px`` at ``halo_offset_px`` outside the membrane (a function of the distance to the contour along
+  its normal);
+* G_s the optics' point-spread function, a 2-D Gaussian of standard deviation s = ``blur_px``, convolved with the
+  object over the plane (as a microscope blurs it: a curved edge moves toward its centre of curvature, which the
+  analysis's blur correction undoes) and sampled at the pixel centres (no pixel box). How
+  (:func:`render_contours`): on a grid ``ss`` times finer than the pixels, O is drawn already blurred in 2-D by a
+  sub-pixel s0 = min(0.5, s/2) px (:func:`_local_blur`: the straight profile blurred by s0 at the distance
+  shifted toward the centre of curvature by (s0^2/2) k' and its width times 1 - s0^2 k'^2/4, k' the curvature of
+  the parallel curve through the point; exact to second order in s0 k'), which leaves it smooth enough to sample
+  (ss chosen so that the aliasing is below exp(-12)), then convolved with the 2-D Gaussian of sqrt(s^2 - s0^2)
+  (separable) and taken at the pixel centres. A straight edge's profile is :func:`edge_profile`; a disc's is the
+  2-D convolution of its object to below 1e-5 of the background from 8 px radius on
+  (``tests/integration/test_render_blur.py``);
 * uneven illumination, a linear gradient g across the frame width L (``illumination``);
 * pixel noise: Gaussian, standard deviation ``noise`` times the background I0 (a camera's read and
   shot noise at a few thousand photo-electrons per pixel), then quantised to 16 bits with I0 = 20000
@@ -65,21 +74,40 @@ class RenderSettings:
 
 
 def edge_profile(d, settings: RenderSettings, extra_blur_px: float = 0.0):
-    """P(d): the drawn intensity relative to the background across the membrane (d in px, negative inside),
+    """P(d): the drawn intensity relative to the background across a straight membrane (d in px, negative inside),
     blurred by the point-spread function and, with ``extra_blur_px``, by a further Gaussian (the analysis's
-    smoothing; the blurs add in quadrature along the normal)."""
-    from scipy.special import erf
-
+    smoothing; the blurs add in quadrature). Across a curved membrane the frame's profile is this one shifted
+    toward the centre of curvature by (s^2/2) k to first order in the curvature k (the 2-D blur)."""
     d = np.asarray(d, dtype=np.float64)
-    s = math.sqrt(settings.blur_px ** 2 + extra_blur_px ** 2)
-    step = -settings.contrast * 0.5 * (1.0 - erf(d / (math.sqrt(2.0) * s)))
-    wh = math.sqrt(settings.halo_width_px ** 2 + s ** 2)
-    halo = settings.halo * (settings.halo_width_px / wh) * np.exp(-0.5 * ((d - settings.halo_offset_px) / wh) ** 2)
+    return _object_profile(d, settings, math.sqrt(settings.blur_px ** 2 + extra_blur_px ** 2))
+
+
+def _object_profile(d, settings: RenderSettings, s):
+    """The object's profile (step + halo) across a straight membrane, blurred along the normal by s px (a number or
+    an array like d)."""
+    from scipy.special import erfc
+
+    st = settings
+    step = -st.contrast * 0.5 * erfc(d / (math.sqrt(2.0) * s))
+    wh = np.sqrt(st.halo_width_px ** 2 + np.square(s))
+    halo = st.halo * (st.halo_width_px / wh) * np.exp(-0.5 * ((d - st.halo_offset_px) / wh) ** 2)
     return step + halo
 
 
+def _presmoothing(blur_px: float):
+    """(s0, ss, s1): the sub-pixel blur drawn with the object (:func:`_local_blur`), the supersampling factor and
+    the 2-D blur that completes it (s0^2 + s1^2 = blur_px^2). The sampled grid of spacing 1/ss aliases the product
+    of the object's spectrum (at most exp(-k^2 s0^2/2)) and the kernel's (exp(-k^2 s1^2/2)) at k = 2 pi ss by at
+    most exp(-(2 pi ss)^2 s0^2 s1^2 / (2 blur^2)): ss is the least with that below exp(-12)."""
+    s0 = min(0.5, blur_px / 2.0)
+    s1 = math.sqrt(blur_px ** 2 - s0 ** 2)
+    ss = max(1, math.ceil(math.sqrt(24.0) * blur_px / (2.0 * math.pi * s0 * s1)))
+    return s0, ss, s1
+
+
 class _Grid:
-    """Pixel geometry of a square frame: polar coordinates of every pixel centre about the frame centre (um)."""
+    """Pixel geometry of a square frame: polar coordinates of every pixel centre about the frame centre (um), and
+    those of the supersampled grid (padded by the blur kernel's reach) the object is drawn on."""
 
     def __init__(self, st: RenderSettings, centre_um=(0.0, 0.0)):
         n = st.size_px
@@ -91,19 +119,75 @@ class _Grid:
         self.phi = np.mod(np.arctan2(self.y, self.x), 2 * np.pi)
         self.xs = np.broadcast_to(c[None, :], (n, n))
         self.illum = 1.0 + st.illumination * c[None, :] / (n * p)
+        self.s0, self.ss, self.s1 = _presmoothing(st.blur_px)
+        self.pad = math.ceil(5.0 * self.s1) + 1
+        m = (n + 2 * self.pad) * self.ss
+        u = 0.5 - self.pad + np.arange(m) / self.ss                       # sample points, px: pixel n at ss (n + pad)
+        cu = (u - n / 2.0) * p
+        self.sub_x = np.broadcast_to(cu[None, :] - centre_um[0], (m, m))
+        self.sub_y = np.broadcast_to(-cu[:, None] - centre_um[1], (m, m))
+        self.sub_rho = np.hypot(self.sub_x, self.sub_y)
+        self.sub_phi = np.mod(np.arctan2(self.sub_y, self.sub_x), 2 * np.pi)
+
+    def blur(self, obj):
+        """The supersampled object convolved with the 2-D Gaussian of s1 (separable, the sampled kernel normalised,
+        reaching 5 s1) and taken at the pixel centres (n, n)."""
+        from scipy.ndimage import gaussian_filter1d
+
+        n, ss, a = self.x.shape[0], self.ss, self.ss * self.pad
+        rows = gaussian_filter1d(obj, self.s1 * ss, axis=0, mode="constant", truncate=5.0)[a:a + n * ss:ss]
+        return gaussian_filter1d(rows, self.s1 * ss, axis=1, mode="constant", truncate=5.0)[:, a:a + n * ss:ss]
+
+
+def _band_px(st: RenderSettings, s0: float) -> tuple[float, float]:
+    """(inside, outside): beyond these distances from the contour [px] the object blurred by s0 is its constant
+    (inside -contrast, outside 0) to below 1e-9 of the background: the step's erfc within 6.5 s0, the halo's Gaussian
+    within wh sqrt(2 ln(halo/1e-9)) of its crest, plus s0 for the curvature shift."""
+    wh = math.sqrt(st.halo_width_px ** 2 + s0 ** 2)
+    reach = wh * math.sqrt(2.0 * math.log(max(st.halo, 1e-9) / 1e-9))
+    step = 6.5 * s0
+    return max(step, reach - st.halo_offset_px) + s0, max(step, st.halo_offset_px + reach) + s0
+
+
+def _local_blur(d, k, st: RenderSettings, s0: float):
+    """The object's profile at signed distances d [px] from a contour of curvature k [1/px] at the foot point, blurred
+    in 2-D by s0: a point at distance d lies on the parallel curve of curvature k' = k/(1 + k d), and the distance to
+    the contour of the point moved by a 2-D Gaussian of s0 is d + s0^2 k'/2 on average with the variance
+    s0^2 (1 - s0^2 k'^2/2), Gaussian to second order in s0 k' (for a circle, rho' = |rho e + xi|, expanded), so the
+    blurred profile is the straight one of that width at the shifted distance. (1 + k d is kept above 1/4: nearer to
+    the centre of curvature the profile is the interior's constant.)"""
+    kp = k / np.maximum(1.0 + k * d, 0.25)
+    return _object_profile(d + 0.5 * s0 ** 2 * kp, st, s0 * np.sqrt(np.maximum(1.0 - 0.5 * (s0 * kp) ** 2, 0.5)))
+
+
+def _object(radius_phi, st: RenderSettings, g: _Grid, neighbours=()):
+    """The object O on the supersampled grid, blurred in 2-D by s0 (:func:`_local_blur`): the contour's within
+    :func:`_band_px` of it, the discs' everywhere."""
+    s0 = g.s0
+    if radius_phi is None:
+        obj = np.zeros(g.sub_x.shape)
+    else:
+        d, kappa, near = _distance_and_curvature(radius_phi, g.sub_x, g.sub_y, g.sub_rho, g.sub_phi,
+                                                 st.pixel_size_um, _band_px(st, s0))
+        obj = np.where(d < 0, -st.contrast, 0.0)
+        obj[near] = _local_blur(d[near], kappa[near], st, s0)
+    for (xn, yn, rn) in neighbours:
+        dn = (np.hypot(g.sub_x - xn + 0.0, g.sub_y - yn + 0.0) - rn) / st.pixel_size_um
+        obj = obj + _local_blur(dn, st.pixel_size_um / max(rn, 1e-12), st, s0)
+    return obj
 
 
 def render_contours(radius_phi, settings: RenderSettings, *, neighbours=(), rng=None, grid=None, centre_um=(0.0, 0.0)):
     """One frame (uint16, size x size) of a contour r(phi_j) [um] sampled at phi_j = 2 pi j/M about the frame
-    centre (+ ``centre_um``), with discs ``neighbours`` [(x, y, radius) in um from the frame centre]."""
+    centre (+ ``centre_um``), with discs ``neighbours`` [(x, y, radius) in um from the frame centre]: the object
+    blurred by the 2-D Gaussian PSF (module docstring)."""
     st = settings
     g = grid or _Grid(st, centre_um)
-    r = np.asarray(radius_phi, dtype=np.float64)
-    d = signed_distance(r, g, st.pixel_size_um)
-    prof = edge_profile(d, st)
-    for (xn, yn, rn) in neighbours:
-        dn = (np.hypot(g.x - xn + 0.0, g.y - yn + 0.0) - rn) / st.pixel_size_um
-        prof = prof + edge_profile(dn, st)
+    prof = g.blur(_object(np.asarray(radius_phi, dtype=np.float64), st, g, neighbours))
+    return _to_counts(prof, st, g, rng)
+
+
+def _to_counts(prof, st: RenderSettings, g: _Grid, rng):
     img = BACKGROUND_COUNTS * g.illum * (1.0 + prof)
     if st.noise > 0:
         rng = rng if rng is not None else np.random.default_rng(st.seed)
@@ -111,14 +195,15 @@ def render_contours(radius_phi, settings: RenderSettings, *, neighbours=(), rng=
     return np.clip(np.rint(img), 0, 65535).astype(np.uint16)
 
 
-def signed_distance(radius_phi, grid, pixel_size_um: float, band_px: float = 12.0):
-    """Signed distance [px] of every pixel centre to the closed contour r(phi_j) (negative inside).
+def _distance_and_curvature(radius_phi, X, Y, rho, phi, pixel_size_um: float, band_px: float):
+    """(d [px], k [1/px], near): the signed distance of the points (X, Y) [um] to the closed contour r(phi_j)
+    (negative inside), the contour's curvature at the foot point (positive where convex) and the mask of the
+    points within ``band_px`` of it (a number, or (inside, outside)).
 
     First d = (rho - r(phi)) / sqrt(1 + (r'/r)^2) (exact on the contour); within ``band_px`` of it the
     foot point is then found by Newton steps on |X - C(phi)|^2 (C(phi) = r(phi) e_r, its derivatives from
     the Fourier series of the samples), so that the drawn edge profile is the same across the membrane
     everywhere along it, whatever the curvature."""
-    g = grid
     r = np.asarray(radius_phi, dtype=np.float64)
     M = r.size
     k = np.fft.rfftfreq(M, 1.0 / M)
@@ -129,50 +214,65 @@ def signed_distance(radius_phi, grid, pixel_size_um: float, band_px: float = 12.
     d1 = np.fft.irfft(1j * k * rf, fine) * scale
     d2 = np.fft.irfft(-(k ** 2) * rf, fine) * scale
 
-    def at(tab, phi):
-        pos = np.mod(phi, 2 * np.pi) / (2 * np.pi) * fine
-        i0 = np.floor(pos).astype(np.int64)
-        f = pos - i0
-        i0 %= fine
-        return tab[i0] * (1 - f) + tab[(i0 + 1) % fine] * f
+    tabs = np.stack([rr, d1, d2], axis=1)                  # (fine, 3): one gather per point
 
-    rp, drp = at(rr, g.phi), at(d1, g.phi)
-    d = (g.rho - rp) / np.sqrt(1.0 + (drp / rp) ** 2) / pixel_size_um
-    near = np.abs(d) < band_px
-    X, Y = g.x[near], g.y[near]
-    phi = g.phi[near]
+    def at(ph):
+        pos = ph * (fine / (2 * np.pi))
+        i0 = np.floor(pos)
+        f = (pos - i0)[:, None]
+        i0 = i0.astype(np.int64) % fine
+        return (tabs[i0] * (1 - f) + tabs[(i0 + 1) % fine] * f).T
+
+    # d is computed only in the annulus where it can lie within the band: |d| >= |rho - r(phi)| / max sqrt(1 + (r'/r)^2)
+    inner, outer = (band_px, band_px) if np.isscalar(band_px) else band_px
+    stretch = float(np.max(np.sqrt(1.0 + (d1 / rr) ** 2)))
+    cand = (rho > rr.min() - inner * pixel_size_um * stretch) & (rho < rr.max() + outer * pixel_size_um * stretch)
+    out = np.where(rho < rr.min(), -2.0 * inner, 2.0 * outer)
+    rp, drp, _ = at(phi[cand])
+    out[cand] = (rho[cand] - rp) / np.sqrt(1.0 + (drp / rp) ** 2) / pixel_size_um
+    near = (out > -inner) & (out < outer)
+    Xn, Yn = X[near], Y[near]
+    ph = phi[near]
     for _ in range(4):
-        c, s = np.cos(phi), np.sin(phi)
-        R, R1, R2 = at(rr, phi), at(d1, phi), at(d2, phi)
+        c, s = np.cos(ph), np.sin(ph)
+        R, R1, R2 = at(np.mod(ph, 2 * np.pi))
         cx, cy = R * c, R * s
         tx, ty = R1 * c - R * s, R1 * s + R * c
         ax, ay = (R2 - R) * c - 2 * R1 * s, (R2 - R) * s + 2 * R1 * c
-        ex, ey = X - cx, Y - cy
+        ex, ey = Xn - cx, Yn - cy
         f1 = -(ex * tx + ey * ty)
         f2 = tx * tx + ty * ty - (ex * ax + ey * ay)
-        step = np.where(f2 > 0, f1 / np.where(f2 > 0, f2, 1.0), 0.0)
-        phi = phi - np.clip(step, -0.2, 0.2)
-    c, s = np.cos(phi), np.sin(phi)
-    R = at(rr, phi)
-    dist = np.hypot(X - R * c, Y - R * s) / pixel_size_um
-    sign = np.sign(d[near])
-    out = d.copy()
-    out[near] = sign * dist
+        step = np.clip(np.where(f2 > 0, f1 / np.where(f2 > 0, f2, 1.0), 0.0), -0.2, 0.2)
+        ph = ph - step
+        if step.size == 0 or np.max(np.abs(step)) < 1e-13:     # converged (quadratically) to the foot points
+            break
+    c, s = np.cos(ph), np.sin(ph)
+    R, R1, R2 = at(np.mod(ph, 2 * np.pi))
+    dist = np.hypot(Xn - R * c, Yn - R * s) / pixel_size_um
+    out[near] = np.sign(out[near]) * dist
+    kappa = (R ** 2 + 2 * R1 ** 2 - R * R2) / (R ** 2 + R1 ** 2) ** 1.5 * pixel_size_um
+    return out, _scatter(kappa, near), near
+
+
+def _scatter(values, mask):
+    out = np.zeros(mask.shape)
+    out[mask] = values
     return out
 
 
-def blank_frame(settings: RenderSettings, *, neighbours=(), rng=None):
+def signed_distance(radius_phi, grid, pixel_size_um: float, band_px: float = 12.0):
+    """Signed distance [px] of every pixel centre of ``grid`` to the closed contour r(phi_j) (negative inside);
+    Newton steps to the foot point within ``band_px`` (:func:`_distance_and_curvature`)."""
+    g = grid
+    return _distance_and_curvature(radius_phi, g.x, g.y, g.rho, g.phi, pixel_size_um, band_px)[0]
+
+
+def blank_frame(settings: RenderSettings, *, neighbours=(), rng=None, grid=None):
     """A frame without the vesicle (background, illumination, noise, optional other objects)."""
     st = settings
-    g = _Grid(st)
-    prof = np.zeros((st.size_px, st.size_px))
-    for (xn, yn, rn) in neighbours:
-        prof = prof + edge_profile((np.hypot(g.x - xn, g.y - yn) - rn) / st.pixel_size_um, st)
-    img = BACKGROUND_COUNTS * g.illum * (1.0 + prof)
-    if st.noise > 0:
-        rng = rng if rng is not None else np.random.default_rng(st.seed)
-        img = img + rng.normal(0.0, st.noise * BACKGROUND_COUNTS, img.shape)
-    return np.clip(np.rint(img), 0, 65535).astype(np.uint16)
+    g = grid or _Grid(st)
+    prof = g.blur(_object(None, st, g, neighbours)) if neighbours else np.zeros((st.size_px, st.size_px))
+    return _to_counts(prof, st, g, rng)
 
 
 def run_sections(run_path, realization: int = 0, every: int = 1, max_frames: int | None = None, n_phi: int = 512):
@@ -226,7 +326,7 @@ def render_sections(sections, settings: RenderSettings, *, neighbours=(), progre
         if np.all(np.isfinite(r)):
             out[i] = render_contours(r, st, neighbours=neighbours, rng=rng, grid=grid)
         else:
-            out[i] = blank_frame(st, neighbours=neighbours, rng=rng)
+            out[i] = blank_frame(st, neighbours=neighbours, rng=rng, grid=grid)
         if progress is not None:
             progress(i)
     return out

@@ -3,13 +3,15 @@
 
 The error bounds are derived from the pixel noise, not tuned:
 
-* What the analysis should find. It cuts the Gaussian-smoothed (s = 1 px) flat field at half the
-  interior contrast, -c/2. Across a straight edge the drawn profile P (render.edge_profile) smoothed by s
-  crosses -c/2 at d0 (a root of edge_profile(d, extra_blur = s) = -c/2, about -1 px with the halo); a 2-D
-  smoothing of a curved edge moves the level set by -(s^2/2) kappa along the normal (second order in s,
-  the next term is O(s^4 kappa^2) ~ 1e-3 px here). The expected contour is therefore the run's equatorial
-  section moved along its normal by d0 - (s^2/2) kappa(phi); its theta and A_q come from the same
-  observer (observe.contour_observables).
+* What the analysis should find. It cuts the Gaussian-smoothed (1 px) flat field at half the interior
+  contrast, -c/2. The render's PSF (1.5 px) is a 2-D Gaussian too, so the level set is that of one Gaussian blur
+  of s_b^2 = 1.5^2 + 1 px^2. Across a straight edge the drawn profile P (render.edge_profile) smoothed by 1 px
+  crosses -c/2 at d0 (a root of edge_profile(d, extra_blur = 1) = -c/2, about -1 px with the halo); a 2-D blur
+  of a curved edge moves the level set by -(s_b^2/2) kappa' along the normal, kappa' = kappa/(1 + kappa d0) the
+  curvature of the level set's parallel curve (second order in s_b; on a disc of 40 px the remainder against
+  the 2-D convolution is 2e-4 px at s_b 1.5 px: tests/integration/test_render_blur.py). The expected contour
+  is therefore the run's equatorial section moved along its normal by d0 - (s_b^2/2) kappa'(phi); its theta
+  and A_q come from the same observer (observe.contour_observables).
 * The noise. White pixel noise of standard deviation sigma (in units of the background; the illumination
   gradient lowers the background at the vesicle by at most g R_max / L, so sigma / (1 - g R_max / L) is
   used; 16-bit quantisation adds 1/sqrt(12) count) smoothed by s has the variance sigma^2 / (4 pi s^2) and
@@ -87,6 +89,7 @@ q_obs = 16
 NOISE_LEVELS = (0.0, 0.01, 0.02, 0.05)
 RENDER = dict(size_px=256, pixel_size_um=0.2, blur_px=1.5, contrast=0.4, halo=0.3, illumination=0.2)
 SMOOTH = 1.0
+BLUR2 = RENDER["blur_px"] ** 2 + SMOOTH ** 2      # px^2: the PSF (2-D) and the smoothing, one Gaussian
 N_PHI = 256
 QS = (2, 3, 4, 5, 6)
 K_SD = 5.0
@@ -102,7 +105,8 @@ def run_file(tmp_path_factory, cache):
 
 
 def _expected_contours(sections, st: RenderSettings, d0_px: float):
-    """The run's sections moved along the normal by d0 - (s^2/2) kappa (px), as radius about the centroid."""
+    """The run's sections moved along the normal by d0 - (s_b^2/2) kappa/(1 + kappa d0) (px), as radius about the
+    centroid."""
     p = st.pixel_size_um
     out = np.empty((sections.shape[0], N_PHI))
     for i, r in enumerate(sections):
@@ -115,7 +119,7 @@ def _expected_contours(sections, st: RenderSettings, d0_px: float):
         tx, ty = r1 * c - r * s, r1 * s + r * c
         T = np.hypot(tx, ty)
         kappa_px = (r ** 2 + 2 * r1 ** 2 - r * r2) / (r ** 2 + r1 ** 2) ** 1.5 * p
-        off = (d0_px - 0.5 * SMOOTH ** 2 * kappa_px) * p
+        off = (d0_px - 0.5 * BLUR2 * kappa_px / (1.0 + kappa_px * d0_px)) * p
         rad, _ = polar_radius(np.stack([r * c + off * ty / T, r * s - off * tx / T], axis=1), N_PHI)
         out[i] = rad
     return out

@@ -202,10 +202,10 @@ def test_flicker_divides_the_fluctuation_spectrum_and_its_floor_by_the_same_tran
 
 @pytest.mark.parametrize("blur", [1.0, 2.5])
 def test_the_psf_fitted_to_rendered_frames_is_the_renderers_blur(blur):
-    """Eight frames of ``render``'s drawing (harmonicvesicle.plots.render.render_contours: the edge profile, a step
-    and a Gaussian halo blurred by ``blur_px``, evaluated at each pixel centre across the exact normal distance, so
-    no pixel box: the edge's width is blur_px itself), a 100 px vesicle, noise 0.02: the pooled edge fit gives
-    blur_px within 3 of its stated standard errors. Measured: 0.9993 +- 0.0027 (1.0), 2.479 +- 0.023 (2.5)."""
+    """Eight frames of ``render``'s drawing (harmonicvesicle.plots.render.render_contours: a step and a Gaussian halo
+    convolved with a 2-D Gaussian PSF of ``blur_px`` and sampled at the pixel centres, so no pixel box: the edge's
+    width is blur_px itself), a 100 px vesicle, noise 0.02: the pooled edge fit gives blur_px within 3 of its
+    stated standard errors. Measured: 0.9993 +- 0.0027 (1.0), 2.479 +- 0.023 (2.5)."""
     from harmonicvesicle.plots.render import RenderSettings, render_contours
 
     st = RenderSettings(size_px=512, pixel_size_um=0.1, noise=0.02, seed=1, blur_px=blur)
