@@ -279,7 +279,8 @@ def _cmd_flicker(args) -> int:
                                     frame_interval_s=args.frame_interval, exposure_s=args.exposure,
                                     temperature_K=args.temperature, viscosity_mPa_s=args.viscosity,
                                     viscosity_contrast=args.viscosity_contrast, q_min=args.q_min, q_max=args.q_max,
-                                    l_max=args.l_max, overwrite=args.overwrite, fit_function=fitter)
+                                    l_max=args.l_max, overwrite=args.overwrite, fit_function=fitter,
+                                    radius=args.radius)
     print(f"kappa = {fit.kappa_kT:.4g} +- {fit.kappa_error:.2g} kT, sigma_bar = {fit.sigma_bar:.4g} +- "
           f"{fit.sigma_bar_error:.2g} (q {fit.q[0]}..{fit.q[-1]}, {spec.frames} frames, chi2/dof "
           f"{fit.reduced_chi_square:.2f}); wrote {path} in {time.perf_counter() - t0:.1f} s")
@@ -356,6 +357,9 @@ def _add_flicker_parser(sub) -> None:
     fl.add_argument("-o", "--output", required=True, help="output netCDF file (spectrum, fit, inputs)")
     for flag, kind, default, text in _FLICKER_OPTIONS:
         fl.add_argument(flag, type=kind, default=default, help=text)
+    fl.add_argument("--radius", default="contour", choices=("contour", "membrane"),
+                    help="the R of c_q = r_q/R: the contour's mean (default) or, for frames, the membrane's (the "
+                         "contour's plus the edge fit's step offset; right where the membrane is the fitted step)")
     fl.add_argument("--overwrite", action="store_true", help="replace an existing output file")
     fl.set_defaults(func=_cmd_flicker)
 

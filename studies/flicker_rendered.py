@@ -6,11 +6,12 @@ tests/integration/test_flicker_fixed_area_runs.py) is drawn by ``harmonicvesicle
 halo, an illumination gradient, pixel noise), the first ``--spinup`` seconds of frames are left out (the run
 starts from the l = 2 ellipsoid), and the stack goes through ``harmonicvesicle flicker --modes-l-max 6 --q-min 2
 --q-max 6`` (the fixed-area law of the run's truncation, the blur correction applied with the PSF fitted to the
-edge profile; render's PSF is a 2-D Gaussian, so that correction is the one its frames need). The same spectrum
-without the blur correction (the command's flicker_variance and noise floor times blur_transfer^2) is fitted again,
-and with c_q normalised by the sections' mean radius (the membrane's) instead of the frames' half-contrast radius,
-and so is the spectrum of the run's own sections at the same records (the exact contours: the rendering and the
-contour analysis left out), so that
+edge profile; render's PSF is a 2-D Gaussian, so that correction is the one its frames need), and again with
+``--radius membrane`` (c_q normalised by the membrane's radius from the edge fit instead of the half-contrast
+contour's). The first spectrum without the blur correction (the command's flicker_variance and noise floor times
+blur_transfer^2) is fitted again, and with c_q normalised by the sections' mean radius (the membrane's, the
+oracle of --radius membrane), and so is the spectrum of the run's own sections at the same records (the exact
+contours: the rendering and the contour analysis left out), so that
 
 * fit - truth is the whole measurement's error (statistical + bias), to be compared with the stated error, and
 * frames - sections is the rendering's and the analysis's own bias, nearly free of the run's statistics (the same
@@ -175,6 +176,9 @@ def one_delta(delta: float, a, work: Path) -> list[dict]:
     t1 = time.perf_counter()
     line = cli("flicker", frames, "-o", out, "--modes-l-max", Q_MAX, "--q-min", 2, "--q-max", Q_MAX, "--overwrite")
     t_flicker = time.perf_counter() - t1
+    out_membrane = work / f"flicker_membrane_{delta}.nc"
+    cli("flicker", frames, "-o", out_membrane, "--modes-l-max", Q_MAX, "--q-min", 2, "--q-max", Q_MAX, "--radius",
+        "membrane", "--overwrite")
     import xarray as xr
 
     with xr.open_dataset(out) as ds:
@@ -192,6 +196,7 @@ def one_delta(delta: float, a, work: Path) -> list[dict]:
     membrane.mean_radius_um = R_sec
     for name, spec in (("frames, blur corrected", file_spectrum(out, True)),
                        ("frames, not corrected", file_spectrum(out, False)),
+                       ("frames, blur corrected, --radius membrane", file_spectrum(out_membrane, True)),
                        ("frames, blur corrected, R of the sections", membrane), ("run's sections", sec)):
         fit = fit_flicker_fixed_area(spec, l_max=Q_MAX)
         rows.append(dict(delta=delta, input=name, frames=spec.frames, mean_radius_um=spec.mean_radius_um,
@@ -302,7 +307,7 @@ def main(argv=None) -> int:
                      f"({r['law_tension']:.2f}) | {r['tension_z']:+.2f} | {r['chi2_dof']:.2f} |")
     lines += ["", "| Delta | PSF fitted [px] | T_6^2 | floor/signal (q 2..6, max) | run's recorded tension | "
               "predicted at the scene |", "|---|---|---|---|---|---|"]
-    for r in rows[::4]:
+    for r in rows[::5]:
         lines.append(f"| {r['delta']:g} | {r['psf_px']:.3f} | {r['T2_q6']:.4f} | {r['floor_over_signal']:.2e} | "
                      f"{r['run_tension']:.2f} +- {r['run_tension_error']:.2f} | {r['recorded_at_scene']:.2f} |")
     return write_md(out / "flicker_rendered.md", lines)

@@ -54,6 +54,8 @@ class FlickerSpectrum:
     noise_floor_error: np.ndarray = None
     noise_floor_kind: str = "none"       # "predicted" (pixel noise), "estimated" (spectrum), "none"
     blur_transfer: np.ndarray = None     # T_q the variance (and the floor) was divided by squared (1: none)
+    radius_kind: str = "contour"         # what R normalises c_q: "contour" (its mean) or "membrane" (records_spectrum)
+    contour_radius_um: float = math.nan  # the contour's mean radius where R is the membrane's
 
     def __post_init__(self):
         if self.noise_floor is None:
@@ -134,15 +136,20 @@ def fluctuation_spectrum(radius, frame_interval_s: float = 1.0, q_hi: int | None
                            frame_interval_s=float(frame_interval_s))
 
 
-def records_spectrum(rec, q_hi: int | None = None, noise_floor: str = "auto") -> FlickerSpectrum:
+def records_spectrum(rec, q_hi: int | None = None, noise_floor: str = "auto",
+                     radius: str = "contour") -> FlickerSpectrum:
     """:func:`fluctuation_spectrum` of a :class:`~harmonicvesicle.measured.records.MeasuredRecords` (its finite
     frames) with the contour-noise floor in c_q units: ``noise_floor="auto"`` predicts it from the pixel noise and
     edge slope for frames (:func:`~harmonicvesicle.measured.noise.predicted_noise_floor`) and estimates it from
-    the spectrum for contour files (:func:`~harmonicvesicle.measured.noise.estimate_noise_floor`); "none": 0."""
+    the spectrum for contour files (:func:`~harmonicvesicle.measured.noise.estimate_noise_floor`); "none": 0.
+    ``radius="membrane"`` (frames only) normalises c_q = r_q/R by the membrane's radius instead of the contour's
+    mean (:func:`membrane_radius_um`): the variance, its error and the floor times (R_contour/R_membrane)^2."""
     from harmonicvesicle.measured.noise import contour_length_factor, estimate_noise_floor, predicted_noise_floor
 
-    radius = np.where(rec.missing[:, None], np.nan, rec.radius)
-    spec = fluctuation_spectrum(radius, rec.frame_interval_s, q_hi)
+    if radius not in ("contour", "membrane"):
+        raise ParameterError("--radius", radius, "'contour' or 'membrane'")
+    radius_rows = np.where(rec.missing[:, None], np.nan, rec.radius)
+    spec = fluctuation_spectrum(radius_rows, rec.frame_interval_s, q_hi)
     kind = noise_floor
     if kind == "auto":
         kind = "predicted" if rec.kind == "frames" and rec.pixel_size_um else "estimated"
@@ -151,12 +158,12 @@ def records_spectrum(rec, q_hi: int | None = None, noise_floor: str = "auto") ->
     if kind == "predicted":
         nz, sl = rec.noise[np.isfinite(rec.noise)], rec.slope[np.isfinite(rec.slope)]
         if nz.size and sl.size:
-            good = np.all(np.isfinite(radius), axis=1)
+            good = np.all(np.isfinite(radius_rows), axis=1)
             floor = predicted_noise_floor(
                 q, pixel_noise=float(np.median(nz)), edge_slope=float(np.mean(sl)),
                 smoothing_px=float(rec.settings.get("smoothing_px", 1.0)), radius_px=R / rec.pixel_size_um,
                 pixel_size_um=rec.pixel_size_um,
-                length_factor=contour_length_factor(radius[good], rec.pixel_size_um)) / R ** 2
+                length_factor=contour_length_factor(radius_rows[good], rec.pixel_size_um)) / R ** 2
         else:
             kind = "estimated"
     if kind == "estimated":
@@ -168,7 +175,31 @@ def records_spectrum(rec, q_hi: int | None = None, noise_floor: str = "auto") ->
     spec.noise_floor, spec.noise_floor_kind = floor, kind
     spec.noise_floor_error = FLOOR_RELATIVE_ERROR[kind] * floor
     _correct_blur(spec, rec)
+    if radius == "membrane":
+        Rm = membrane_radius_um(rec, R)
+        f = (R / Rm) ** 2
+        spec.variance, spec.variance_error = spec.variance * f, spec.variance_error * f
+        spec.noise_floor, spec.noise_floor_error = spec.noise_floor * f, spec.noise_floor_error * f
+        spec.mean_radius_um, spec.contour_radius_um, spec.radius_kind = Rm, R, "membrane"
     return spec
+
+
+def membrane_radius_um(rec, contour_radius_um: float) -> float:
+    """The membrane's mean radius [um] of frames: the contour's (the half-contrast level set of the smoothed field)
+    plus the edge fit's step offset (``edge_step_offset_px``: where the fitted step lies outside the contour in the
+    unsmoothed field) plus s^2/(2R), s the fitted edge width (the step of the unsmoothed field is that much inside
+    the membrane: a curved edge's blur, :mod:`harmonicvesicle.measured.blur`). Right where the membrane is the step
+    of the fitted profile (a dark interior, as ``render`` and the drawn frames are); for a real phase-contrast image
+    the membrane's place in the profile is not known. A one-line error for a contour file or without the fit."""
+    px = rec.pixel_size_um
+    off = rec.psf.get("edge_step_offset_px", math.nan) if rec.kind == "frames" else math.nan
+    s = rec.psf.get("edge_sigma_px", math.nan) if rec.kind == "frames" else math.nan
+    if not (px and math.isfinite(off) and math.isfinite(s)):
+        raise ParameterError("--radius", "membrane", None,
+                             "--radius membrane needs frames whose edge profile was fitted (the step offset); "
+                             "a contour file has none")
+    R_px = contour_radius_um / px
+    return contour_radius_um + (off + s * s / (2.0 * R_px)) * px
 
 
 def _correct_blur(spec: FlickerSpectrum, rec) -> None:
@@ -461,7 +492,9 @@ def flicker_dataset(spec: FlickerSpectrum, fit: FlickerFit, *, source: str = "",
         "chi_square": v((), fit.chi_square, "1", "chi-square of the fit"),
         "reduced_chi_square": v((), fit.reduced_chi_square, "1", "chi-square per degree of freedom"),
         "p_value": v((), fit.p_value, "1", "probability of a larger chi-square if the model holds"),
-        "mean_radius": v((), R, "um", "mean radius R of the contour over frames and angles"),
+        "mean_radius": v((), R, "um", ("mean radius R of the contour over frames and angles" if
+                                        spec.radius_kind == "contour" else "the membrane's mean radius R: the "
+                                        "contour's plus the edge fit's step offset and s^2/(2R)")),
     }, coords={"q": v("q", spec.q, "1", "contour harmonic"),
                "q_fit": v("q_fit", fit.q, "1", "contour harmonics of the fit"),
                "parameter": v("parameter", np.array(["kappa", "sigma_bar"]), "1", "fitted parameter"),
@@ -474,17 +507,22 @@ def flicker_dataset(spec: FlickerSpectrum, fit: FlickerFit, *, source: str = "",
         "viscosity_contrast": cam.viscosity_contrast if cam else math.nan,
         "q_min": int(q_min), "q_max_requested": fit.q_max_requested, "q_max_fitted": int(fit.q[-1]),
         "l_max": fit.l_max, "noise_floor_kind": spec.noise_floor_kind,
-        "blur_corrected": int(bool(np.any(spec.blur_transfer != 1.0))), "notes": "; ".join(fit.notes)})
+        "blur_corrected": int(bool(np.any(spec.blur_transfer != 1.0))), "radius_normalisation": spec.radius_kind,
+        "notes": "; ".join(fit.notes)})
+    if spec.radius_kind == "membrane":
+        ds.attrs["contour_mean_radius_um"] = spec.contour_radius_um
     return ds
 
 
 def flicker_input(path, out_path, *, pixel_size_um=None, frame_interval_s=None, exposure_s: float = 0.0,
                   temperature_K: float = 295.0, viscosity_mPa_s=None, viscosity_contrast: float = 1.0,
-                  q_min: int = 5, q_max: int = 20, l_max: int = 100, overwrite: bool = False, fit_function=None):
+                  q_min: int = 5, q_max: int = 20, l_max: int = 100, overwrite: bool = False, fit_function=None,
+                  radius: str = "contour"):
     """``harmonicvesicle flicker``: frames or a contour file -> the spectrum and the fit, written atomically to
     ``out_path`` (an existing file only with ``overwrite``, replaced once the new one is complete). Returns
     (path, spectrum, fit). ``fit_function`` (called as :func:`fit_flicker` is; default fit_flicker) replaces the
-    model, e.g. the fixed-area law of ``--modes-l-max`` (flicker_fixed_area.fixed_area_fitter)."""
+    model, e.g. the fixed-area law of ``--modes-l-max`` (flicker_fixed_area.fixed_area_fitter). ``radius``: what
+    normalises c_q (:func:`records_spectrum`: "contour", the default, or "membrane")."""
     import os
 
     from harmonicvesicle.io import atomic_write
@@ -501,6 +539,8 @@ def flicker_input(path, out_path, *, pixel_size_um=None, frame_interval_s=None, 
             raise ParameterError("--viscosity", None, None, "--exposure needs --viscosity (outer medium, mPa s)")
         camera = Camera(float(exposure_s), float(viscosity_mPa_s), float(viscosity_contrast), float(temperature_K))
     _check_inputs(q_min, q_max, l_max, camera, frame_interval_s)
+    if radius not in ("contour", "membrane"):
+        raise ParameterError("--radius", radius, "'contour' or 'membrane'")
     if not (temperature_K is not None and math.isfinite(temperature_K) and temperature_K > 0):
         raise ParameterError("--temperature", temperature_K, "a temperature in K > 0")
     p = Path(path)
@@ -508,7 +548,7 @@ def flicker_input(path, out_path, *, pixel_size_um=None, frame_interval_s=None, 
         raise ParameterError("INPUT", str(p), None, f"no such file or folder: {p}")
     rec = _read_records(p, pixel_size_um, frame_interval_s)
     _check_inputs(q_min, q_max, l_max, camera, rec.frame_interval_s)
-    spec = records_spectrum(rec, q_hi=min(SPECTRUM_Q_MAX, rec.radius.shape[1] // 2 - 1))
+    spec = records_spectrum(rec, q_hi=min(SPECTRUM_Q_MAX, rec.radius.shape[1] // 2 - 1), radius=radius)
     fit = (fit_function or fit_flicker)(spec, q_min=q_min, q_max=q_max, l_max=l_max, camera=camera)
     ds = flicker_dataset(spec, fit, source=p.name, temperature_K=float(temperature_K), q_min=q_min)
     atomic_write(out, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4"))

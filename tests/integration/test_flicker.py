@@ -50,7 +50,8 @@ def test_flicker_command_recovers_kappa_and_sigma_bar_of_law_contours_and_writes
     """1500 law contours (kappa = 20 kT, sigma_bar = 50, l_max = 60) in a netCDF contour file -> ``flicker``
     (default q 5..20, l_max 60): kappa and sigma_bar within 3.5 stated standard errors; the file holds the
     spectrum, the fit and the inputs with units; the command prints one line; a second run without --overwrite is
-    refused in one line and leaves the file byte for byte; out-of-range options are one-line errors."""
+    refused in one line and leaves the file byte for byte; out-of-range options are one-line errors, and so is
+    --radius membrane (a contour file has no edge profile to place the membrane)."""
     r = law_contours(20.0, 50.0, 60, frames=1500, seed=11)
     src = tmp_path / "contours.nc"
     _write_contours_nc(src, r, 0.5)
@@ -63,6 +64,7 @@ def test_flicker_command_recovers_kappa_and_sigma_bar_of_law_contours_and_writes
         k, dk = float(ds.kappa), float(ds.kappa_error)
         s, dsb = float(ds.sigma_bar), float(ds.sigma_bar_error)
         assert ds.attrs["l_max"] == 60 and ds.attrs["q_min"] == 5 and ds.attrs["frames"] == 1500
+        assert ds.attrs["radius_normalisation"] == "contour"
         assert ds.kappa_J.attrs["units"] == "J" and ds.tension.attrs["units"] == "N m-1"
         assert ds.mean_radius.attrs["units"] == "um" and ds.flicker_variance.dims == ("q",)
         assert int(ds.q_fit[0]) == 5 and int(ds.q_fit[-1]) <= 20
@@ -73,7 +75,8 @@ def test_flicker_command_recovers_kappa_and_sigma_bar_of_law_contours_and_writes
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "--overwrite" in p.stderr
     assert out.read_bytes() == before
     for args, field in ((("--q-max", 3), "--q-max"), (("--exposure", 0.01), "--viscosity"),
-                        (("--exposure", 1.0, "--viscosity", 1.0), "--exposure"), (("--l-max", 10), "--l-max")):
+                        (("--exposure", 1.0, "--viscosity", 1.0), "--exposure"), (("--l-max", 10), "--l-max"),
+                        (("--radius", "membrane"), "--radius")):
         p = _cli("flicker", src, "-o", tmp_path / "other.nc", *args)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and field in p.stderr, p.stderr
         assert not (tmp_path / "other.nc").exists()

@@ -59,6 +59,15 @@ def test_rendered_frames_measure_the_runs_section_spectrum_save_the_radius(tmp_p
           f"{rec.psf['error_px']:.4f} px")
     assert abs(offset_px - rec.psf["edge_step_offset_px"]) < 0.05
     assert abs(rec.psf["sigma_px"] - 1.5) < 3 * rec.psf["error_px"]
+    membrane = records_spectrum(rec, q_hi=8, radius="membrane")
+    Rm = membrane.mean_radius_um
+    print(f"--radius membrane: R {Rm:.4f} um, {(Rm - Rs) / PIXEL_UM:+.4f} px from the sections' (the step offset's "
+          f"standard error about {rec.psf['edge_sigma_error_px'] / math.sqrt(2):.4f} px)")
+    assert abs(Rm - Rs) / PIXEL_UM <= 4 * rec.psf["edge_sigma_error_px"]
+    assert membrane.radius_kind == "membrane" and membrane.contour_radius_um == spec.mean_radius_um
+    for a, b in ((membrane.variance, spec.variance), (membrane.variance_error, spec.variance_error),
+                 (membrane.noise_floor, spec.noise_floor)):
+        assert np.allclose(a, b * (Rf / Rm) ** 2)
     T = spec.blur_transfer
     Ts = blur_transfer(spec.q, Rf / PIXEL_UM, 1.0)
     floor = spec.noise_floor * (Rf / Rs) ** 2
@@ -80,19 +89,21 @@ def test_rendered_frames_recover_kappa_and_delta_once_the_radius_is_the_membrane
     """The study's Delta 0.03 case (studies/flicker_rendered.py: 4000 s after 50 s, 2000 frames of 128 x 128 px,
     noise 0.02, PSF 1.5 px; about 1 min on 2 shared cores) through ``harmonicvesicle render`` and
     ``harmonicvesicle flicker --modes-l-max 6``: with the command's blur correction (the fitted PSF) and c_q
-    normalised by the sections' mean radius (effect (1) of the module docstring undone) the fixed-area fit recovers
-    kappa, Delta and the law's mean tension within 3.5 of its stated standard errors, and equals the fit of the
-    run's own sections at the same records within 0.25 of them (the contour noise is 2e-3 of the signal: its share
-    of the spectrum's error is about sqrt(2 x 2e-3) = 0.06). The command's own fit (the half-contrast radius) is
-    printed beside it (docs/flicker.md, rendered frames)."""
+    normalised by the membrane's radius, the command's own (``--radius membrane``) or the sections' mean radius
+    (effect (1) of the module docstring undone), the fixed-area fit recovers kappa, Delta and the law's mean
+    tension within 3.5 of its stated standard errors, and equals the fit of the run's own sections at the same
+    records within 0.25 of them (the contour noise is 2e-3 of the signal: its share of the spectrum's error is
+    about sqrt(2 x 2e-3) = 0.06). The command's default fit (the half-contrast radius) is printed beside it
+    (docs/flicker.md, rendered frames)."""
     rows = {r["input"]: r for r in frs.one_delta(0.03, frs.options(["--deltas", "0.03"]), tmp_path)}
-    fixed = rows["frames, blur corrected, R of the sections"]
     sections, command = rows["run's sections"], rows["frames, blur corrected"]
     for name, r in rows.items():
         print(f"{name}: kappa {r['kappa']:.2f} +- {r['kappa_error']:.2f} ({r['kappa_z']:+.2f}), Delta "
               f"{r['delta_fit']:.5f} +- {r['delta_error']:.5f} ({r['delta_z']:+.2f}), mean tension "
               f"{r['mean_tension']:.2f} +- {r['mean_tension_error']:.2f} (law {r['law_tension']:.2f})")
-    assert abs(fixed["kappa_z"]) < 3.5 and abs(fixed["delta_z"]) < 3.5 and abs(fixed["tension_z"]) < 3.5
-    assert abs(fixed["kappa"] - sections["kappa"]) < 0.25 * sections["kappa_error"]
-    assert abs(fixed["delta_fit"] - sections["delta_fit"]) < 0.25 * sections["delta_error"]
-    assert command["delta_fit"] > fixed["delta_fit"]      # printed above: the half-contrast radius reads Delta high
+    for name in ("frames, blur corrected, --radius membrane", "frames, blur corrected, R of the sections"):
+        fixed = rows[name]
+        assert abs(fixed["kappa_z"]) < 3.5 and abs(fixed["delta_z"]) < 3.5 and abs(fixed["tension_z"]) < 3.5, name
+        assert abs(fixed["kappa"] - sections["kappa"]) < 0.25 * sections["kappa_error"], name
+        assert abs(fixed["delta_fit"] - sections["delta_fit"]) < 0.25 * sections["delta_error"], name
+        assert command["delta_fit"] > fixed["delta_fit"]   # printed above: the half-contrast radius reads Delta high
