@@ -299,7 +299,8 @@ def _cmd_codegen(argv) -> int:
 _FLICKER_OPTIONS = (       # (flag, type, default, help)
     ("--pixel-size", float, None, "um per pixel (default: from the file's metadata)"),
     ("--frame-interval", float, None, "s between frames (default: from metadata)"),
-    ("--exposure", float, 0.0, "camera exposure [s]: corrects the variance of each mode for it (default 0: none)"),
+    ("--exposure", float, 0.0, "camera exposure [s]: the model's variances averaged over it, also the fixed-area "
+                               "law's with --modes-l-max (default 0: none)"),
     ("--temperature", float, 295.0, "temperature [K] (default 295)"),
     ("--viscosity", float, None, "outer viscosity [mPa s] (needed with --exposure: the modes' relaxation times)"),
     ("--viscosity-contrast", float, 1.0, "inner/outer viscosity (default 1)"),

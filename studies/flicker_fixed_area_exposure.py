@@ -97,17 +97,24 @@ def options(argv=None) -> argparse.Namespace:
     return a
 
 
-def study(a, work: Path) -> tuple[list[dict], list[dict]]:
-    """(fit rows, per-q rows) of the study (module docstring)."""
+def exposure_run(work: Path, delta: float, duration_s: float, spinup_s: float, ensemble: int, seed: int) -> Path:
+    """The study's zero-flow run (frs.rest_scene recorded every RECORD_S s at the step STEP_S, ``ensemble``
+    realisations of spinup_s + duration_s + FRAME_S s) in ``work``; its path."""
     from harmonicvesicle.cli import main as cli_main
 
     run = work / "rest_exposure.nc"
-    scene = frs.rest_scene(work / "rest_exposure.toml", a.delta, a.duration + a.spinup + FRAME_S, a.seed, run)
+    scene = frs.rest_scene(work / "rest_exposure.toml", delta, duration_s + spinup_s + FRAME_S, seed, run)
     text = scene.read_text().replace(f"sample_interval_s = {frs.SAMPLE_S}", f"sample_interval_s = {RECORD_S}")
     text = text.replace(f"step_s = {frs.SAMPLE_S / frs.STEPS_PER_SAMPLE!r}", f"step_s = {STEP_S!r}")
-    scene.write_text(text.replace("ensemble = 1", f"ensemble = {a.ensemble}"))
+    scene.write_text(text.replace("ensemble = 1", f"ensemble = {ensemble}"))
     if cli_main(["run", str(scene), "-o", str(run), "-q", "--overwrite"]) != 0:
         raise SystemExit("harmonicvesicle run failed")
+    return run
+
+
+def study(a, work: Path) -> tuple[list[dict], list[dict]]:
+    """(fit rows, per-q rows) of the study (module docstring)."""
+    run = exposure_run(work, a.delta, a.duration, a.spinup, a.ensemble, a.seed)
     inst, expo = exposed_sections(run, a.exposure, a.spinup)
     cam = Camera(exposure_s=a.exposure, **CAMERA)
     s_inst, s_expo = fluctuation_spectrum(inst, FRAME_S, q_hi=8), fluctuation_spectrum(expo, FRAME_S, q_hi=8)

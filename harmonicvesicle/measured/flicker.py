@@ -288,6 +288,11 @@ def model_spectrum(q, kappa_kT: float, sigma_bar: float, l_max: int, camera: Cam
 
 
 # ------------------------------------------------------------------ the fit
+GAUSSIAN_EXPOSURE_CORRECTION = ("Gaussian law of one tension: each l term of the projected sum times "
+                                "E(tau_e/tau_l) = 2 (x - 1 + exp(-x))/x^2, x = tau_e/tau_l, tau_l at the fitted "
+                                "kappa and sigma_bar")
+
+
 @dataclass
 class FlickerFit:
     """kappa [kT] and sigma_bar = sigma R^2/kappa by weighted least squares on q_min..q_max (see fit_flicker)."""
@@ -308,6 +313,7 @@ class FlickerFit:
     q_max_requested: int
     camera: Camera | None = None
     notes: list = field(default_factory=list)
+    exposure_correction: str = "none"     # how the model was averaged over the camera's exposure (the file's attribute)
 
     @property
     def reduced_chi_square(self) -> float:
@@ -402,7 +408,9 @@ def fit_flicker(spec: FlickerSpectrum, *, q_min: int = 5, q_max: int = 20, l_max
                       sigma_bar_error=float(math.sqrt(cov[1, 1])), covariance=cov, chi_square=chi, dof=dof,
                       p_value=pval, q=q, measured=y, error=err, model=model_spectrum(q, kappa, res.x[1], l_max,
                                                                                        camera, R),
-                      l_max=int(l_max), q_max_requested=int(q_max), camera=camera, notes=notes)
+                      l_max=int(l_max), q_max_requested=int(q_max), camera=camera, notes=notes,
+                      exposure_correction=(GAUSSIAN_EXPOSURE_CORRECTION if camera is not None and camera.exposure_s > 0
+                                           else "none"))
 
 
 # ------------------------------------------------------------------ harmonicvesicle flicker
@@ -503,6 +511,7 @@ def flicker_dataset(spec: FlickerSpectrum, fit: FlickerFit, *, source: str = "",
         "Conventions": "CF-1.10", "source": "harmonicvesicle flicker", "harmonicvesicle_version": __version__,
         "input": source, "frames": int(spec.frames), "frame_interval_s": spec.frame_interval_s,
         "exposure_s": cam.exposure_s if cam else 0.0, "exposure_corrected": int(bool(cam and cam.exposure_s > 0)),
+        "exposure_correction": fit.exposure_correction if cam and cam.exposure_s > 0 else "none",
         "temperature_K": temperature_K, "viscosity_mPa_s": cam.viscosity_mPa_s if cam else math.nan,
         "viscosity_contrast": cam.viscosity_contrast if cam else math.nan,
         "q_min": int(q_min), "q_max_requested": fit.q_max_requested, "q_max_fitted": int(fit.q[-1]),

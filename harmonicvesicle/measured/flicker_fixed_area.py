@@ -31,6 +31,9 @@ from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.measured.flicker import (Camera, FlickerFit, FlickerSpectrum, equatorial_weights,
                                               exposure_factor, fit_range, relaxation_time)
 
+FIXED_AREA_EXPOSURE_CORRECTION = ("fixed-area law: the tension integral of each Gaussian law's variance times "
+                                  "E(tau_e/tau_l(s)) = 2 (x - 1 + exp(-x))/x^2, x = tau_e/tau_l(s), tau_l(s) along "
+                                  "the line at the fitted kappa (the mean tension is the instantaneous law's)")
 QUADRATURE_POINTS = 801              # trapezoid nodes in t, omega = W sinh(t) (docs/flicker.md: 1e-12 converged)
 
 
@@ -195,6 +198,7 @@ class FixedAreaFit:
     model: np.ndarray
     notes: list = field(default_factory=list)
     tension_covariance: np.ndarray = None   # of (kappa [kT], mean_tension)
+    camera: Camera | None = None         # the model averaged over its exposure (None: instantaneous)
 
     @property
     def reduced_chi_square(self) -> float:
@@ -202,31 +206,34 @@ class FixedAreaFit:
 
     def as_flicker_fit(self, q_max_requested: int) -> FlickerFit:
         """The fit in flicker's form (``harmonicvesicle flicker --modes-l-max``): sigma_bar is the law's mean tension,
-        the covariance that of (kappa, mean tension); Delta and the saddle go into the notes."""
+        the covariance that of (kappa, mean tension); Delta and the saddle go into the notes, and with a camera the
+        exposure correction (the notes and ``exposure_correction``)."""
         c = self.tension_covariance
         note = (f"fixed-area law of the modes l = 2..{self.l_max} ({'all m' if self.odd_modes else 'l + m even'}): "
                 f"Delta = {self.excess_area:.6g} +- {self.excess_area_error:.2g}; sigma_bar is the law's mean tension "
                 f"(kT d ln Z/d Delta; saddle {self.saddle_tension:.6g})")
+        exposed = self.camera is not None and self.camera.exposure_s > 0
+        how = (f"the model averaged over the exposure {self.camera.exposure_s:g} s: {FIXED_AREA_EXPOSURE_CORRECTION}"
+               if exposed else "none")
         return FlickerFit(kappa_kT=self.kappa_kT, kappa_error=self.kappa_error, sigma_bar=self.mean_tension,
                           sigma_bar_error=self.mean_tension_error, covariance=c, chi_square=self.chi_square,
                           dof=self.dof, p_value=self.p_value, q=self.q, measured=self.measured, error=self.error,
                           model=self.model, l_max=self.l_max, q_max_requested=int(q_max_requested),
-                          notes=[note, *self.notes])
+                          camera=self.camera, notes=[note, *([how] if exposed else []), *self.notes],
+                          exposure_correction=FIXED_AREA_EXPOSURE_CORRECTION if exposed else "none")
 
 
 def fixed_area_fitter(modes_l_max: int, odd_modes: bool = True):
     """A fit function for :func:`~harmonicvesicle.measured.flicker.flicker_input` (``--modes-l-max``): the
-    fixed-area fit of the modes l = 2..modes_l_max on q_min .. min(q_max, modes_l_max), in flicker's form. It
-    does not apply the law's exposure correction (fit_flicker_fixed_area's ``camera``): a camera with a nonzero
-    exposure is a one-line error."""
+    fixed-area fit of the modes l = 2..modes_l_max on q_min .. min(q_max, modes_l_max), in flicker's form. With
+    a camera (``--exposure``, ``--viscosity``) the law's model is averaged over the exposure
+    (fit_flicker_fixed_area's ``camera``; flicker_input passes the camera to the fit function only, the spectrum is
+    the measured one, so the correction is applied once)."""
     modes_per_degree(modes_l_max, odd_modes)
 
     def fit(spec, *, q_min, q_max, l_max, camera):
-        if camera is not None and camera.exposure_s > 0:
-            raise ParameterError("--exposure", camera.exposure_s, "0 with --modes-l-max (the command does not apply "
-                                 "the fixed-area law's exposure correction)")
         return fit_flicker_fixed_area(spec, l_max=modes_l_max, q_min=q_min, q_max=min(q_max, modes_l_max),
-                                      odd_modes=odd_modes).as_flicker_fit(q_max)
+                                      odd_modes=odd_modes, camera=camera).as_flicker_fit(q_max)
     return fit
 
 
@@ -298,4 +305,4 @@ def fit_flicker_fixed_area(spec: FlickerSpectrum, *, l_max: int, q_min: int = 2,
                         covariance=cov, chi_square=chi, dof=dof,
                         p_value=float(chi2.sf(chi, dof)) if dof > 0 else math.nan, q=q, measured=y, error=err,
                         model=model(p), l_max=int(l_max), odd_modes=bool(odd_modes), notes=notes,
-                        tension_covariance=T @ cov_p @ T.T)
+                        tension_covariance=T @ cov_p @ T.T, camera=camera)

@@ -78,7 +78,7 @@ def test_the_flicker_command_fits_the_fixed_area_law_with_modes_l_max(tmp_path):
     which the law's symmetry under x_i -> -x_i makes exact; the equator by scipy's harmonics, test_flicker_law) in a
     netCDF contour file -> ``flicker --modes-l-max 6 --q-min 2 --q-max 6``: kappa within 3.5 stated standard errors of
     25 and sigma_bar (the law's mean tension) within 3.5 of its of the law's 7.680; the notes name the law and
-    Delta; --exposure with --modes-l-max and --modes-l-max 1 are one-line errors."""
+    Delta; --exposure longer than the frame interval and --modes-l-max 1 are one-line errors."""
     from test_flicker import _cli, _write_contours_nc
     from test_flicker_law import real_harmonics_on_equator
 
@@ -103,7 +103,59 @@ def test_the_flicker_command_fits_the_fixed_area_law_with_modes_l_max(tmp_path):
           f"(law {law:.3f}); {notes}")
     assert abs(k - 25.0) < 3.5 * dk and abs(s - law) < 3.5 * dsb
     assert "fixed-area law of the modes l = 2..6" in notes and "Delta = " in notes
-    for args, field in ((("--exposure", 0.01, "--viscosity", 1.0), "--exposure"), (("--modes-l-max", 1), "--modes-l-max")):
+    for args, field in ((("--exposure", 2.0, "--viscosity", 1.0), "--exposure"), (("--modes-l-max", 1), "--modes-l-max")):
         extra = ("--modes-l-max", 6) if field == "--exposure" else ()
         r = _cli("flicker", src, "-o", tmp_path / "other.nc", "--q-min", 2, "--q-max", 6, *extra, *args)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and field in r.stderr, r.stderr
+
+
+def test_the_flicker_command_applies_the_fixed_area_laws_exposure_correction(tmp_path):
+    """The exposure study's run (studies/flicker_fixed_area_exposure.py: zero flow, kappa 25 kT, R 10 um, q_max 6,
+    Delta 0.03, the step 0.004 s, recorded every 0.02 s, seed 5), one realisation of 600 s after 20 s, cut into
+    frames every 2 s, each the section averaged over 0.24 s (tau_6 = 0.13 s, tau_2 = 1.6 s), in a netCDF contour
+    file -> ``flicker --modes-l-max 6 --q-min 2 --q-max 6`` with and without ``--exposure 0.24 --viscosity 1``.
+    Required: with the correction kappa within 3.5 stated standard errors of 25 kT and Delta (the notes') within
+    3.5 of its of 0.03; without it both more than 3.5 of theirs off (the exposure's bias is measurable at these
+    frames: the study's 1502 frames put it at +19 and -25 standard errors); the correction applied once: the two
+    files' spectra are the same (the camera enters the model only) and the corrected file's kappa and mean
+    tension are fit_flicker_fixed_area(the file's spectrum, camera=) to 1e-8; the file says so
+    (exposure_corrected 1, exposure_s, exposure_correction naming the fixed-area law, the notes). About 20 s."""
+    import re
+
+    import flicker_fixed_area_exposure as fe
+    import flicker_rendered as frs
+    from test_flicker import _cli, _write_contours_nc
+
+    from harmonicvesicle.measured.flicker import Camera
+
+    run = fe.exposure_run(tmp_path, 0.03, 600.0, 20.0, 1, 5)
+    _, expo = fe.exposed_sections(run, 0.24, 20.0)
+    expo = expo[np.all(np.isfinite(expo), axis=1)]
+    src = tmp_path / "exposed.nc"
+    _write_contours_nc(src, expo, fe.FRAME_S)
+    fits = {}
+    for name, extra in (("corrected", ("--exposure", 0.24, "--viscosity", 1.0)), ("not corrected", ())):
+        out = tmp_path / f"{name.replace(' ', '_')}.nc"
+        r = _cli("flicker", src, "-o", out, "--modes-l-max", 6, "--q-min", 2, "--q-max", 6, *extra)
+        assert r.returncode == 0, r.stderr
+        with xr.open_dataset(out) as ds:
+            notes = ds.attrs["notes"]
+            d, dd = (float(x) for x in re.search(r"Delta = (\S+) \+- (\S+?);", notes).groups())
+            fits[name] = dict(kappa=float(ds.kappa), kappa_error=float(ds.kappa_error), delta=d, delta_error=dd,
+                              sigma_bar=float(ds.sigma_bar), variance=ds.flicker_variance.values.copy(),
+                              attrs=dict(ds.attrs), notes=notes)
+        fits[name]["spectrum"] = frs.file_spectrum(out, True)
+        f = fits[name]
+        z = (f["kappa"] - 25.0) / f["kappa_error"]
+        print(f"{name}: kappa {f['kappa']:.2f} +- {f['kappa_error']:.2f} ({z:+.2f}), "
+              f"Delta {d:.5f} +- {dd:.2g} ({(d - 0.03) / dd:+.2f}), mean tension {f['sigma_bar']:.2f}; "
+              f"exposure_correction: {f['attrs']['exposure_correction']}")
+    c, u = fits["corrected"], fits["not corrected"]
+    assert abs(c["kappa"] - 25.0) < 3.5 * c["kappa_error"] and abs(c["delta"] - 0.03) < 3.5 * c["delta_error"]
+    assert u["kappa"] - 25.0 > 3.5 * u["kappa_error"] and 0.03 - u["delta"] > 3.5 * u["delta_error"]
+    assert np.array_equal(c["variance"], u["variance"])
+    again = fit_flicker_fixed_area(c["spectrum"], l_max=6, camera=Camera(0.24, 1.0, 1.0, 295.0))
+    assert abs(again.kappa_kT / c["kappa"] - 1) < 1e-8 and abs(again.mean_tension - c["sigma_bar"]) < 1e-8
+    assert c["attrs"]["exposure_corrected"] == 1 and c["attrs"]["exposure_s"] == 0.24
+    assert c["attrs"]["exposure_correction"].startswith("fixed-area law") and "exposure 0.24 s" in c["notes"]
+    assert u["attrs"]["exposure_corrected"] == 0 and u["attrs"]["exposure_correction"] == "none"
