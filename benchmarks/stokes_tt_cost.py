@@ -1,7 +1,7 @@
 """Cost per unit of dimensionless time of the boundary-integral vesicle in shear against the spectral model at the
 same shape resolution, printed as a markdown table (benchmarks/results/stokes_tt_cost.md).
 
-    python benchmarks/stokes_tt_cost.py [--p 8] [--q-max 8] [--delta 0.1] [--chi 1] [--dt 0.1] [--time 2]
+    python benchmarks/stokes_tt_cost.py [--p 8 [10 ...]] [--q-max 8 [4 ...]] [--delta 0.1] [--chi 1] [--dt 0.1] [--time 2]
 
 The same vesicle (excess area Delta, lambda 1, r0 = kappa = eta = 1, the time in t_kappa = eta r0^3/kappa) in
 simple shear chi = eta r0^3 gammadot/kappa, from its quasi-spherical start (r proportional to 1 + a Y_22):
@@ -59,8 +59,8 @@ def spectral_cost(q_max, hydrodynamics, delta, chi, span):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--p", type=int, default=8)
-    ap.add_argument("--q-max", type=int, default=8)
+    ap.add_argument("--p", type=int, nargs="+", default=[8], help="grid degrees of the boundary integrals")
+    ap.add_argument("--q-max", type=int, nargs="+", default=[8], help="truncations of the spectral model")
     ap.add_argument("--delta", type=float, default=0.1)
     ap.add_argument("--chi", type=float, default=1.0)
     ap.add_argument("--dt", type=float, default=0.1)
@@ -70,12 +70,14 @@ def main():
           f"lambda 1, over {a.time:g} t_kappa\n")
     print("| solver | resolution | s per t_kappa | work |")
     print("|---|---|---|---|")
-    cost, its = boundary_integral_cost(a.p, a.delta, a.chi, a.dt, a.time)
-    print(f"| boundary integrals, semi-implicit dt {a.dt:g} | p {a.p} | {cost:.3g} | {its:.1f} GMRES its per step |",
-          flush=True)
-    for hyd in ("leading", "second"):
-        cost, steps = spectral_cost(a.q_max, hyd, a.delta, a.chi, a.time)
-        print(f"| spectral, {hyd} order, exact geometry | q_max {a.q_max} | {cost:.3g} | {steps} |", flush=True)
+    for p in a.p:
+        cost, its = boundary_integral_cost(p, a.delta, a.chi, a.dt, a.time)
+        print(f"| boundary integrals, semi-implicit dt {a.dt:g} | p {p} | {cost:.3g} | {its:.1f} GMRES its per step |",
+              flush=True)
+    for q in a.q_max:
+        for hyd in ("leading", "second"):
+            cost, steps = spectral_cost(q, hyd, a.delta, a.chi, a.time)
+            print(f"| spectral, {hyd} order, exact geometry | q_max {q} | {cost:.3g} | {steps} |", flush=True)
 
 
 if __name__ == "__main__":

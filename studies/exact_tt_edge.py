@@ -7,9 +7,11 @@ noise free, exact geometry, the prolate start along x, one flow segment of --t-k
 ``harmonicvesicle.runtime.run_scene`` and classified by the run's own analysis (the experiments' rule on
 windows of theta, the file's ``regime``); its TT angle is the mean theta of the analysed part. The TT edge of
 each order is the midpoint between its last TT grid point and the next one, with half the grid step as its
-uncertainty.
+uncertainty; its TU edge the midpoint between the first TU point that follows a TT or TR point and that point.
+A run that fails (the shape is no longer a star shape, GMRES) is written as regime "failed" with its error.
 
-The exact runs use model.stokes_tolerance = --tolerance (the grid degree p it chooses is in the table), the
+The exact runs use model.stokes_tolerance = --tolerance (the grid degree p it chooses is in the table) or the
+degree --degree (model.stokes_degree: the resolution check of an edge), the
 step --step-tk t_kappa and the first-order step (model.stokes_time_order = 1): a steady shape depends on
 neither; the run loop halves the step if a record interval fails.
 
@@ -37,13 +39,15 @@ T_KAPPA_S = 98.20976970901584        # eta r0^3/kappa of the scene below (r0 10 
 ORDERS = ("leading", "second", "exact")
 
 
-def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name):
+def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, degree=None):
     sample = step_tk * T_KAPPA_S
     n = max(2, round(t_kappa / step_tk))
     model = {"q_max": q_max, "noise": False, "hydrodynamics": hydro, "energy": "exact"}
     run = {"sample_interval_s": sample, "chunk_samples": 20}
     if hydro == "exact":
         model["stokes_tolerance"] = tolerance
+        if degree is not None:
+            model["stokes_degree"] = degree      # the grid degree given, not chosen by the tolerance
         model["stokes_time_order"] = 1       # a steady shape does not depend on the step: the cheaper first order
         run["step_s"] = sample
     return {"name": name,
@@ -82,6 +86,16 @@ def edge(lams, regimes) -> tuple:
     return math.nan, math.nan
 
 
+def tu_edge(lams, regimes) -> tuple:
+    """(midpoint between the first TU point that follows a TT or TR point and that point, half the step); NaN if
+    the grid has no such pair (failed runs, regime -2, are skipped)."""
+    pts = [(lv, r) for lv, r in zip(lams, regimes) if r != -2]
+    for (a, ra), (b, rb) in zip(pts, pts[1:]):
+        if ra in (0, 1, 3) and rb == 2:
+            return 0.5 * (a + b), 0.5 * (b - a)
+    return math.nan, math.nan
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--delta", type=float, default=0.64)
@@ -91,6 +105,8 @@ def main(argv=None):
     ap.add_argument("--t-kappa", type=float, default=15.0, help="length of each run (t_kappa)")
     ap.add_argument("--tolerance", type=float, default=1e-2, help="model.stokes_tolerance of the exact runs")
     ap.add_argument("--step-tk", type=float, default=0.1, help="the exact runs' step and every run's sample interval")
+    ap.add_argument("--degree", type=int, default=None,
+                    help="the exact runs' grid degree p (model.stokes_degree; default: chosen by --tolerance)")
     ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
     ap.add_argument("--name", default="exact_tt_edge")
     ap.add_argument("--overwrite", action="store_true")
@@ -99,9 +115,15 @@ def main(argv=None):
     rows = []
     for Lam in sorted(a.lambdas):
         for h in a.orders:
-            name = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + (f"_tol{a.tolerance:g}" if h == "exact" else "")
-            d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name)
-            r = run_point(d, OUT / "runs" / (name + ".nc"), a.overwrite)
+            tag = (f"_p{a.degree}" if a.degree is not None else f"_tol{a.tolerance:g}") if h == "exact" else ""
+            name = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + tag
+            d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree)
+            try:
+                r = run_point(d, OUT / "runs" / (name + ".nc"), a.overwrite)
+            except Exception as exc:              # a failed run is a result (regime -2), not the study's end
+                r = {"regime": -2, "theta_mean": math.nan, "theta_last_period_change": math.nan,
+                     "hydrodynamics_attr": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:300],
+                     "wall_s": math.nan}
             rows.append({"delta": a.delta, "S": a.S, "Lambda": Lam, "q_max": a.q_max, "hydrodynamics": h, **r})
             print(json.dumps(rows[-1]), flush=True)
     write(rows, a, command)
@@ -114,7 +136,7 @@ def write(rows, a, command):
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", 3: "TT-"}
+    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
     lams = sorted({r["Lambda"] for r in rows})
     lines = ["# Tank-treading edge and angle: exact hydrodynamics against the leading and second orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
@@ -132,9 +154,28 @@ def write(rows, a, command):
         sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
         e, u = edge([x["Lambda"] for x in sub], [x["regime"] for x in sub])
         lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
-    ex = [x for x in rows if x["hydrodynamics"] == "exact"]
+    lines += ["", "TU edges (midpoint between the first TU point after a TT or TR point and that point, +- half the "
+              "step):", ""]
+    for h in a.orders:
+        sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
+        e, u = tu_edge([x["Lambda"] for x in sub], [x["regime"] for x in sub])
+        lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
+    failed = [x for x in rows if x["regime"] == -2]
+    if failed:
+        lines += ["", "Failed runs: " + "; ".join(f"Lambda {x['Lambda']:g} {x['hydrodynamics']}: "
+                                                  f"{x['hydrodynamics_attr']}" for x in failed)]
+    ex = [x for x in rows if x["hydrodynamics"] == "exact" and x["regime"] != -2]
     if ex:
-        lines += ["", "Exact runs: " + "; ".join(sorted({x["hydrodynamics_attr"] for x in ex}))]
+        import re
+
+        def degree(x):
+            m = re.search(r"degree p = (\d+)", x["hydrodynamics_attr"])
+            return m.group(1) if m else "?"
+        how = "given (model.stokes_degree)" if a.degree is not None else \
+            f"chosen by model.stokes_tolerance = {a.tolerance:g} at each run's start"
+        lines += ["", f"Exact runs: the grid degree p {how}: " +
+                  ", ".join(f"Lambda {x['Lambda']:g} p {degree(x)}" for x in sorted(ex, key=lambda x: x["Lambda"]))
+                  + "; every run's own statement is its file's `hydrodynamics` attribute (the csv's hydrodynamics_attr column)."]
     with open(OUT / (a.name + ".md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
 
