@@ -8,10 +8,14 @@ starts from the l = 2 ellipsoid), and the stack goes through ``harmonicvesicle f
 --q-max 6`` (the fixed-area law of the run's truncation, the blur correction applied with the PSF fitted to the
 edge profile; render's PSF is a 2-D Gaussian, so that correction is the one its frames need), and again with
 ``--radius membrane`` (c_q normalised by the membrane's radius from the edge fit instead of the half-contrast
-contour's). The first spectrum without the blur correction (the command's flicker_variance and noise floor times
-blur_transfer^2) is fitted again, and with c_q normalised by the sections' mean radius (the membrane's, the
+contour's). Both spectra without the blur correction (the command's flicker_variance and noise floor times
+blur_transfer^2) are fitted again, and the first with c_q normalised by the sections' mean radius (the membrane's, the
 oracle of --radius membrane), and so is the spectrum of the run's own sections at the same records (the exact
-contours: the rendering and the contour analysis left out), so that
+contours: the rendering and the contour analysis left out). Two more oracle rows replace, with the sections'
+radius, the command's T_q (the fitted PSF) by T_q of the drawn PSF (``--blur`` and the 1 px smoothing), by the
+same with the step at the sections' radius R (z = R_contour R/s^2 instead of (R_contour/s)^2 + 1/2), and by the
+first-order transfer of the drawn object (the step at the sections' radius and the halo's ring through the 2-D
+Gaussian, tests/integration/test_render_blur.py), so that the PSF's fit and T_q's own model are told apart. So
 
 * fit - truth is the whole measurement's error (statistical + bias), to be compared with the stated error, and
 * frames - sections is the rendering's and the analysis's own bias, nearly free of the run's statistics (the same
@@ -21,9 +25,12 @@ The truth: kappa 25 kT and the scene's Delta; the law's mean tension at (25, Del
 mean recorded tension beside the law's prediction of it (recorded_tension).
 
     python studies/flicker_rendered.py [--deltas 0.01,0.03,0.05] [--duration 4000] [--size 128]
-        [--pixel-size 0.2] [--noise 0.02] [--blur 1.5] [--seed 3] [--work DIR]
+        [--pixel-size 0.2] [--noise 0.02] [--blur 1.5] [--seed 3] [--name flicker_rendered] [--work DIR]
 
-writes studies/results/flicker_rendered/flicker_rendered.md and .csv (the command on the first line of each).
+writes studies/results/flicker_rendered/NAME.md and .csv (the command on the first line of each). A wider PSF on
+a smaller vesicle, where the blur correction matters (T_6^2 about 0.6):
+
+    python studies/flicker_rendered.py --pixel-size 0.36 --size 96 --blur 3 --name flicker_rendered_blur3
 """
 
 from __future__ import annotations
@@ -158,6 +165,37 @@ def blur_width_px(t_q: float, radius_px: float) -> float:
     return math.sqrt(max(s * s - 1.0, 0.0))
 
 
+def sections_normalised(path: Path, radius_um: float, T=None) -> FlickerSpectrum:
+    """The spectrum of the default ``flicker`` file ``path`` with c_q normalised by ``radius_um`` (the sections'
+    mean radius) instead of the contour's, divided by T^2 instead of the file's blur_transfer^2 where T is given."""
+    spec = file_spectrum(path, T is None)
+    scale = (spec.mean_radius_um / radius_um) ** 2 / (1.0 if T is None else np.asarray(T, dtype=float) ** 2)
+    spec.variance, spec.variance_error = spec.variance * scale, spec.variance_error * scale
+    spec.noise_floor, spec.noise_floor_error = spec.noise_floor * scale, spec.noise_floor_error * scale
+    spec.mean_radius_um = radius_um
+    return spec
+
+
+def drawn_transfers(q, contour_radius_um: float, step_radius_um: float, a) -> tuple[np.ndarray, ...]:
+    """(T_q of the drawn PSF, the same with the step at ``step_radius_um``, the drawn object's first-order
+    transfer) at q: s = hypot(--blur, the 1 px smoothing), the level set at the contour's mean radius, the object's
+    step at ``step_radius_um`` (render's halo and contrast: the defaults)."""
+    from scipy.special import ive
+
+    sys.path.insert(0, str(ROOT / "tests" / "integration"))
+    from test_render_blur import _first_order_transfer
+
+    from harmonicvesicle.plots.render import RenderSettings
+
+    r_star, R = contour_radius_um / a.pixel_size, step_radius_um / a.pixel_size
+    s = math.hypot(a.blur, 1.0)
+    st = RenderSettings(pixel_size_um=a.pixel_size, blur_px=a.blur)
+    first = np.array([1.0 if k <= 1 else _first_order_transfer(int(k), R, r_star, s, st) for k in q])
+    z = r_star * R / s ** 2
+    at_step = np.where(np.asarray(q) <= 1, 1.0, ive(q, z) / ive(1, z))
+    return blur_transfer(q, r_star, s), at_step, first
+
+
 def one_delta(delta: float, a, work: Path) -> list[dict]:
     run = work / f"rest_{delta}.nc"
     t0 = time.perf_counter()
@@ -189,15 +227,19 @@ def one_delta(delta: float, a, work: Path) -> list[dict]:
     law = fixed_area_moments(KAPPA_KT, delta, Q_MAX).mean_tension
     rec_scene, _ = recorded_tension(KAPPA_KT, delta, Q_MAX)
     rows = []
-    membrane = file_spectrum(out, True)
-    scale = (membrane.mean_radius_um / R_sec) ** 2       # c_q = r_q/R with R the sections' (the membrane's) radius
-    membrane.variance, membrane.variance_error = membrane.variance * scale, membrane.variance_error * scale
-    membrane.noise_floor, membrane.noise_floor_error = membrane.noise_floor * scale, membrane.noise_floor_error * scale
-    membrane.mean_radius_um = R_sec
+    default = file_spectrum(out, True)
+    T_drawn, T_step, T_first = drawn_transfers(default.q, default.mean_radius_um, R_sec, a)
     for name, spec in (("frames, blur corrected", file_spectrum(out, True)),
                        ("frames, not corrected", file_spectrum(out, False)),
                        ("frames, blur corrected, --radius membrane", file_spectrum(out_membrane, True)),
-                       ("frames, blur corrected, R of the sections", membrane), ("run's sections", sec)):
+                       ("frames, blur corrected, R of the sections", sections_normalised(out, R_sec)),
+                       ("frames, not corrected, --radius membrane", file_spectrum(out_membrane, False)),
+                       ("frames, R of the sections, T_q of the drawn PSF", sections_normalised(out, R_sec, T_drawn)),
+                       ("frames, R of the sections, T_q of the drawn PSF, the step at R",
+                        sections_normalised(out, R_sec, T_step)),
+                       ("frames, R of the sections, the drawn object's first-order transfer",
+                        sections_normalised(out, R_sec, T_first)),
+                       ("run's sections", sec)):
         fit = fit_flicker_fixed_area(spec, l_max=Q_MAX)
         rows.append(dict(delta=delta, input=name, frames=spec.frames, mean_radius_um=spec.mean_radius_um,
                          kappa=fit.kappa_kT, kappa_error=fit.kappa_error,
@@ -229,16 +271,20 @@ def options(argv=None) -> argparse.Namespace:
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--blur", type=float, default=1.5, help="PSF sd [px]")
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--name", default="flicker_rendered", help="the results' file name, less .md and .csv")
     ap.add_argument("--work", default=None, help="folder for the runs and frames (default: a temporary one)")
     ap.add_argument("--out", default=str(ROOT / "studies" / "results" / "flicker_rendered"))
     a = ap.parse_args(argv)
+    if not a.name or "/" in a.name or a.name.startswith("."):
+        ap.error(f"--name: a file name without a folder (got {a.name!r})")
     try:
         a.delta_list = [float(x) for x in a.deltas.split(",")]
     except ValueError:
         ap.error(f"--deltas: {a.deltas!r} is not a comma-separated list of numbers")
     if not all(0 < d < 1 for d in a.delta_list):
         ap.error(f"--deltas: each excess area must lie in 0 .. 1 (got {a.deltas})")
-    for name, v in (("--duration", a.duration), ("--size", a.size), ("--pixel-size", a.pixel_size)):
+    for name, v in (("--duration", a.duration), ("--size", a.size), ("--pixel-size", a.pixel_size),
+                    ("--blur", a.blur)):
         if not v > 0:
             ap.error(f"{name}: must be > 0 (got {v})")
     if not a.spinup >= 0:
@@ -292,7 +338,7 @@ def main(argv=None) -> int:
         rows = [r for d in deltas for r in one_delta(d, a, work)]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "flicker_rendered.csv", command, rows)
+    write_csv(out / f"{a.name}.csv", command, rows)
     lines = [f"`{command}`", "",
              f"Rendered frames of zero-flow runs (kappa {KAPPA_KT:g} kT, R {RADIUS_UM:g} um, q_max {Q_MAX}, one "
              f"realisation of {a.duration:g} s sampled every {SAMPLE_S:g} s after {a.spinup:g} s left out, step "
@@ -307,10 +353,10 @@ def main(argv=None) -> int:
                      f"({r['law_tension']:.2f}) | {r['tension_z']:+.2f} | {r['chi2_dof']:.2f} |")
     lines += ["", "| Delta | PSF fitted [px] | T_6^2 | floor/signal (q 2..6, max) | run's recorded tension | "
               "predicted at the scene |", "|---|---|---|---|---|---|"]
-    for r in rows[::5]:
+    for r in [r for r in rows if r["input"] == "run's sections"]:
         lines.append(f"| {r['delta']:g} | {r['psf_px']:.3f} | {r['T2_q6']:.4f} | {r['floor_over_signal']:.2e} | "
                      f"{r['run_tension']:.2f} +- {r['run_tension_error']:.2f} | {r['recorded_at_scene']:.2f} |")
-    return write_md(out / "flicker_rendered.md", lines)
+    return write_md(out / f"{a.name}.md", lines)
 
 
 if __name__ == "__main__":
