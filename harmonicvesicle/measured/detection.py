@@ -10,17 +10,21 @@ Contour detection (:func:`detect_contour`), per frame:
    positive) is ``blank_frame``, not searched (its flat field is undefined);
 1. flat field: the frame is block-averaged (``block`` x ``block`` pixels) and a smooth background,
    a cubic polynomial in x and y, is fitted to the blocks with every object (blocks further than 4
-   robust standard deviations from the fit, dilated) masked out, a few passes; the frame is divided by
-   it, so that uneven illumination (a tilted lamp, vignetting) leaves a flat field n = I/B - 1;
+   robust standard deviations from the fitted blocks' median residual, dilated) masked out, a few passes; the
+   frame is divided by it, so that uneven illumination (a tilted lamp, vignetting) leaves a flat field
+   n = I/B - 1;
 2. polarity: the interior is darker than the background (phase contrast with a denser inner
-   solution) or brighter; ``auto`` takes the sign of the larger object area;
+   solution) or brighter; ``auto`` takes the sign of the larger area of the objects that contain their own
+   centroid (:func:`_auto_polarity`: an interior does, the halo's ring around it does not);
 3. candidates: the connected dark (or bright) regions of the block-averaged field; the vesicle is
    chosen by the **selection rule**: with a seed point, the region that contains it; without, the
    largest region whose centroid lies within ``central_fraction`` (1/3) of the smaller frame side from
    the frame centre. A neighbouring object elsewhere in the frame is therefore never taken;
 4. the sub-pixel contour: in a window around the region, n is smoothed by a Gaussian of
    ``smoothing_px`` (1 px) and cut at half the interior contrast, -c/2, by marching squares
-   (:func:`skimage.measure.find_contours`); among the closed contours the same rule chooses again.
+   (:func:`skimage.measure.find_contours`); among the closed contours the same rule chooses again. c is
+   then measured again on the smoothed field deep inside that contour (further than 4 edge widths,
+   :func:`_deep_contrast`; the blocks' median is low where the PSF is wide) and the contour cut again at -c/2.
    The phase-contrast halo (a bright ring outside) lies above the background and does not cross the
    level; a small dark speck is smaller than the vesicle and is not chosen. The vertices are then
    refined by Newton steps on the cubic spline of the smoothed field (marching squares interpolates
@@ -125,8 +129,12 @@ def _background(low: np.ndarray):
         coef_full = coef if it > 0 else np.r_[coef, np.zeros(V.shape[1] - 3)]
         r = low / B - 1.0
         rb = r.ravel()[w]
-        scale = 1.4826 * float(np.median(np.abs(rb - np.median(rb))))
-        obj = ndi.binary_dilation(np.abs(r) > max(4.0 * scale, 1e-4), iterations=1)
+        mid = float(np.median(rb))
+        scale = 1.4826 * float(np.median(np.abs(rb - mid)))
+        # objects: beyond 4 robust sd of the fitted pixels' residuals, about their median: a fit pulled off by
+        # object pixels in its first set (a vesicle that fills half the frame) leaves the background's residuals
+        # offset by more than their spread, and |r| > 4 sd would mask the background itself
+        obj = ndi.binary_dilation(np.abs(r - mid) > max(4.0 * scale, 1e-4), iterations=1)
         w_new = ~obj.ravel()
         if it > 1 and np.array_equal(w_new, w):
             break                                              # the mask is settled: so is the fit
@@ -185,6 +193,68 @@ def _choose(candidates, shape, settings: DetectionSettings, seed_rc):
     return max(central, key=lambda c: c[0]) if central else None
 
 
+def _auto_polarity(r: np.ndarray, thr: float, b: int, settings: DetectionSettings) -> str:
+    """``auto`` polarity: the sign of the larger area of the objects (connected regions of the block field beyond
+    the threshold, at least ``min_radius_px`` in size) that contain their own centroid. A vesicle's interior is
+    star-shaped about its centroid (a contour that is not is refused), so its region contains it; the halo is a
+    ring around the interior (or arcs of one), whose centroid lies in the hole. Counting every pixel beyond the
+    threshold instead lets a wide halo win: at a PSF of s = 3 px or more the blurred halo's tail covers more blocks
+    than the interior, above the threshold's floor (1e-3) in a noise-free frame, and the halo's outer flank was
+    taken as the contour. Where no region contains its centroid, the sign of the larger area of all pixels beyond
+    the threshold."""
+    from skimage.measure import label, regionprops
+
+    area = {}
+    for name, sgn in (("dark", 1.0), ("bright", -1.0)):
+        lab = label(sgn * r < -thr, connectivity=2)
+        total = 0
+        for reg in regionprops(lab):
+            if reg.area * b * b < math.pi * settings.min_radius_px ** 2:
+                continue
+            cr, cc = (int(round(x)) for x in reg.centroid)
+            if lab[cr, cc] == reg.label:
+                total += reg.area
+        area[name] = total
+    if area["dark"] == 0 and area["bright"] == 0:
+        return "dark" if np.sum(r < -thr) >= np.sum(r > thr) else "bright"
+    return "dark" if area["dark"] >= area["bright"] else "bright"
+
+
+#: the interior contrast is re-measured on at least this many pixels of the smoothed field deep inside the contour
+DEEP_MIN_PIXELS = 32
+
+
+def _deep_contrast(ns: np.ndarray, poly: np.ndarray, c_blocks: float):
+    """The interior contrast c from the smoothed field ns at the pixels inside the contour poly (row, col in ns) further
+    than 4 s + 1 px from it, s = c/(sqrt(2 pi) g) the edge's width from its mean slope g at the contour: minus their
+    median; None where fewer than DEEP_MIN_PIXELS lie that deep or the slope is not positive. The blocks' median
+    (step 3) takes blocks one erosion inside the dark region, which at a wide PSF (s 4 px on a 26 px contour) still
+    lie on the blurred edge: c 1.7 .. 3.6 % low, the contour 0.06 .. 0.14 px outside the half-contrast radius. At
+    4 s + 1 the blurred step is within Phi(-4) = 3e-5 of the plateau (the halo's slope steepens the edge, so s is
+    underestimated by up to 20 %, still within Phi(-3.2) = 7e-4)."""
+    from scipy import ndimage as ndi
+
+    gr, gc = np.gradient(ns)
+    pts = poly[:-1].T
+    g = float(np.mean(np.hypot(ndi.map_coordinates(gr, pts, order=1, mode="nearest"),
+                               ndi.map_coordinates(gc, pts, order=1, mode="nearest"))))
+    if not g > 0:
+        return None
+    depth = 4.0 * c_blocks / (math.sqrt(2 * math.pi) * g) + 1.0
+    # the pixels that deep below the level (the distance to the level set, to a pixel) in this contour's region: the
+    # one that holds the contour's centroid (a vesicle is star-shaped about it), not another dark object
+    below = ns < -0.5 * c_blocks
+    lab, _ = ndi.label(below)
+    cr, cc = (int(round(x)) for x in _polygon_centroid(poly))
+    if not (0 <= cr < ns.shape[0] and 0 <= cc < ns.shape[1]) or lab[cr, cc] == 0:
+        return None
+    deep = (lab == lab[cr, cc]) & (ndi.distance_transform_edt(below) >= depth)
+    if int(deep.sum()) < DEEP_MIN_PIXELS:
+        return None
+    c = -float(np.median(ns[deep]))
+    return c if c > 0 else None
+
+
 def detect_contour(frame: np.ndarray, settings: DetectionSettings = DetectionSettings(),
                    estimate_noise: bool = False, profile_edge: bool = False) -> Detection:
     """The vesicle's contour in one frame (module docstring, steps 1-4); a Detection with a status; with
@@ -206,7 +276,7 @@ def detect_contour(frame: np.ndarray, settings: DetectionSettings = DetectionSet
     thr = max(4.0 * scale, 1e-3)
     pol = settings.polarity
     if pol == "auto":
-        pol = "dark" if np.sum(r < -thr) >= np.sum(r > thr) else "bright"
+        pol = _auto_polarity(r, thr, b, settings)
     sgn = 1.0 if pol == "dark" else -1.0
     dark = sgn * r < -thr
     lab = label(dark, connectivity=2)
@@ -244,21 +314,29 @@ def detect_contour(frame: np.ndarray, settings: DetectionSettings = DetectionSet
     Bro = _background_at(bcoef, np.arange(R0, R1), np.arange(C0, C1), b, (hb, wb), float(np.median(B)))
     n = sgn * (roi / Bro - 1.0)
     ns = ndi.gaussian_filter(n, settings.smoothing_px, mode="nearest")
-    cands2 = []
-    for cont in find_contours(ns, level):
-        if cont.shape[0] < 8 or not np.allclose(cont[0], cont[-1]):
-            continue
-        a = _signed_area(cont)
-        if a >= 0 or -a < math.pi * settings.min_radius_px ** 2:     # a bright hole, or too small
-            continue
-        full = cont + np.array([R0, C0])
-        cands2.append((-a, _polygon_centroid(full), lambda p, full=full: _contains(full, p), full))
-    pick2 = _choose(cands2, (H, W), settings, seed_rc)
-    if pick2 is None:
+    def contour_at(lv):
+        cands2 = []
+        for cont in find_contours(ns, lv):
+            if cont.shape[0] < 8 or not np.allclose(cont[0], cont[-1]):
+                continue
+            a = _signed_area(cont)
+            if a >= 0 or -a < math.pi * settings.min_radius_px ** 2:     # a bright hole, or too small
+                continue
+            full = cont + np.array([R0, C0])
+            cands2.append((-a, _polygon_centroid(full), lambda p, full=full: _contains(full, p), full))
+        pick2 = _choose(cands2, (H, W), settings, seed_rc)
+        return None if pick2 is None else pick2[3]
+
+    poly = contour_at(level)
+    if poly is None:
         # the region was found but its contour is open: cut by the frame border (or by the window)
         touches = R0 == 0 or C0 == 0 or R1 == H or C1 == W
         return Detection(TOUCHES_BORDER if touches else NO_CONTOUR, contrast=c, level=level, polarity=pol)
-    poly = pick2[3]
+    deep = _deep_contrast(ns, poly - np.array([R0, C0]), c)
+    if deep is not None:
+        again = contour_at(-0.5 * deep)
+        if again is not None:
+            poly, c, level = again, deep, -0.5 * deep
     slope = math.nan
     if settings.refine:
         poly, slope = _refine(ns, poly - np.array([R0, C0]), level)
