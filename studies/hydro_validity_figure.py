@@ -10,7 +10,10 @@
     exact angle's change from the next coarser degree (the solver's own uncertainty, dotted);
 (c) the TT angle against Lambda at Delta 0.64, S 10 in the mill of the leading, second and exact
     hydrodynamics (``studies/results/exact_edges/exact_tt_edge.csv``, ``python studies/exact_tt_edge.py``)
-    beside the experiments' line 0.83 - 0.56 Lambda, and each order's TT edge.
+    beside the experiments' line 0.83 - 0.56 Lambda, and each order's TT edge;
+(d) the TT and TU edges of the three against Delta at S 10 in the mill (``exact_edges_d*_S10.csv`` in the same
+    folder, each written by ``python studies/exact_tt_edge.py --delta D --lambdas ... --name ...``, the command
+    in its first line), beside the experiments' TT line 1.32 and TR/TU line 1.32 + 0.3 S^0.35.
 
     python studies/hydro_validity_figure.py
 
@@ -88,6 +91,43 @@ def edge_panel() -> dict:
     return {k: sorted(v) for k, v in out.items()}
 
 
+def map_panel() -> dict:
+    """{(Delta, S): {order: (TT edge, +-, TU edge, +-), "p": the exact runs' grid degrees}} from the
+    exact_edges_d*_S*.csv files (NaN where the grid does not bracket an edge)."""
+    import re
+
+    out: dict = {}
+    for path in sorted((RES / "exact_edges").glob("exact_edges_d*_S*.csv")):
+        rows = read_csv(path)
+        key = (float(rows[0]["delta"]), float(rows[0]["S"]))
+        per: dict = {}
+        degrees = set()
+        for r in rows:
+            per.setdefault(r["hydrodynamics"], []).append((float(r["Lambda"]), int(r["regime"]), float(r["theta_mean"])))
+            m = re.search(r"degree p = (\d+)", r["hydrodynamics_attr"])
+            if r["hydrodynamics"] == "exact" and m:
+                degrees.add(int(m.group(1)))
+        out[key] = {"p": sorted(degrees)}
+        for hydro, pts in per.items():
+            pts = sorted(pts)
+            e = tt_edge(pts) or (math.nan, math.nan)
+            u = tu_edge(pts) or (math.nan, math.nan)
+            if not math.isfinite(u[0]) and not any(g == 2 for _, g, _ in pts):
+                u = (math.inf, pts[-1][0])            # no TU up to the grid's last point
+            out[key][hydro] = (*e, *u)
+    return dict(sorted(out.items()))
+
+
+def tu_edge(points) -> tuple[float, float] | None:
+    """The midpoint between the first TU grid point (regime 2) that follows a TT or TR point and that point, +- half
+    the step (failed runs, regime -2, skipped)."""
+    pts = [p for p in points if p[1] != -2]
+    for (l0, g0, _), (l1, g1, _) in zip(pts, pts[1:]):
+        if g0 in (0, 1, 3) and g1 == 2:
+            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
+    return None
+
+
 def tt_edge(points) -> tuple[float, float] | None:
     """The midpoint between the last TT grid point (regime 0) and the next one, +- half the step."""
     for (l0, g0, _), (l1, g1, _) in zip(points, points[1:]):
@@ -103,8 +143,9 @@ def main():
     import matplotlib.pyplot as plt
 
     OUT.mkdir(parents=True, exist_ok=True)
-    rates, tt, edges = rates_panel(), tt_panel(), edge_panel()
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
+    rates, tt, edges, emap = rates_panel(), tt_panel(), edge_panel(), map_panel()
+    fig, axs = plt.subplots(2, 2, figsize=(12, 9.2))
+    ax = axs.ravel()
 
     a = ax[0]
     for lam, mk in zip(sorted(rates), "os^"):
@@ -152,6 +193,21 @@ def main():
     c.set_ylabel("TT angle theta (rad)")
     c.set_title("(c) Delta 0.64, S 10, mill: TT angle, TT edges shaded")
     c.legend(fontsize=7)
+    dd = ax[3]
+    s10 = {d: v for (d, S), v in emap.items() if S == 10.0}
+    deltas = list(s10)
+    for hydro, col, mk in (("leading", "C0", "o"), ("second", "C1", "s"), ("exact", "k", "D")):
+        for k, ls, lab in ((0, "-", "TT edge"), (2, "--", "TU edge")):
+            xs = [d for d in deltas if hydro in s10[d] and math.isfinite(s10[d][hydro][k])]
+            dd.errorbar(xs, [s10[d][hydro][k] for d in xs], yerr=[s10[d][hydro][k + 1] for d in xs],
+                        fmt=col + mk + ls, ms=5, capsize=3, label=f"{hydro}, {lab}")
+    dd.axhline(1.32, color="C2", lw=1.0, label="experiments' TT line 1.32")
+    dd.axhline(1.32 + 0.3 * 10 ** 0.35, color="C2", lw=1.0, ls="--", label="experiments' TR/TU 1.32 + 0.3 S^0.35")
+    dd.set_xlabel("Delta")
+    dd.set_ylabel("Lambda")
+    dd.set_title("(d) edges against Delta, S 10, mill, noise free (grid step 0.1)")
+    dd.set_ylim(0.85, 2.75)
+    dd.legend(fontsize=7, ncol=3, loc="upper center")
     fig.tight_layout()
     fig.savefig(OUT / "hydro_validity.png", dpi=110)
 
@@ -167,6 +223,20 @@ def main():
            "the step):", ""]
     for hydro, pts, e in lines:
         md.append(f"- {hydro}: " + (f"{e[0]:.3f} +- {e[1]:.3f}" if e else "not bracketed by the grid"))
+    md += ["", "(d) TT and TU edges against Delta and S, mill, noise free (+- half the grid step; > L: no TU up to the "
+           "grid's last point L; - where the grid does not bracket the edge; the figure draws S 10):", "",
+           "| Delta | S | p | TT leading | TT second | TT exact | TU leading | TU second | TU exact |", "|---" * 9 + "|"]
+
+    def cell(v):
+        if math.isinf(v[0]):
+            return f"> {v[1]:g}"
+        return f"{v[0]:.2f} +- {v[1]:.2f}" if math.isfinite(v[0]) else "-"
+    for (d, S), per in emap.items():
+        get = {h: per.get(h, (math.nan,) * 4) for h in ("leading", "second", "exact")}
+        ps = per["p"]
+        md.append(f"| {d:g} | {S:g} | {'-'.join(str(x) for x in sorted({ps[0], ps[-1]})) if ps else '-'} | "
+                  + " | ".join(cell(get[h][0:2]) for h in get) + " | " + " | ".join(cell(get[h][2:4]) for h in get)
+                  + " |")
     (OUT / "hydro_validity.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 

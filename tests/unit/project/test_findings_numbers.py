@@ -9,6 +9,7 @@ fails here until the docs say the new one.
 from __future__ import annotations
 
 import csv
+import math
 import re
 from pathlib import Path
 
@@ -109,3 +110,39 @@ def test_the_rates_table_in_the_stokes_notes_is_the_results_file(delta):
         for p, lam in zip(printed, (1.0, 5.0, 0.2)):
             v = 100 * float(by_lam[lam][col])
             assert _printed_equal(p, v), f"Delta {delta:g}, lambda {lam:g}, {col}: docs {p} %, results {v:.4g} %"
+
+
+def _tu_edge(points: list[tuple[float, int]]):
+    """Midpoint between the first TU grid point (regime 2) after a TT or TR point and that point; failed runs
+    (regime -2) skipped; (inf, last Lambda) when there is no TU point on the grid."""
+    pts = sorted(p for p in points if p[1] != -2)
+    for (l0, g0), (l1, g1) in zip(pts, pts[1:]):
+        if g0 in (0, 1, 3) and g1 == 2:
+            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
+    if not any(g == 2 for _, g in pts):
+        return math.inf, pts[-1][0]
+    return None
+
+
+def _cell(edge) -> str:
+    if edge is None:
+        return "-"
+    if math.isinf(edge[0]):
+        return f"> {edge[1]:g}"
+    return f"{edge[0]:.2f} +- {edge[1]:.2f}"
+
+
+def test_the_edges_map_in_the_stokes_notes_is_the_results_files():
+    paths = sorted((RESULTS / "exact_edges").glob("exact_edges_d*_S*.csv"))
+    assert paths, "no exact_edges_d*_S*.csv results"
+    for path in paths:
+        rows = _rows(path)
+        delta, S = float(rows[0]["delta"]), float(rows[0]["S"])
+        cells = []
+        for kind in ("tt", "tu"):
+            for hydro in ("leading", "second", "exact"):
+                pts = [(float(r["Lambda"]), int(r["regime"])) for r in rows if r["hydrodynamics"] == hydro]
+                cells.append(_cell(_tt_edge(pts) if kind == "tt" else _tu_edge(pts)))
+        line = _table_row(STOKES, f"| {delta:g} | {S:g} | ", "The edges against Delta and S")
+        got = [c.strip() for c in line.strip().strip("|").split("|")][3:]
+        assert got == cells, f"{path.name}: docs {got}, results {cells}"
