@@ -39,7 +39,14 @@ T_KAPPA_S = 98.20976970901584        # eta r0^3/kappa of the scene below (r0 10 
 ORDERS = ("leading", "second", "exact")
 
 
-def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, degree=None):
+def shear_lambda(delta: float, contrast: float) -> float:
+    """LTV's Lambda of simple shear (omega/s = 1): (23 lambda + 32) sqrt(Delta) / (8 sqrt(30 pi))."""
+    return (23.0 * contrast + 32.0) * math.sqrt(delta) / (8.0 * math.sqrt(30.0 * math.pi))
+
+
+def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, degree=None, contrast=None):
+    """The scene of one point: the mill at (S, Lambda) with lambda 1, or, with ``contrast``, simple shear at S
+    with that viscosity contrast (Lambda is then the contrast's)."""
     sample = step_tk * T_KAPPA_S
     n = max(2, round(t_kappa / step_tk))
     model = {"q_max": q_max, "noise": False, "hydrodynamics": hydro, "energy": "exact"}
@@ -51,10 +58,12 @@ def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, d
         model["stokes_time_order"] = 1       # a steady shape does not depend on the step: the cheaper first order
         run["step_s"] = sample
     return {"name": name,
-            "vesicle": {"radius_um": 10.0, "excess_area": delta, "viscosity_contrast": 1.0,
+            "vesicle": {"radius_um": 10.0, "excess_area": delta,
+                        "viscosity_contrast": 1.0 if contrast is None else float(contrast),
                         "bending_rigidity_kT": 25.0},
             "medium": {"viscosity_mPa_s": 10.0, "temperature_K": 295.0},
-            "flow": [{"duration_s": n * sample, "S": S, "Lambda": Lam}],
+            "flow": [{"duration_s": n * sample, "S": S, "Lambda": Lam} if contrast is None
+                     else {"duration_s": n * sample, "S": S, "omega_over_s": 1.0}],
             "model": model, "run": run, "output": {"path": name + ".nc"}}
 
 
@@ -107,24 +116,32 @@ def main(argv=None):
     ap.add_argument("--step-tk", type=float, default=0.1, help="the exact runs' step and every run's sample interval")
     ap.add_argument("--degree", type=int, default=None,
                     help="the exact runs' grid degree p (model.stokes_degree; default: chosen by --tolerance)")
+    ap.add_argument("--shear-contrasts", type=float, nargs="+", default=None,
+                    help="simple shear instead of the mill: the viscosity contrasts lambda of the grid (Lambda from "
+                         "each; --lambdas is then ignored)")
     ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
     ap.add_argument("--name", default="exact_tt_edge")
     ap.add_argument("--overwrite", action="store_true")
     a = ap.parse_args(argv)
     command = "python studies/exact_tt_edge.py " + " ".join(sys.argv[1:] if argv is None else argv)
     rows = []
-    for Lam in sorted(a.lambdas):
+    grid = ([(shear_lambda(a.delta, c), c) for c in sorted(a.shear_contrasts)] if a.shear_contrasts
+            else [(Lam, None) for Lam in sorted(a.lambdas)])
+    for Lam, contrast in grid:
         for h in a.orders:
             tag = (f"_p{a.degree}" if a.degree is not None else f"_tol{a.tolerance:g}") if h == "exact" else ""
-            name = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + tag
-            d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree)
+            where = f"L{Lam:g}" if contrast is None else f"shear_lam{contrast:g}"
+            name = f"d{a.delta:g}_S{a.S:g}_{where}_q{a.q_max}_{h}" + tag
+            d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree,
+                           contrast)
             try:
                 r = run_point(d, OUT / "runs" / (name + ".nc"), a.overwrite)
             except Exception as exc:              # a failed run is a result (regime -2), not the study's end
                 r = {"regime": -2, "theta_mean": math.nan, "theta_last_period_change": math.nan,
                      "hydrodynamics_attr": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:300],
                      "wall_s": math.nan}
-            rows.append({"delta": a.delta, "S": a.S, "Lambda": Lam, "q_max": a.q_max, "hydrodynamics": h, **r})
+            rows.append({"delta": a.delta, "S": a.S, "Lambda": round(Lam, 6), "q_max": a.q_max, "hydrodynamics": h,
+                         **({} if contrast is None else {"viscosity_contrast": contrast}), **r})
             print(json.dumps(rows[-1]), flush=True)
     write(rows, a, command)
 
@@ -139,8 +156,9 @@ def write(rows, a, command):
     names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
     lams = sorted({r["Lambda"] for r in rows})
     lines = ["# Tank-treading edge and angle: exact hydrodynamics against the leading and second orders", "",
-             f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
-             f"lambda 1, q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: "
+             f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, "
+             + ("simple shear, lambda " + ", ".join(f"{c:g}" for c in sorted(a.shear_contrasts)) + " (Lambda from "
+                "each), " if a.shear_contrasts else "mill, lambda 1, ") + f"q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: "
              "the run's regime and, in TT, its angle theta (rad).", "",
              "| Lambda | " + " | ".join(a.orders) + " |", "|---|" + "---|" * len(a.orders)]
     for L in lams:
