@@ -131,6 +131,8 @@ def main(argv=None):
         for h in a.orders:
             tag = (f"_p{a.degree}" if a.degree is not None else f"_tol{a.tolerance:g}") if h == "exact" else ""
             where = f"L{Lam:g}" if contrast is None else f"shear_lam{contrast:g}"
+            if a.t_kappa != 15.0:
+                tag += f"_t{a.t_kappa:g}"            # runs of another length are other files
             name = f"d{a.delta:g}_S{a.S:g}_{where}_q{a.q_max}_{h}" + tag
             d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree,
                            contrast)
