@@ -28,6 +28,7 @@ import csv
 import json
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -75,7 +76,8 @@ def run_point(d: dict, path: Path, overwrite: bool) -> dict:
     from harmonicvesicle.runtime.run import run_scene
 
     t0 = time.perf_counter()
-    if overwrite or not path.exists():
+    reused = not overwrite and path.exists()
+    if not reused:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.exists():
             path.unlink()
@@ -84,7 +86,8 @@ def run_point(d: dict, path: Path, overwrite: bool) -> dict:
         th = ds["theta"].values.ravel()
         return {"regime": int(ds["regime"].values.ravel()[0]), "theta_mean": float(ds["theta_mean"].values.ravel()[0]),
                 "theta_last_period_change": float(np.ptp(th[-max(2, th.size // 10):])),
-                "hydrodynamics_attr": ds.attrs.get("hydrodynamics", ""), "wall_s": time.perf_counter() - t0}
+                "hydrodynamics_attr": ds.attrs.get("hydrodynamics", ""),
+                "wall_s": math.nan if reused else time.perf_counter() - t0}   # a reused file's cost is not this call's
 
 
 def edge(lams, regimes) -> tuple:
@@ -169,25 +172,20 @@ def write(rows, a, command):
             r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
             cells.append(names.get(r["regime"], str(r["regime"])) + (f" {r['theta_mean']:.4f}" if r["regime"] == 0 else ""))
         lines.append(f"| {L:g} | " + " | ".join(cells) + " |")
-    lines += ["", "TT edges (midpoint between the last TT point and the next, +- half the step):", ""]
-    for h in a.orders:
-        sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
-        e, u = edge([x["Lambda"] for x in sub], [x["regime"] for x in sub])
-        lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
-    lines += ["", "TU edges (midpoint between the first TU point after a TT or TR point and that point, +- half the "
-              "step):", ""]
-    for h in a.orders:
-        sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
-        e, u = tu_edge([x["Lambda"] for x in sub], [x["regime"] for x in sub])
-        lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
+    for title, rule in (("TT edges (midpoint between the last TT point and the next, +- half the step):", edge),
+                        ("TU edges (midpoint between the first TU point after a TT or TR point and that point, "
+                         "+- half the step):", tu_edge)):
+        lines += ["", title, ""]
+        for h in a.orders:
+            sub = sorted((x for x in rows if x["hydrodynamics"] == h), key=lambda x: x["Lambda"])
+            e, u = rule([x["Lambda"] for x in sub], [x["regime"] for x in sub])
+            lines.append(f"- {h}: {e:.3f} +- {u:.3f}" if math.isfinite(e) else f"- {h}: not bracketed by the grid")
     failed = [x for x in rows if x["regime"] == -2]
     if failed:
         lines += ["", "Failed runs: " + "; ".join(f"Lambda {x['Lambda']:g} {x['hydrodynamics']}: "
                                                   f"{x['hydrodynamics_attr']}" for x in failed)]
     ex = [x for x in rows if x["hydrodynamics"] == "exact" and x["regime"] != -2]
     if ex:
-        import re
-
         def degree(x):
             m = re.search(r"degree p = (\d+)", x["hydrodynamics_attr"])
             return m.group(1) if m else "?"

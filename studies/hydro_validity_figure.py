@@ -26,6 +26,8 @@ import csv
 import math
 from pathlib import Path
 
+from exact_tt_edge import edge, tu_edge as study_tu_edge   # the edge rules of the study that wrote the results
+
 RES = Path(__file__).resolve().parent / "results"
 OUT = RES / "hydro_validity"
 
@@ -118,22 +120,17 @@ def map_panel() -> dict:
     return dict(sorted(out.items()))
 
 
-def tu_edge(points) -> tuple[float, float] | None:
-    """The midpoint between the first TU grid point (regime 2) that follows a TT or TR point and that point, +- half
-    the step (failed runs, regime -2, skipped)."""
-    pts = [p for p in points if p[1] != -2]
-    for (l0, g0, _), (l1, g1, _) in zip(pts, pts[1:]):
-        if g0 in (0, 1, 3) and g1 == 2:
-            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
-    return None
-
-
 def tt_edge(points) -> tuple[float, float] | None:
-    """The midpoint between the last TT grid point (regime 0) and the next one, +- half the step."""
-    for (l0, g0, _), (l1, g1, _) in zip(points, points[1:]):
-        if g0 == 0 and g1 != 0:
-            return 0.5 * (l0 + l1), 0.5 * (l1 - l0)
-    return None
+    """The TT edge of (Lambda, regime, theta) points by the study's own rule (exact_tt_edge.edge); None if the
+    grid does not bracket it."""
+    e = edge([p[0] for p in points], [p[1] for p in points])
+    return e if math.isfinite(e[0]) else None
+
+
+def tu_edge(points) -> tuple[float, float] | None:
+    """The TU edge by the study's own rule (exact_tt_edge.tu_edge); None if the grid does not bracket it."""
+    e = study_tu_edge([p[0] for p in points], [p[1] for p in points])
+    return e if math.isfinite(e[0]) else None
 
 
 def main():
