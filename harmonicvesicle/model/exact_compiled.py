@@ -34,8 +34,8 @@ Grid. ``choose_grid`` picks the smallest rule default_grid(L, K, pad) whose valu
 representative state agree with those of the rule K + 4 to a tolerance. The quadrature error falls
 geometrically in the exactness degree D = K L + pad at a rate set by the amplitude of the shape (not by L):
 at a fixed excess area a small L needs a larger K (benchmarks/results/exact_geometry_cost.md). The run-time
-grid (``spectral.exact_grid``) steps K by 1 and uses tol 1e-10 without noise and 1e-6 with noise (its
-docstring says why).
+grid (``spectral.exact_grid``) steps the degree D by 2 (``degree_step``) and uses tol 1e-10 without noise
+and 1e-4 with noise (its docstring says why).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ import math
 import numpy as np
 from numba import njit
 
-from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid, u00_from_moments
+from harmonicvesicle.model.exact_geometry import ExactGeometry, default_grid, grid_of_degree, u00_from_moments
 
 _u00_from_moments = njit(cache=True)(u00_from_moments)
 
@@ -578,14 +578,21 @@ def grid_change(modes, u, order, pad=12, step=4, want=2, _tables=None):
     default_grid(L, order + step, pad)."""
     modes = np.asarray(modes, dtype=np.int64).reshape(-1, 2)
     L = int(modes[:, 0].max()) if modes.shape[0] else 2
+    return degree_change(modes, u, order * L + pad, (order + step) * L + pad, want, _tables)
+
+
+def degree_change(modes, u, d, d_ref, want=2, _tables=None):
+    """Change of values and gradients (as ``choose_grid`` measures it) between the rules exact to degree d and
+    to degree d_ref (``exact_geometry.grid_of_degree``); ``_tables`` caches the evaluations by degree."""
+    modes = np.asarray(modes, dtype=np.int64).reshape(-1, 2)
     tabs = {} if _tables is None else _tables
 
-    def at(K):
-        if K not in tabs:
-            tabs[K] = evaluate_on(geometry_tables(modes, *default_grid(L, K, pad)), u, want)
-        return tabs[K]
+    def at(D):
+        if D not in tabs:
+            tabs[D] = evaluate_on(geometry_tables(modes, *grid_of_degree(D)), u, want)
+        return tabs[D]
 
-    (v0, ga0, ge0), (v1, ga1, ge1) = at(order), at(order + step)
+    (v0, ga0, ge0), (v1, ga1, ge1) = at(d), at(d_ref)
     if not (np.isfinite(v0[0]) and np.isfinite(v1[0])):
         return math.nan
     return _compare((v0[0], v0[1]), (ga0, ge0), (v1[0], v1[1]), (ga1, ge1), want)
@@ -595,32 +602,37 @@ MAX_GRID_DEGREE = 480      # the largest exactness degree D = K L + pad that cho
 
 
 def choose_grid(modes, u_ref, tol=1e-10, order_min=4, pad=12, max_degree: int = MAX_GRID_DEGREE,
-                rung: int = 2) -> tuple[int, int]:
+                rung: int = 2, degree_step: int = 0) -> tuple[int, int]:
     """Smallest (n_theta, n_phi) = default_grid(L, K, pad) for K = order_min, order_min + rung, ... whose values
     and gradients at u_ref differ from those of the grid with K+4 by less than tol (values relative, gradients
     relative to their max, floored at 1e-3 of the value). The accuracy is set by the exactness degree
     D = K L + pad and the size of the shape, not by K alone (small q_max at large excess area needs a large
     K), so the ladder stops at D = ``max_degree``: raises ValueError naming the state's largest radial
     deviation if it has not converged there, or if u_ref is not a radial graph. ``rung`` 1 steps the degree
-    by L (the run-time grid: the smallest rule that meets tol, up to L in degree), 2 by 2 L."""
+    by L, 2 by 2 L. ``degree_step`` > 0 replaces the rungs by a ladder in the exactness degree itself:
+    D = order_min L + pad, + degree_step, ..., each compared with D + 4 L (the same reference distance), the
+    grid ``exact_geometry.grid_of_degree(D)`` (the run-time grid: degree_step 2, one more theta node per rung)."""
     modes = np.asarray(modes, dtype=np.int64).reshape(-1, 2)
     u_ref = np.ascontiguousarray(u_ref, dtype=np.float64)
     if u_ref.shape != (modes.shape[0],):
         raise ValueError(f"u_ref must have shape ({modes.shape[0]},), got {u_ref.shape}")
     L = int(modes[:, 0].max()) if modes.shape[0] else 2
+    step = int(degree_step) if degree_step > 0 else int(rung) * L
     tabs = {}
-    K = int(order_min)
+    D = int(order_min) * L + pad
     last = math.nan
-    while K * L + pad <= max_degree:
-        last = grid_change(modes, u_ref, K, pad, 4, 2, tabs)
+    while D <= max_degree:
+        last = degree_change(modes, u_ref, D, D + 4 * L, 2, tabs)
         if last < tol:
-            return default_grid(L, K, pad)
+            return grid_of_degree(D)
         if not math.isfinite(last):
+            K = (D - pad) // L
             raise ValueError(f"u_ref is not a radial graph (r <= 0 on the grid of order {K} or {K + 4}; "
                              f"largest radial deviation max|r - 1| = {_radial_deviation(modes, u_ref, L, K, pad):.3g})")
-        K += rung
-    K -= rung
-    raise ValueError(f"exact geometry grid not converged to {tol:g} by exactness degree {K * L + pad} (order {K}; "
+        D += step
+    D -= step
+    K = (D - pad) // L
+    raise ValueError(f"exact geometry grid not converged to {tol:g} by exactness degree {D} (order {K}; "
                      f"last change {last:.3g}) at a state with largest radial deviation max|r - 1| = "
                      f"{_radial_deviation(modes, u_ref, L, K, pad):.3g}")
 

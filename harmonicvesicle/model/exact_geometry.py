@@ -78,7 +78,12 @@ def u00_from_moments(M1, M2, M3):
 
 def default_grid(l_max: int, order: int = DEFAULT_ORDER, pad: int = DEFAULT_PAD) -> tuple[int, int]:
     """(n_theta, n_phi) of the default rule: exact for band-limited integrands of degree order*l_max + pad."""
-    d = order * int(l_max) + pad
+    return grid_of_degree(order * int(l_max) + pad)
+
+
+def grid_of_degree(d: int) -> tuple[int, int]:
+    """(n_theta, n_phi) of the smallest rule of this kind exact for band-limited integrands of degree d."""
+    d = int(d)
     n_theta = (d + 2) // 2          # 2 n_theta - 1 >= d
     n_phi = d + 1 + (d + 1) % 2     # n_phi >= d + 1, even
     return n_theta, n_phi

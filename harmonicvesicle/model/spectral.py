@@ -162,12 +162,12 @@ def _leading_mobility(mod, modes, viscosity_contrast: float, membrane_viscosity:
 
 def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, excess_area: float,
                         energy: str = "expanded", grid: tuple | None = None,
-                        membrane_viscosity: float = 0.0) -> SpectralProblem:
+                        membrane_viscosity: float = 0.0, grid_tolerance: float | None = None) -> SpectralProblem:
     """Bind a loaded kernel (harmonicvesicle.kernels.loader.Kernel) to a vesicle.
 
     ``energy``: "expanded" (the kernel's polynomial energy and area) or "exact" (exact geometry by
     quadrature, :mod:`harmonicvesicle.model.exact_compiled`, on ``grid`` = (n_theta, n_phi), default
-    :func:`exact_grid` for this excess area). ``membrane_viscosity``: lambda_m = eta_m/(eta r0), bound like
+    :func:`exact_grid` for this excess area at ``grid_tolerance``, default its own). ``membrane_viscosity``: lambda_m = eta_m/(eta r0), bound like
     the viscosity contrast (:func:`membrane_contrast`; leading-order hydrodynamics only)."""
     if energy not in ENERGY_MODELS:
         raise ValueError(f"energy = {energy!r}; allowed: {', '.join(ENERGY_MODELS)}")
@@ -193,30 +193,41 @@ def problem_from_kernel(kernel, *, viscosity_contrast: float, thermal: float, ex
             check_mobility_valid(int(np.max(kernel.modes, axis=0)[0]), float(excess_area))
         problem = _replace(problem, hydro=compact_hydro_if_possible(hy))
     if energy == "exact":
-        return with_exact_geometry(problem, grid)
+        return with_exact_geometry(problem, grid, grid_tolerance)
     return problem
 
 
 EXACT_GRID_TOL = 1e-10          # noise-free problems
-EXACT_GRID_TOL_NOISY = 1e-6     # problems with thermal noise (thermal > 0)
+EXACT_GRID_STEP_FRACTION = 1.0 / 200.0   # noisy problems: the grid's tolerance per unit of the step rule's
+
+
+def noisy_grid_tolerance(step_tolerance_relative: float = 0.02) -> float:
+    """The run-time grid's tolerance of a noisy problem: EXACT_GRID_STEP_FRACTION of the step rule's relative
+    tolerance (run.step_tolerance_relative; 1e-4 at its default 0.02)."""
+    return float(step_tolerance_relative) * EXACT_GRID_STEP_FRACTION
+
+
+EXACT_GRID_TOL_NOISY = noisy_grid_tolerance()     # problems with thermal noise (thermal > 0) by default
 
 
 def exact_grid(problem: SpectralProblem, tol: float | None = None, seed: int = 0) -> tuple[int, int]:
-    """The quadrature grid of the exact geometry at run time: the smallest of the ladder of
-    :func:`exact_compiled.choose_grid` (rungs of q_max in degree) whose values and gradients agree to ``tol``
-    with a finer one, at a reference shape of this excess area made rougher than the run's shapes: the prolate
-    l = 2 shape plus random higher modes of the thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))),
-    on the exact area.
+    """The quadrature grid of the exact geometry at run time: the smallest rule of the ladder of
+    :func:`exact_compiled.choose_grid` in steps of 2 in the exactness degree (one theta node per rung) whose
+    values and gradients agree to ``tol`` with the rule 4 q_max higher in degree, at a reference shape of this
+    excess area made rougher than the run's shapes: the prolate l = 2 shape plus random higher modes of the
+    thermal size at kT = kappa/25 (u_lm ~ 0.2/sqrt((l-1)(l+2)l(l+1))), on the exact area.
 
     Default ``tol``: EXACT_GRID_TOL (1e-10) without noise, where the ground-state tests check the energy to
     1e-9 kappa (a grid at 1e-8 moved the q_max 2 ground-state energy by 5e-10, past that tolerance);
-    EXACT_GRID_TOL_NOISY (1e-6) with noise, where the fixed-step stochastic schemes are accurate to the
-    pilots' 1e-2 (the step changes the sampled means by up to step_tolerance_relative = 0.02 when halved) and
-    the law is resolved to ~1e-3 at best: a drift error of 1e-6 of the gradients is 4 orders below the step's own, and the energy moves by
-    at most ~1e-6 kT at the run's states (benchmarks/results/exact_step_cost.md: the run grid against the
-    1e-10 one at the states of noisy runs at q_max 4, 6, 8, ``python benchmarks/exact_step_cost.py``). The
-    constraint holds on the quadrature to 1e-14 either way; the quadrature's area differs from the 1e-10
-    grid's by < 1e-12 relative there."""
+    EXACT_GRID_TOL_NOISY = :func:`noisy_grid_tolerance` (1e-4) with noise, tied to the accuracy the fixed-step
+    stochastic run is held to: the step is chosen so that halving it moves the sampled means by less than
+    step_tolerance_relative (0.02), and the exact fixed-area law is checked to 0.3-9 % per degree, so a
+    relative error of 1e-4 in the gradients (1/200 of the step rule, 1/30 of the law's tightest tolerance)
+    is below what any noisy run resolves; the plan passes the scene's own step_tolerance_relative/200. At the
+    states of noisy runs (Delta 0.64, q_max 4, 6, 8) the energy moves by at most ~3e-4 kT and the gradients
+    by ~1.4e-4 of their size against the 1e-10 grid (benchmarks/results/exact_step_cost.md,
+    ``python benchmarks/exact_step_cost.py``). The constraint holds on the quadrature to 1e-14 either way;
+    the quadrature's area differs from the 1e-10 grid's by < 2e-10 relative there."""
     from harmonicvesicle.model.exact_compiled import choose_grid
     from harmonicvesicle.model.exact_geometry import ExactGeometry
 
@@ -236,19 +247,21 @@ def exact_grid(problem: SpectralProblem, tol: float | None = None, seed: int = 0
             raise ValueError("the scaling onto the exact area did not converge")
         if tol is None:
             tol = EXACT_GRID_TOL_NOISY if problem.thermal > 0 else EXACT_GRID_TOL
-        return choose_grid(modes, u, tol, rung=1)
+        return choose_grid(modes, u, tol, degree_step=2)
     except ValueError as exc:
         raise ValueError(f"exact geometry cannot represent excess area {dA:g} in this truncation: the reference "
                          f"shape of the run-time grid ({exc})") from None
 
 
-def with_exact_geometry(problem: SpectralProblem, grid: tuple | None = None) -> SpectralProblem:
-    """The problem with the exact energy, area and constraint (quadrature on ``grid``, default :func:`exact_grid`)."""
+def with_exact_geometry(problem: SpectralProblem, grid: tuple | None = None,
+                        grid_tolerance: float | None = None) -> SpectralProblem:
+    """The problem with the exact energy, area and constraint (quadrature on ``grid``, default :func:`exact_grid`
+    at ``grid_tolerance``)."""
     from harmonicvesicle.model.exact_compiled import geometry_tables, single_thread_blas
 
     if grid is None:
         with single_thread_blas():
-            grid = exact_grid(problem)
+            grid = exact_grid(problem, grid_tolerance)
     nt, nph = grid
     return _replace(problem, geometry=geometry_tables(problem.modes, int(nt), int(nph)))
 

@@ -23,7 +23,8 @@ from harmonicvesicle.config import Scene, SceneQuantities
 from harmonicvesicle.errors import ParameterError
 from harmonicvesicle.io import record_bytes
 from harmonicvesicle.kernels import announce_compilation, kernel_for
-from harmonicvesicle.model import functional, geometry_tables, model_drift, problem_from_kernel, sphere_state
+from harmonicvesicle.model import (functional, geometry_tables, model_drift, noisy_grid_tolerance, problem_from_kernel,
+                                  sphere_state)
 from harmonicvesicle.model.spectral import exact_grid
 from harmonicvesicle.runtime.monitors import EXTRA_RECORDS, EnergyMonitor
 from harmonicvesicle.runtime.step_choice import cached_accuracy_step
@@ -79,7 +80,9 @@ def _bind_model(scene: Scene, q: SceneQuantities, kernel):
     try:
         problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
                                       thermal=q.thermal, excess_area=scene.vesicle.excess_area,
-                                      energy=q.energy_model, membrane_viscosity=scene.membrane_viscosity_group)
+                                      energy=q.energy_model, membrane_viscosity=scene.membrane_viscosity_group,
+                                      grid_tolerance=noisy_grid_tolerance(scene.run.step_tolerance_relative)
+                                      if q.thermal > 0 else None)
         if problem.exact:
             return problem, problem.geometry
         try:
