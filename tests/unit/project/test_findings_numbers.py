@@ -146,3 +146,39 @@ def test_the_edges_map_in_the_stokes_notes_is_the_results_files():
         line = _table_row(STOKES, f"| {delta:g} | {S:g} | ", "The edges against Delta and S")
         got = [c.strip() for c in line.strip().strip("|").split("|")][3:]
         assert got == cells, f"{path.name}: docs {got}, results {cells}"
+
+
+def test_the_headline_edges_are_the_sweep_file():
+    """The headline diagram's edges per S, recomputed from the committed sweep file by a rule written here (the
+    mean of the realisations' time fractions, the first crossing of 1/2 along Lambda, linear), equal the study's
+    csv to 1e-9, and the range the findings, physics notes and sweeps notes quote is that of the csv."""
+    xr = pytest.importorskip("xarray")
+    import numpy as np
+
+    base = RESULTS / "spectral_phase_diagram"
+    with xr.open_dataset(base / "spectral_phase_diagram.nc") as ds:
+        L = ds["Lambda"].values
+        fr = ds["realization_time_fraction"].values.mean(axis=2)       # (S, Lambda, class)
+        S = ds["S"].values
+
+    def cross(y, rising):
+        s = (y - 0.5) if rising else (0.5 - y)
+        for i in range(1, y.size):
+            if s[i - 1] < 0 <= s[i]:
+                return L[i - 1] + (L[i] - L[i - 1]) * (-s[i - 1]) / (s[i] - s[i - 1])
+        return math.nan
+
+    rows = _rows(base / "headline_edges.csv")
+    assert [float(r["S"]) for r in rows] == pytest.approx(list(S))
+    for i, r in enumerate(rows):
+        assert float(r["tt_edge"]) == pytest.approx(cross(fr[i, :, 0], False), abs=1e-9)
+        assert float(r["tu_edge"]) == pytest.approx(cross(fr[i, :, 2], True), abs=1e-9)
+    tt = [float(r["tt_edge"]) for r in rows]
+    tu = [float(r["tu_edge"]) for r in rows]
+    tt_range = f"{min(tt):.3f}-{max(tt):.3f}"
+    assert tt_range in _table_row(FINDINGS, "| TT below Lambda = 1.32"), tt_range
+    tu_text = f"{tu[0]:.2f} at S 4 to {tu[-1]:.2f} at S 60"
+    assert tu_text in _table_row(FINDINGS, "| TR/TU divider"), tu_text
+    for doc in ("physics.md", "sweeps.md"):
+        text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
+        assert tt_range in text, (doc, tt_range)
