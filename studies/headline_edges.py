@@ -17,6 +17,8 @@ Usage::
 
     python studies/headline_edges.py [--file studies/results/spectral_phase_diagram/spectral_phase_diagram.nc]
                                      [--out studies/results/spectral_phase_diagram]
+    python studies/headline_edges.py --file studies/results/spectral_phase_diagram_second/spectral_phase_diagram_second.nc \
+                                     --out studies/results/spectral_phase_diagram_second    # the second order
 
 Writes ``headline_edges.md`` and ``headline_edges.csv`` (first line: the command) to ``--out``.
 """
@@ -92,19 +94,30 @@ def linear_fit(S, y, se):
     return float(a), float(b), float(math.sqrt(cov[1, 1])), chi2 / max(1, x.size - 2)
 
 
-def write(out: Path, ds, rows: list, other: dict, source: Path):
+def hydrodynamics_of(ds) -> str:
+    """The sweep's model.hydrodynamics (its base scene), "leading" when not given."""
+    import json
+
+    return json.loads(ds.attrs.get("base_scene", "{}")).get("model", {}).get("hydrodynamics", "leading")
+
+
+def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = COMMAND):
     F = ss.fmt
+    hydro = hydrodynamics_of(ds)
+    if hydro != "leading":
+        other = {}              # the edge statistics are of the leading order: no second route to these edges
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "headline_edges.csv", "w", newline="") as fh:
-        fh.write(f"# {COMMAND}\n")
+        fh.write(f"# {command}\n")
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     periods = json_duration(ds)
-    lines = [f"`{COMMAND}`", "", "# The headline diagram's edges per S", "",
+    lines = [f"`{command}`", "", "# The headline diagram's edges per S", "",
              f"From `{source.relative_to(HERE.parent) if source.is_relative_to(HERE.parent) else source.name}` "
              f"({ds.sizes['S']} x {ds.sizes['Lambda']} points, {ds.sizes['realization']} realisations of "
-             f"{periods} flow periods per point, the first 20 % left out, windows of one flow period). Edges by "
+             f"{periods} flow periods per point, the first 20 % left out, windows of one flow period; "
+             f"hydrodynamics: {hydro} order). Edges by "
              "the rule of studies/study_sweeps.py (TT: the TT time fraction falls through 1/2; TU: the TU fraction "
              "rises through 1/2; linear between grid points 0.16 apart); standard errors by a bootstrap over the "
              f"realisations ({es.RESAMPLES} resamples, each point resampled on its own; studies/edge_statistics.py). "
@@ -142,7 +155,10 @@ def write(out: Path, ds, rows: list, other: dict, source: Path):
               f"{abs(exp_b - b_tu) / (k_tu * sb_tu):.1f} from the experiments' chord. A chi^2 per degree of freedom "
               "above 1 says the edges scatter from S to S by more than their errors: the errors then "
               "underestimate the point-to-point noise (the Lambda grid's reading, the seeds)."]
-    if other:
+    if not other:
+        lines += ["", f"No second route here: the edge statistics (studies/edge_statistics.py) are of the leading "
+                  f"order, this diagram of the {hydro} order."]
+    else:
         lines += ["", "## The second route at S 10 and 30", "",
                   "studies/edge_statistics.py (other seeds, 32 realisations of 40 flow periods for TU, 16 of 20 for "
                   "TT, a grid 0.1 apart) against the headline diagram's nearest S, interpolated linearly in log S "
@@ -178,10 +194,14 @@ def main(argv=None):
     ap.add_argument("--out", default=str(DEFAULT_OUT))
     a = ap.parse_args(argv)
     source = Path(a.file).resolve()
+    root = HERE.parent
+    shown = [("--file", Path(a.file).resolve(), DEFAULT_FILE), ("--out", Path(a.out).resolve(), DEFAULT_OUT)]
+    command = " ".join([COMMAND] + [f"{flag} {p.relative_to(root) if p.is_relative_to(root) else p.name}"
+                                    for flag, p, default in shown if p != default.resolve()])
     with xr.open_dataset(source) as ds:
         ds.load()
     rows = edges_per_S(ds)
-    write(Path(a.out), ds, rows, edge_statistics_rows(), source)
+    write(Path(a.out), ds, rows, edge_statistics_rows(), source, command)
     print((Path(a.out) / "headline_edges.md").read_text())
 
 
