@@ -182,3 +182,14 @@ def test_the_headline_edges_are_the_sweep_file():
     for doc in ("physics.md", "sweeps.md"):
         text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
         assert tt_range in text, (doc, tt_range)
+
+
+def test_the_exact_edge_at_table_ones_setting_is_the_results_file():
+    """The exact TT edge at chi = 10, Delta 0.43 (the grid-label rule, recomputed here) as the findings' TR-band
+    row and the stokes notes print it."""
+    rows = _rows(RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv")
+    pts = [(float(r["Lambda"]), int(r["regime"])) for r in rows if r["hydrodynamics"] == "exact"]
+    edge, half = _tt_edge(pts)
+    text = f"{edge:.2f} +- {half:.2f}"
+    assert f"TT to {text}" in _table_row(FINDINGS, '| TR band "too narrow"'), text
+    assert f"exact **{text}**" in STOKES.read_text(encoding="utf-8"), text
