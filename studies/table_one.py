@@ -44,7 +44,8 @@ LITERATURE = (("14-ODE model, Farutin et al. (l = 2, 4, second order)", 0.43, 1.
               ("14-ODE model, Vlahovska et al. (l = 2, 4, second order)", 0.43, 2.0, 2.2))
 # the exact-hydrodynamics grid studies at chi = 10 (studies/exact_tt_edge.py), by Delta
 EXACT_FILES = {0.2: RESULTS / "exact_edges" / "exact_shear_d0.2_chi10.csv",
-               0.43: RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv"}
+               0.43: RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",
+               1.0: RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv"}
 TREMBLING = {"LTV": "LTV", "KFM": "KFM", "DBPVM": "DBPVM",
              "spectral q_max 2, leading order": "spectral q_max 2, leading order",
              "spectral l = 2, 4 (14 modes), noise free": "spectral l = 2, 4, leading order"}

@@ -185,10 +185,11 @@ def test_the_headline_edges_are_the_sweep_file():
 
 
 def test_the_exact_edge_at_table_ones_setting_is_the_results_file():
-    """The exact TT edges at chi = 10, Delta 0.2 and 0.43 (the grid-label rule, recomputed here) as the findings'
+    """The exact TT edges at chi = 10, Delta 0.2, 0.43 and 1.0 (the grid-label rule, recomputed here) as the findings'
     TR-band row and the stokes notes print them."""
     for name, stokes_text in (("exact_shear_d0.43_chi10.csv", "exact **{}**"), ("exact_shear_d0.2_chi10.csv",
-                                                                                "**TT edge {}**")):
+                                                                                "**TT edge {}**"),
+                               ("exact_shear_d1_chi10.csv", "**TT edge {}**")):
         rows = _rows(RESULTS / "exact_edges" / name)
         pts = [(float(r["Lambda"]), int(r["regime"])) for r in rows if r["hydrodynamics"] == "exact"]
         edge, half = _tt_edge(pts)
