@@ -125,9 +125,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     threads = numba.get_num_threads()
     rows = []
-    for q in args.q:
-        P = problem_from_kernel(kernel_for(TruncationKey(q_max=q)), viscosity_contrast=1.0, thermal=0.04,
-                                excess_area=0.64)
+    problems = {q: problem_from_kernel(kernel_for(TruncationKey(q_max=q)), viscosity_contrast=1.0, thermal=0.04,
+                                       excess_area=0.64) for q in args.q}
+    for q, P in problems.items():
         for n in args.ensembles:
             old, r_old = measure(P, n, False, args.seconds)
             new, r_new = measure(P, n, None if n < 8 else True, args.seconds)
@@ -150,9 +150,7 @@ def main(argv=None):
               f"{args.pieces_block}/4 single steps; the table passes alone take the fraction shown of that budget:",
               "", "| q_max | gradients | area-Hessian product | area polynomial | exponential and noise | table passes "
               "| single step (us) | budget for 4x (us) | table passes / budget |", "|---|---|---|---|---|---|---|---|---|"]
-    for q in args.q:
-        P = problem_from_kernel(kernel_for(TruncationKey(q_max=q)), viscosity_contrast=1.0, thermal=0.04,
-                                excess_area=0.64)
+    for q, P in problems.items():
         pc = pieces(P, args.pieces_block)
         tables = pc["gradients"] + pc["area-Hessian product"] + pc["area polynomial"]
         one = 1e6 / single[q] if q in single else math.nan

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -96,8 +97,6 @@ def linear_fit(S, y, se):
 
 def hydrodynamics_of(ds) -> str:
     """The sweep's model.hydrodynamics (its base scene), "leading" when not given."""
-    import json
-
     return json.loads(ds.attrs.get("base_scene", "{}")).get("model", {}).get("hydrodynamics", "leading")
 
 
@@ -182,8 +181,6 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
 
 
 def json_duration(ds) -> str:
-    import json
-
     d = json.loads(ds.attrs["duration"].split(";")[0])
     return f"{d['flow_periods']['value']:g}"
 

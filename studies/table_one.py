@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from second_order_window import S_of  # noqa: E402  (S = 7 pi chi / (3 sqrt 3 Delta))
+
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 COMMAND = "python studies/table_one.py"
@@ -54,10 +56,6 @@ SPIN = {"DBPVM + spin column": "DBPVM + the reduction's spin column",
         "spectral l = 2, 4, second order": "spectral l = 2, 4, second order with the spin"}
 NOISY = {"spectral q_max 6, odd modes, noise": "spectral q_max 6, odd modes, noise, leading order",
          "spectral q_max 6, odd modes, noise, second order": "spectral q_max 6, odd modes, noise, second order"}
-
-
-def S_of(chi: float, delta: float) -> float:
-    return 7.0 * math.pi * chi / (3.0 * math.sqrt(3.0) * delta)
 
 
 def _csv(path: Path) -> list[dict]:

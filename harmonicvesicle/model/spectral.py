@@ -222,10 +222,10 @@ def exact_grid(problem: SpectralProblem, tol: float | None = None, seed: int = 0
     EXACT_GRID_TOL_NOISY = :func:`noisy_grid_tolerance` (1e-4) with noise, tied to the accuracy the fixed-step
     stochastic run is held to: the step is chosen so that halving it moves the sampled means by less than
     step_tolerance_relative (0.02), and the exact fixed-area law is checked to 0.3-9 % per degree, so a
-    relative error of 1e-4 in the gradients (1/200 of the step rule, 1/30 of the law's tightest tolerance)
+    relative error of 1e-4 in the gradients (1/200 of the step rule, 1/26 of the law's tightest tolerance)
     is below what any noisy run resolves; the plan passes the scene's own step_tolerance_relative/200. At the
-    states of noisy runs (Delta 0.64, q_max 4, 6, 8) the energy moves by at most ~3e-4 kT and the gradients
-    by ~1.4e-4 of their size against the 1e-10 grid (benchmarks/results/exact_step_cost.md,
+    states of noisy runs (Delta 0.64, q_max 4, 6, 8) the energy moves by at most 1.9e-4 kT and the gradients
+    by at most 1.4e-4 of their size against the 1e-10 grid (benchmarks/results/exact_step_cost.md,
     ``python benchmarks/exact_step_cost.py``). The constraint holds on the quadrature to 1e-14 either way;
     the quadrature's area differs from the 1e-10 grid's by < 2e-10 relative there."""
     from harmonicvesicle.model.exact_compiled import choose_grid

@@ -77,16 +77,16 @@ class RunPlan:
 
 def _bind_model(scene: Scene, q: SceneQuantities, kernel):
     """The problem bound to the vesicle and the exact-geometry tables of its energy monitor."""
+    grid_tol = noisy_grid_tolerance(scene.run.step_tolerance_relative) if q.thermal > 0 else None
     try:
         problem = problem_from_kernel(kernel, viscosity_contrast=scene.vesicle.viscosity_contrast,
                                       thermal=q.thermal, excess_area=scene.vesicle.excess_area,
                                       energy=q.energy_model, membrane_viscosity=scene.membrane_viscosity_group,
-                                      grid_tolerance=noisy_grid_tolerance(scene.run.step_tolerance_relative)
-                                      if q.thermal > 0 else None)
+                                      grid_tolerance=grid_tol)
         if problem.exact:
             return problem, problem.geometry
         try:
-            grid = exact_grid(problem)
+            grid = exact_grid(problem, grid_tol)
         except ValueError:         # the monitor of a run far beyond its validity: the default rule
             grid = None            # (the exact values of shapes that are not radial graphs are NaN)
         return problem, geometry_tables(problem.modes, *(grid or (None, None)))
