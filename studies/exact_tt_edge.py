@@ -17,8 +17,9 @@ neither; the run loop halves the step if a record interval fails.
 
     python studies/exact_tt_edge.py [--delta 0.64] [--S 10] [--lambdas 0.8 1.0 1.1 1.2 1.3 1.4] [--q-max 4]
 
-writes studies/results/exact_edges/NAME.md and NAME.csv (the csv's first line is the command) and keeps the
-runs' files in studies/results/exact_edges/runs/ (a finished file is reused; --overwrite recomputes).
+writes studies/results/exact_edges/NAME.md and NAME.csv (or --out DIR/, for probes; the csv's first line is the
+command) and keeps the runs' files in studies/results/exact_edges/runs/ (a finished file is reused; --overwrite
+recomputes).
 """
 
 from __future__ import annotations
@@ -125,6 +126,9 @@ def main(argv=None):
     ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
     ap.add_argument("--name", default="exact_tt_edge")
     ap.add_argument("--overwrite", action="store_true")
+    ap.add_argument("--out", default=str(OUT),
+                    help="folder of NAME.md and NAME.csv (default: the committed results; the runs' files stay in "
+                         "its runs/ folder, which is not committed)")
     a = ap.parse_args(argv)
     command = "python studies/exact_tt_edge.py " + " ".join(sys.argv[1:] if argv is None else argv)
     rows = []
@@ -152,8 +156,9 @@ def main(argv=None):
 
 
 def write(rows, a, command):
-    OUT.mkdir(parents=True, exist_ok=True)
-    with open(OUT / (a.name + ".csv"), "w", newline="") as fh:
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / (a.name + ".csv"), "w", newline="") as fh:
         fh.write(f"# {command}\n")
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
@@ -194,7 +199,7 @@ def write(rows, a, command):
         lines += ["", f"Exact runs: the grid degree p {how}: " +
                   ", ".join(f"Lambda {x['Lambda']:g} p {degree(x)}" for x in sorted(ex, key=lambda x: x["Lambda"]))
                   + "; every run's own statement is its file's `hydrodynamics` attribute (the csv's hydrodynamics_attr column)."]
-    with open(OUT / (a.name + ".md"), "w") as fh:
+    with open(out / (a.name + ".md"), "w") as fh:
         fh.write("\n".join(lines) + "\n")
 
 

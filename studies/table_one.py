@@ -139,12 +139,11 @@ def exact_rows() -> list[dict]:
 
 
 def noguchi_gompper_rows() -> list[dict]:
-    from harmonicvesicle.reduced.noguchi_gompper import quasi_spherical_window
+    from harmonicvesicle.reduced.noguchi_gompper import TABLE_I_ROWS, quasi_spherical_window
 
     rows = []
-    source = ((1.24, 0.44, 1.82, 1.95), (8.0, 0.91, 2.05, 2.2), (8.0, 1.44, 2.25, 2.4))   # docs/reduced.md
     grid = np.arange(1.40, 1.80, 0.005)
-    for chi, d, lo, hi in source:
+    for chi, d, _, _, (lo, hi) in TABLE_I_ROWS:
         S = S_of(chi, d)
         hopf, first_tu, _ = quasi_spherical_window(S, grid)
         rows.append(dict(delta=d, model=f"Noguchi-Gompper, the source's row (chi {chi:g})", order="-",

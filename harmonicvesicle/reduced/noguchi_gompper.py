@@ -64,6 +64,12 @@ from harmonicvesicle.reduced.regimes import ClassifyOptions, classify
 
 FIXED_SHAPE_TT, FIXED_SHAPE_TUMBLING = 0, 1
 
+#: the seed's Table I rows for the Noguchi-Gompper model, read from the published phase diagram
+#: (docs/reduced.md): (chi, Delta, S, (lambda range), (Lambda_TR range))
+TABLE_I_ROWS = ((1.24, 0.44, 12.0, (7.86, 8.5), (1.82, 1.95)),
+                (8.0, 0.91, 36.9, (5.86, 6.36), (2.05, 2.2)),
+                (8.0, 1.44, 23.5, (4.96, 5.37), (2.25, 2.4)))
+
 #: the names a sweep file may give the model; refused with NG_UNAVAILABLE (the published coefficients are missing)
 NG_MODEL_NAMES = ("ng", "noguchi_gompper")
 NG_UNAVAILABLE = ("the Noguchi-Gompper model is not available: its published coefficient functions (Keller and "

@@ -10,18 +10,15 @@ from scipy.integrate import solve_ivp
 
 from harmonicvesicle.config import resolve
 from harmonicvesicle.reduced.models import ltv_polar
-from harmonicvesicle.reduced.noguchi_gompper import (FIXED_SHAPE_TT, FIXED_SHAPE_TUMBLING, alpha_max,
+from harmonicvesicle.reduced.noguchi_gompper import (FIXED_SHAPE_TT, FIXED_SHAPE_TUMBLING, TABLE_I_ROWS, alpha_max,
                                                      fixed_shape_motion, inclination_rate, quasi_spherical_A0,
                                                      quasi_spherical_fixed_points, quasi_spherical_rhs,
                                                      quasi_spherical_window)
 
 rng = np.random.default_rng(20261224)
 
-# the seed's Table I rows for the Noguchi-Gompper model: (chi, Delta, S, lambda range, Lambda_TR range),
-# read by the seed from the published phase diagram
-TABLE_I = ((1.24, 0.44, 12.0, (7.86, 8.5), (1.82, 1.95)),
-           (8.0, 0.91, 36.9, (5.86, 6.36), (2.05, 2.2)),
-           (8.0, 1.44, 23.5, (4.96, 5.37), (2.25, 2.4)))
+# the seed's Table I rows for the Noguchi-Gompper model: (chi, Delta, S, lambda range, Lambda_TR range)
+TABLE_I = TABLE_I_ROWS
 
 
 def _shear(**kw):
