@@ -126,6 +126,13 @@ def announce_compilation(functions, what: str = "the run's model and integrator 
     return True
 
 
+def notice(line: str) -> None:
+    """One line to the cache's notices (stderr; nowhere with HARMONICVESICLE_QUIET=1)."""
+    notify = _default_notify()
+    if notify is not None:
+        notify(line)
+
+
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 

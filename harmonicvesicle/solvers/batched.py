@@ -6,7 +6,10 @@ mode (:func:`output_ordered_tables`), the block versions of the model's compiled
 Hessian, area along a line, flow rates, tension, shape deviation, the Newton solve of the projection) and
 the block stepper (``_exp_euler_block``, ``_exp_euler_ensemble_batched``). Each realisation sees the same
 operations in the same order as in :mod:`harmonicvesicle.solvers.exponential` (the same bits).
-May import: harmonicvesicle.model (through the package), the registry, flow, core and exponential modules.
+The three table passes are either these table-driven loops or, per truncation, the generated straight-line
+passes of :mod:`harmonicvesicle.solvers.block_kernels` (first-class cfuncs handed to the stepper; same bits).
+May import: harmonicvesicle.model (through the package), the registry, flow, core, exponential and
+block_kernels modules.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from harmonicvesicle.model import SpectralProblem
+from harmonicvesicle.solvers.block_kernels import data_pointer
 from harmonicvesicle.solvers.core import AREA_TOL, _project_robust
 from harmonicvesicle.solvers.exponential import _ou_factors, _phi2
 from harmonicvesicle.solvers.flow import _flow_at
@@ -229,14 +233,23 @@ def _newton_on_polynomial(coef, e, area0, tol):
     return mu, res
 
 
+@njit(cache=True)
+def _gradients_any(u, quad, p3, i3, c3, p4, i4, c4, ge, ga, nb, acc_e, acc_a, passes, generated):
+    """The block's gradients by the generated pass (solvers.block_kernels) or the table-driven one: same bits."""
+    if generated:
+        passes[0](data_pointer(u), data_pointer(ge), data_pointer(ga), nb)
+    else:
+        _gradients_b(u, quad, p3, i3, c3, p4, i4, c4, ge, ga, nb, acc_e, acc_a)
+
+
 # The block stepper, phase by phase (each helper holds the loops of one phase of _exp_euler_block, unchanged:
 # the same operations in the same order, so the same bits as when they were one function).
 @njit(cache=True)
 def _block_drift(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constrained, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga,
-                 f, v, fdet, sig, sig_ref, g, nb, acc1, acc2):
+                 f, v, fdet, sig, sig_ref, g, nb, acc1, acc2, passes, generated):
     """The step's start: gradients, rates, tension sig, drift f (kept in fdet), v = Gamma grad A, g = grad A . v."""
     n = u.shape[0]
-    _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
+    _gradients_any(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2, passes, generated)
     _flow_rates_b(u, s * strain_c, w, ri, rc, si, sv, f, nb)
     for e in range(nb):
         g[e] = 0.0
@@ -256,10 +269,13 @@ def _block_drift(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constrained, gp
 
 @njit(cache=True)
 def _block_ito(u, v, ga, f, hv, gamma, quad, hp3, hi3, hc3, hp4, hi4, hc4, sig, sig_ref, g, tr, thermal, ito_full,
-               correction, nb, acc1):
+               correction, nb, acc1, passes, generated):
     """The Ito part of the tension (sig_ref) and, in f, its force along Gamma grad A and the correction drift."""
     n = u.shape[0]
-    _area_hessian_times_b(u, v, quad, hp3, hi3, hc3, hp4, hi4, hc4, hv, nb, acc1)
+    if generated:
+        passes[1](data_pointer(u), data_pointer(v), data_pointer(hv), nb)
+    else:
+        _area_hessian_times_b(u, v, quad, hp3, hi3, hc3, hp4, hi4, hc4, hv, nb, acc1)
     for e in range(nb):
         if g[e] > 0.0:
             vhv = 0.0
@@ -294,10 +310,10 @@ def _block_exponential(u, f, gamma, quad, amp, sig, sig_ref, h, XI, e0, k, heun,
 
 @njit(cache=True)
 def _block_heun_corrector(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constrained, gp3, gi3, gc3, gp4, gi4, gc4,
-                          ge, ga, hv, fdet, u0, Lk, phi2, h, nb, acc1, acc2):
+                          ge, ga, hv, fdet, u0, Lk, phi2, h, nb, acc1, acc2, passes, generated):
     """As in _exp_euler_step: the exponential Heun corrector of the deterministic drift."""
     n = u.shape[0]
-    _gradients_b(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2)
+    _gradients_any(u, quad, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga, nb, acc1, acc2, passes, generated)
     _flow_rates_b(u, s * strain_c, w, ri, rc, si, sv, hv, nb)
     _tension_b(hv, gamma, ge, ga, constrained, acc1, nb)
     for i in range(n):
@@ -308,13 +324,16 @@ def _block_heun_corrector(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constr
 
 @njit(cache=True)
 def _block_project(u, v, pre, coef, quad, ci, cc, qi, qc, geo, area_constant, area0, active, sig_ref, col, vcol, w1,
-                   w2, w3, nb):
+                   w2, w3, nb, passes, generated):
     """Projection onto A = A0 along v per running realisation; sig_ref NaN where no projection exists."""
     n = u.shape[0]
     for i in range(n):
         for e in range(nb):
             pre[i, e] = u[i, e]
-    _area_along_b(u, v, quad, ci, cc, qi, qc, area_constant, coef, nb)
+    if generated:
+        passes[2](data_pointer(u), data_pointer(v), data_pointer(coef), nb, area_constant)
+    else:
+        _area_along_b(u, v, quad, ci, cc, qi, qc, area_constant, coef, nb)
     for e in range(nb):
         if not active[e]:
             continue
@@ -378,7 +397,7 @@ def _block_check_and_record(U, u, e0, k, r, record, max_def, dev, sig_ref, activ
 def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
                      correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant,
                      area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4, hi4,
-                     hc4):
+                     hc4, passes, generated):
     """_exp_euler_run for the realisations e0 .. e0 + nb - 1 together (structure of arrays)."""
     n = U.shape[1]
     u = np.empty((n, nb))
@@ -416,17 +435,17 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
         t = t0 + k * h
         s, w = _flow_at(t, starts, ss, ws)
         _block_drift(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constrained, gp3, gi3, gc3, gp4, gi4, gc4, ge, ga,
-                     f, v, fdet, sig, sig_ref, g, nb, acc1, acc2)
+                     f, v, fdet, sig, sig_ref, g, nb, acc1, acc2, passes, generated)
         if constrained and thermal > 0.0:
             _block_ito(u, v, ga, f, hv, gamma, quad, hp3, hi3, hc3, hp4, hi4, hc4, sig, sig_ref, g, tr, thermal,
-                       ito_full, correction, nb, acc1)
+                       ito_full, correction, nb, acc1, passes, generated)
         _block_exponential(u, f, gamma, quad, amp, sig, sig_ref, h, XI, e0, k, heun, u0, Lk, phi2, nb)
         if heun:            # as in _exp_euler_step: the exponential Heun corrector of the deterministic drift
             _block_heun_corrector(u, s, w, strain_c, gamma, quad, ri, rc, si, sv, constrained, gp3, gi3, gc3, gp4, gi4,
-                                  gc4, ge, ga, hv, fdet, u0, Lk, phi2, h, nb, acc1, acc2)
+                                  gc4, ge, ga, hv, fdet, u0, Lk, phi2, h, nb, acc1, acc2, passes, generated)
         if constrained:
             _block_project(u, v, pre, coef, quad, ci, cc, qi, qc, geo, area_constant, area0, active, sig_ref, col,
-                           vcol, w1, w2, w3, nb)
+                           vcol, w1, w2, w3, nb, passes, generated)
         record = (k + 1) % record_every == 0
         if record:
             _shape_deviation_b(u, ygrid, nb, acc1, acc2)
@@ -449,7 +468,9 @@ def _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, st
 def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
                                 correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv,
                                 area_constant, area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, block, gp3, gi3, gc3, gp4, gi4, gc4,
-                                hp3, hi3, hc3, hp4, hi4, hc4):
+                                hp3, hi3, hc3, hp4, hi4, hc4, passes, generated):
+    """The ensemble in blocks over the threads. ``passes``: the three generated table passes
+    (solvers.block_kernels, first-class cfuncs) used where ``generated``, else the table-driven ones."""
     n_real = U.shape[0]
     n_blocks = (n_real + block - 1) // block
     for b in prange(n_blocks):
@@ -458,4 +479,4 @@ def _exp_euler_ensemble_batched(U, t0, h, n_steps, record_every, starts, ss, ws,
         _exp_euler_block(U, e0, nb, t0, h, n_steps, record_every, starts, ss, ws, strain_c, gamma, amp, thermal,
                          correction, ito_full, heun, constrained, quad, ci, cc, qi, qc, geo, ri, rc, si, sv, area_constant,
                          area0, XI, ygrid, max_def, REC_U, REC_SIG, STATUS, gp3, gi3, gc3, gp4, gi4, gc4, hp3, hi3, hc3, hp4,
-                         hi4, hc4)
+                         hi4, hc4, passes, generated)

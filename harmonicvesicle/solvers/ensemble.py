@@ -4,7 +4,7 @@ random streams of the realisations (:func:`realization_streams`).
 Stage: solvers. Checks the arguments, projects the initial states, draws the noise chunk by chunk and runs
 the compiled ensemble loop (single-realisation path :mod:`~harmonicvesicle.solvers.exponential` or batched
 path :mod:`~harmonicvesicle.solvers.batched`). May import: harmonicvesicle.model (through the package), the
-registry, flow, core, exponential, batched and second_order_noise modules (a problem with second-order
+registry, flow, core, exponential, batched, block_kernels and second_order_noise modules (a problem with second-order
 hydrodynamics goes to the latter: the mobility M(u)).
 
 Random numbers: every realisation has its own ``numpy.random.Generator``
@@ -22,6 +22,7 @@ import numpy as np
 from harmonicvesicle.model import SpectralProblem, model_gradients, model_project
 from harmonicvesicle.solvers.batched import (BATCH_MIN_ENSEMBLE, _exp_euler_ensemble_batched, batch_block,
                                              output_ordered_tables)
+from harmonicvesicle.solvers.block_kernels import TABLE_DRIVEN, check_choice, generated_passes, use_generated
 from harmonicvesicle.solvers.core import AREA_TOL, DEFAULT_MAX_DEFORMATION, _one_blas_thread_if_exact, monitor_harmonics
 from harmonicvesicle.solvers.exponential import _exp_euler_ensemble
 from harmonicvesicle.solvers.flow import FlowProtocol
@@ -65,24 +66,32 @@ def _initial_states(problem, u0, constrained):
     return U, tabs
 
 
-def _noise_chunk(problem, noise, streams, done, k, n_real, n):
-    """The standard normals of steps done .. done + k - 1: given, drawn from the streams, or zero without noise."""
+def _noise_chunk(problem, noise, streams, done, k, n_real, n, out=None):
+    """The standard normals of steps done .. done + k - 1: given, drawn from the streams, or zero without noise.
+
+    ``out``: a (n_real, >= k, n) buffer kept between chunks, whose first k steps are filled (each realisation's
+    normals drawn in place: the same numbers as a fresh array, without its allocation and first-touch page
+    faults in every chunk) and which is returned whole (the compiled loops read only the first k steps)."""
     if noise is not None:
         return np.ascontiguousarray(noise[:, done:done + k, :])
+    if out is None:
+        out = np.zeros((n_real, k, n))
     if problem.thermal > 0:
-        return np.stack([g.standard_normal((k, n)) for g in streams])
-    return np.zeros((n_real, k, n))
+        for e, g in enumerate(streams):
+            g.standard_normal(out=out[e, :k])
+    return out
 
 
 def _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, *, n_steps, step, t0, record_every, chunk, flow, amp,
                 correction, ito_full, heun, constrained, noise, streams, ygrid, max_deformation, use_batch, ordered,
-                block):
+                block, passes=TABLE_DRIVEN, generated=False):
     """The compiled ensemble loop, chunk_steps steps at a time (the noise of a chunk drawn before it)."""
     n_real, n = U.shape
     done = 0
+    buffer = np.zeros((n_real, min(chunk, n_steps), n)) if noise is None else None
     while done < n_steps:
         k = min(chunk, n_steps - done)
-        XI = _noise_chunk(problem, noise, streams, done, k, n_real, n)
+        XI = _noise_chunk(problem, noise, streams, done, k, n_real, n, buffer)
         r0, r1 = done // record_every, (done + k) // record_every
         sub_u = np.full((n_real, r1 - r0, n), np.nan)
         sub_s = np.full((n_real, r1 - r0), np.nan)
@@ -93,7 +102,7 @@ def _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, *, n_steps, step, t0, re
                 sub_s, STATUS)
         args = args[:14] + (heun,) + args[14:]
         if use_batch:
-            _exp_euler_ensemble_batched(*args, block, *ordered[0], *ordered[1])
+            _exp_euler_ensemble_batched(*args, block, *ordered[0], *ordered[1], passes, generated)
         else:
             _exp_euler_ensemble(*args)
         REC_U[:, r0:r1] = sub_u
@@ -114,7 +123,7 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
                       noise: np.ndarray | None = None, constrained: bool = True,
                       t0: float = 0.0, initial_status: np.ndarray | None = None,
                       batched: bool | None = None, block_size: int | None = None,
-                      scheme: str = "exp_euler") -> SolverResult:
+                      scheme: str = "exp_euler", block_kernels: str = "auto") -> SolverResult:
     """Fixed-step stochastic integration (``exp_euler``) of an ensemble.
 
     u0: (n_realizations, n_modes) initial states (projected onto the constraint first).
@@ -127,6 +136,11 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     ``batched``: advance blocks of realisations together (structure of arrays, one pass over the
     tables per block; ``block_size`` realisations, default :func:`batch_block`); None chooses it for
     ensembles of at least BATCH_MIN_ENSEMBLE. Both paths give the same bits for the same streams.
+    ``block_kernels``: the batched path's passes over the coupling tables, "generated" (straight-line code
+    per truncation, :mod:`~harmonicvesicle.solvers.block_kernels`: compiled once per truncation and cached,
+    about three times faster), "tables" (the table-driven loops) or "auto" (generated where they are compiled
+    already or their first compilation is estimated at most block_kernels.AUTO_MAX_COMPILE_S); the same bits
+    either way.
     """
     _check_arguments(problem, step, record_every, ito_tension, scheme, constrained)
     ito_full = ito_tension == "full"
@@ -151,6 +165,9 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     if problem.exact or problem.second_order:
         use_batch = False      # the batched tables are the expansion's; exact geometry takes the single path
     ordered = output_ordered_tables(problem) if use_batch else None
+    check_choice(block_kernels)
+    generated = use_batch and use_generated(block_kernels, problem, ordered)
+    passes = generated_passes(problem, ordered) if generated else TABLE_DRIVEN
     block = batch_block(n_real, numba.get_num_threads()) if block_size is None else int(block_size)
     if problem.second_order:   # the mobility M(u): solvers.second_order_noise
         run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, n_steps=n_steps, step=step, t0=t0,
@@ -162,7 +179,8 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
         _run_chunks(problem, U, STATUS, REC_U, REC_S, tabs, n_steps=n_steps, step=step, t0=t0,
                     record_every=record_every, chunk=chunk, flow=flow, amp=amp, correction=correction,
                     ito_full=ito_full, heun=heun, constrained=constrained, noise=noise, streams=streams, ygrid=ygrid,
-                    max_deformation=max_deformation, use_batch=use_batch, ordered=ordered, block=block)
+                    max_deformation=max_deformation, use_batch=use_batch, ordered=ordered, block=block,
+                    passes=passes, generated=generated)
     t = t0 + step * record_every * (np.arange(n_rec) + 1)
     msgs = [status_message(STATUS[e], step, max_deformation, e, t0) for e in range(n_real)]
     taken = STATUS[:, 1].copy()

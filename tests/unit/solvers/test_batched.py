@@ -28,10 +28,12 @@ def _same(a, b):
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
 
 
-@pytest.mark.parametrize("q,energy_order,scheme", [(4, 3, "exp_euler"), (6, 3, "exp_euler"), (4, 4, "exp_euler"),
-                                                   (4, 3, "exp_heun"), (4, 4, "exp_heun")])
-def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order, scheme):
-    """11 realisations (blocks of 8 with a remainder of 3, and of 16) in a flow: identical records."""
+@pytest.mark.parametrize("q,energy_order,scheme,kernels", [
+    (4, 3, "exp_euler", "tables"), (4, 3, "exp_euler", "generated"), (6, 3, "exp_euler", "generated"),
+    (4, 4, "exp_euler", "tables"), (4, 3, "exp_heun", "generated"), (4, 4, "exp_heun", "generated")])
+def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order, scheme, kernels):
+    """11 realisations (blocks of 8 with a remainder of 3, and of 16) in a flow: identical records, with the
+    table-driven passes and with the generated ones (solvers.block_kernels)."""
     P = problem(q, energy_order)
     n_real = 11
     rng = np.random.default_rng(5)
@@ -43,7 +45,7 @@ def test_batched_equals_single_path_bit_for_bit(problem, q, energy_order, scheme
     assert ref.ok
     for block in (8, 16):
         _same(ref, simulate_ensemble(P, u0, t_end=100 * h, step=h, record_every=5, flow=flow, seed=9, batched=True,
-                                     block_size=block, scheme=scheme))
+                                     block_size=block, scheme=scheme, block_kernels=kernels))
 
 
 def test_batched_stops_and_initially_stopped_realisations(problem):
@@ -56,7 +58,8 @@ def test_batched_stops_and_initially_stopped_realisations(problem):
     status[3] = (LEFT_SMALL_DEFORMATION, 7, 0.9)
     h = max_stable_step(P, 3.0, 3.0)
     flow = FlowProtocol.constant(3.0, 3.0)
-    kw = dict(t_end=300 * h, step=h, record_every=3, flow=flow, seed=2, max_deformation=0.45, initial_status=status)
+    kw = dict(t_end=300 * h, step=h, record_every=3, flow=flow, seed=2, max_deformation=0.45, initial_status=status,
+              block_kernels="generated")
     a = simulate_ensemble(P, u0, batched=False, **kw)
     b = simulate_ensemble(P, u0, batched=True, block_size=8, **kw)
     _same(a, b)
