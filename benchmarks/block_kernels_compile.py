@@ -22,7 +22,7 @@ from harmonicvesicle.model.spectral import problem_from_kernel
 from harmonicvesicle.solvers import block_kernels
 from harmonicvesicle.solvers.batched import output_ordered_tables
 
-ROOT = Path(__file__).resolve().parents[1]
+RESULT = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "block_kernels_compile.md"
 
 
 def main(argv=None):
@@ -55,10 +55,9 @@ def main(argv=None):
         lines.append(f"| {q} | {order} | {P.n_modes} | {entries} | {first:.1f} | {later:.2f} "
                      f"| {block_kernels.compile_estimate(ordered):.1f} |")
         print(lines[-1], flush=True)
-    lines += ["", f"Load average {os.getloadavg()[0]:.2f} (1 min) at the end, {os.cpu_count()} cores."]
-    out = ROOT / "benchmarks" / "results" / "block_kernels_compile.md"
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}")
+    load = os.getloadavg()[0]
+    RESULT.write_text("\n".join([*lines, "", f"Load average {load:.2f} (1 min) at the end, {os.cpu_count()} cores.", ""]))
+    print(f"wrote {RESULT}")
 
 
 if __name__ == "__main__":
