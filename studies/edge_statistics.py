@@ -21,6 +21,9 @@ tu_p10      TU      10       16            the same grid at 10 flow periods (see
 tu_c        TU      40       16            the TU edge on runs of 40 flow periods (seeds 6001 + ...)
 tu_d        TU      40       16            the same with other seeds (7001 + ...): the second route
 tu_e        TU      80       8             S = 30 only: the TU edge on runs of 80 flow periods (seeds 8501 + ...)
+tu_q8       TU      20       16            the TU edge at q_max 8 (seeds 9001 + ...; a wider grid): the q_max check
+tu_q8_40    TU      40       32            the same at 40 flow periods (seeds 10001 + ...), against tu_c + tu_d
+tu_q8_40b   TU      40       32            the same with other seeds (11001 + ...): the second route at q_max 8
 tt_a        TT      20       16            the TT edge on runs of 20 flow periods (seeds 4001 + ...)
 tt_p10      TT      10       16            the TT edge at 10 flow periods (seeds 5001 + ...)
 ==========  ======  =======  ============  ==========================================================
@@ -35,7 +38,7 @@ flow periods beside the fractions.
 
 Usage::
 
-    nice -n 5 python studies/edge_statistics.py --workers 1            # every set (65 min on one core)
+    nice -n 5 python studies/edge_statistics.py --workers 1            # every set (100 min on one core)
     nice -n 5 python studies/edge_statistics.py --only tu_a --workers 1  # some sets (the report lists every
                                                                         # finished set)
 
@@ -66,12 +69,20 @@ GRID = {"tt": {10.0: (0.8, 0.9, 1.0, 1.1, 1.2), 30.0: (0.8, 0.9, 1.0, 1.1, 1.2)}
 # name: (edge, flow periods, realisations, base seed at S 10)
 SETS = {"tu_a": ("tu", 20.0, 8, 1001), "tu_b": ("tu", 20.0, 8, 2001), "tu_p10": ("tu", 10.0, 16, 3001),
         "tu_c": ("tu", 40.0, 16, 6001), "tu_d": ("tu", 40.0, 16, 7001),
-        "tu_e": ("tu", 80.0, 8, 8001), "tt_a": ("tt", 20.0, 16, 4001), "tt_p10": ("tt", 10.0, 16, 5001)}
-ORDER = ["tu_a", "tu_b", "tu_p10", "tt_a", "tt_p10", "tu_c", "tu_d", "tu_e"]
+        "tu_e": ("tu", 80.0, 8, 8001), "tt_a": ("tt", 20.0, 16, 4001), "tt_p10": ("tt", 10.0, 16, 5001),
+        "tu_q8": ("tu", 20.0, 16, 9001), "tu_q8_40": ("tu", 40.0, 32, 10001), "tu_q8_40b": ("tu", 40.0, 32, 11001)}
+ORDER = ["tu_a", "tu_b", "tu_p10", "tt_a", "tt_p10", "tu_c", "tu_d", "tu_e", "tu_q8", "tu_q8_40", "tu_q8_40b"]
+Q8_SETS = ("tu_q8", "tu_q8_40", "tu_q8_40b")
+SET_MODEL = {n: {"q_max": 8} for n in Q8_SETS}     # a set's changes to the baseline model
+_WIDE = {10.0: (1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4), 30.0: (1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6)}
+SET_GRID = {n: _WIDE for n in Q8_SETS}
+# q_max 8 against q_max 6 at the same run length (other seeds)
+Q_MAX_ROUTES = (("tu_q8", "tu_a+tu_b"), ("tu_q8_40", "tu_c+tu_d"), ("tu_q8_40b", "tu_c+tu_d"),
+                ("tu_q8_40+tu_q8_40b", "tu_c+tu_d"))
 SET_S = {"tu_e": (30.0,)}         # the S values of a set (default S_VALUES)
 SEED_STEP_S = 500                 # the base seed of S = S_VALUES[i] is the set's + i x SEED_STEP_S
-POOLED = (("tu_a", "tu_b"), ("tu_c", "tu_d"))          # sets of one edge and run length, pooled
-ROUTES = (("tu_a", "tu_b"), ("tu_c", "tu_d"))          # independent routes to the same number
+POOLED = (("tu_a", "tu_b"), ("tu_c", "tu_d"), ("tu_q8_40", "tu_q8_40b"))   # one edge, run length and q_max
+ROUTES = (("tu_a", "tu_b"), ("tu_c", "tu_d"), ("tu_q8_40", "tu_q8_40b"))   # independent routes to one number
 STATED = {"tu": ("tu_c+tu_d", "tu_a+tu_b", "tu_a"), "tt": ("tt_a",)}   # the stated edge: the first one there
 BY_PERIODS = {"tu": ("tu_p10", "tu_a+tu_b", "tu_c+tu_d", "tu_e"), "tt": ("tt_p10", "tt_a")}
 RESAMPLES = 2000
@@ -86,8 +97,10 @@ def set_sweep(name: str, S: float) -> dict:
     """The sweep of one set at one S: the baseline model of studies/ingredients.py on the set's grid."""
     edge, periods, ensemble, seed = SETS[name]
     seed += SEED_STEP_S * S_VALUES.index(S)
-    return ss.sweep_dict(name=f"edge_statistics: {name}, S = {S:g}", excess_area=0.64, S=S, lambdas=GRID[edge][S],
-                         model=dict(ingredients.BASE_MODEL), ensemble=ensemble, seed=seed, flow_periods=periods)
+    grid = SET_GRID.get(name, GRID[edge])[S]
+    return ss.sweep_dict(name=f"edge_statistics: {name}, S = {S:g}", excess_area=0.64, S=S, lambdas=grid,
+                         model={**ingredients.BASE_MODEL, **SET_MODEL.get(name, {})}, ensemble=ensemble, seed=seed,
+                         flow_periods=periods)
 
 
 def sweep_path(out: Path, name: str, S: float) -> Path:
@@ -240,6 +253,13 @@ def logit_crossing(x, y, level=0.5, rising=True) -> float:
     return float(x[i - 1] + (x[i] - x[i - 1]) * (g0 - g[i - 1]) / (g[i] - g[i - 1]))
 
 
+def _pair_line(head: str, a: str, ra: dict, b: str, rb: dict) -> str:
+    """One comparison of two independent edges: both with their errors and the difference in errors."""
+    d, e = _diff(ra, rb)
+    return (f"* {head}: {a} {_pm(ra)} against {b} {_pm(rb)}: difference {ss.fmt(d, '{:+.2f}')} +- "
+            f"{ss.fmt(e, '{:.2f}')} ({ss.fmt(_z(d, e), '{:.1f}')} standard errors).")
+
+
 def verdict_lines(er) -> list:
     """The comparisons the verdict rests on, each with its uncertainty."""
     F = ss.fmt
@@ -248,15 +268,18 @@ def verdict_lines(er) -> list:
         for a, b in ROUTES:
             ra, rb = _find(er, a, S), _find(er, b, S)
             if ra and rb:
-                d, e = _diff(ra, rb)
-                out.append(f"* S {S:g}, two routes at {ra['flow_periods']:g} flow periods: {a} {_pm(ra)} against "
-                           f"{b} {_pm(rb)}: difference {F(d, '{:+.2f}')} +- {F(e, '{:.2f}')} "
-                           f"({F(_z(d, e), '{:.1f}')} standard errors).")
+                out.append(_pair_line(f"S {S:g}, two routes at {ra['flow_periods']:g} flow periods", a, ra, b, rb))
         for edge in ("tu", "tt"):
             rs = [r for r in (_find(er, n, S) for n in BY_PERIODS[edge]) if r]
             if len(rs) > 1:
                 out.append(f"* S {S:g}, {edge.upper()} edge by run length: " + "; ".join(
                     f"{r['flow_periods']:g} periods {_pm(r)} ({r['realizations']} realisations)" for r in rs) + ".")
+        for q8, q6 in Q_MAX_ROUTES:
+            rq, r6 = _find(er, q8, S), _find(er, q6, S)
+            if rq and r6:
+                out.append(_pair_line(f"S {S:g}, TU edge at q_max 8 against q_max 6 ({rq['flow_periods']:g} flow "
+                                      f"periods, {rq['realizations']} and {r6['realizations']} realisations per "
+                                      "point, other seeds)", q8, rq, q6, r6))
         ref = stated(er, "tu", S)
         if ref:
             g = ref["value"] - ref["experiment"]
@@ -306,7 +329,7 @@ def write(out: Path, data: dict, er: list, pr: list, total: float):
         "# The TT and TU edges at Delta 0.64 with bootstrap standard errors",
         "",
         "The baseline model of studies/ingredients.py (q_max 6, odd modes, noise at kappa = 25 kT, exact geometry, "
-        "leading-order hydrodynamics), Delta 0.64, lambda 1, four-roll mill, at S 10 and 30. Edges by the rule of "
+        "leading-order hydrodynamics; the sets tu_q8, tu_q8_40 and tu_q8_40b at q_max 8), Delta 0.64, lambda 1, four-roll mill, at S 10 and 30. Edges by the rule of "
         "studies/study_sweeps.py (TT: the TT time fraction falls through 1/2; TU: the TU fraction rises through "
         "1/2; linear between grid points). Standard error: a bootstrap over the realisations, each grid point "
         f"resampled on its own, {RESAMPLES} resamples, generator seed {BOOT_SEED} (numpy default_rng); the edge is "
