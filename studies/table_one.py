@@ -45,9 +45,11 @@ CHI = 10.0
 LITERATURE = (("14-ODE model, Farutin et al. (l = 2, 4, second order)", 0.43, 1.83, 2.6),
               ("14-ODE model, Vlahovska et al. (l = 2, 4, second order)", 0.43, 2.0, 2.2))
 # the exact-hydrodynamics grid studies at chi = 10 (studies/exact_tt_edge.py), by Delta
-EXACT_FILES = {0.2: RESULTS / "exact_edges" / "exact_shear_d0.2_chi10.csv",
-               0.43: RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",
-               1.0: RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv"}
+# per Delta the exact-edge studies at chi = 10, the main grid first, then its extensions (their points merged)
+EXACT_FILES = {0.2: (RESULTS / "exact_edges" / "exact_shear_d0.2_chi10.csv",
+                     RESULTS / "exact_edges" / "exact_shear_d0.2_chi10_tu.csv"),
+               0.43: (RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",),
+               1.0: (RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv",)}
 TREMBLING = {"LTV": "LTV", "KFM": "KFM", "DBPVM": "DBPVM",
              "spectral q_max 2, leading order": "spectral q_max 2, leading order",
              "spectral l = 2, 4 (14 modes), noise free": "spectral l = 2, 4, leading order"}
@@ -122,10 +124,11 @@ def grid_window(lams, regimes) -> dict:
 
 def exact_rows() -> list[dict]:
     rows = []
-    for d, path in EXACT_FILES.items():
-        if not path.exists():
+    for d, paths in EXACT_FILES.items():
+        paths = [p for p in paths if p.exists()]
+        if not paths:
             continue
-        data = _csv(path)
+        data = [r for p in paths for r in _csv(p)]
         for order in ("leading", "second", "exact"):
             pts = [(float(r["Lambda"]), int(r["regime"])) for r in data if r["hydrodynamics"] == order]
             if not pts:
@@ -134,7 +137,8 @@ def exact_rows() -> list[dict]:
             grid = ", ".join(f"{L:.2f}:{'TT TR TU'.split()[g] if 0 <= g <= 2 else g}" for L, g in sorted(pts))
             rows.append(dict(delta=d, model=f"spectral q_max 4, exact geometry, {order} order" if order != "exact"
                              else "exact hydrodynamics (boundary integrals), q_max 4 read-back",
-                             order=order, rule="grid labels", **w, source=f"exact_edges/{path.name} ({grid})"))
+                             order=order, rule="grid labels", **w,
+                             source=" + ".join(f"exact_edges/{p.name}" for p in paths) + f" ({grid})"))
     return rows
 
 

@@ -310,8 +310,11 @@ def generated_passes(problem, ordered, cache_dir: str | None = None):
     except OSError:
         current = None
     if current != text:
-        folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_bytes(path, text, fsync=False)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(path, text, fsync=False)
+        except OSError as e:
+            raise OSError(f"{path}: cannot write the generated batched passes ({e.strerror or e})") from None
     _PENDING[digest] = tables
     name = f"harmonicvesicle_block_passes_{digest[:32]}"
     spec = importlib.util.spec_from_file_location(name, path)

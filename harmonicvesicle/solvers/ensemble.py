@@ -167,7 +167,14 @@ def simulate_ensemble(problem: SpectralProblem, u0: np.ndarray, *, t_end: float,
     ordered = output_ordered_tables(problem) if use_batch else None
     check_choice(block_kernels)
     generated = use_batch and use_generated(block_kernels, problem, ordered)
-    passes = generated_passes(problem, ordered) if generated else TABLE_DRIVEN
+    passes = TABLE_DRIVEN
+    if generated:
+        try:
+            passes = generated_passes(problem, ordered)
+        except OSError:
+            if block_kernels == "generated":
+                raise
+            generated = False          # "auto": a cache that cannot be written costs the speed, not the run
     block = batch_block(n_real, numba.get_num_threads()) if block_size is None else int(block_size)
     if problem.second_order:   # the mobility M(u): solvers.second_order_noise
         run_second_order_chunks(problem, U, STATUS, REC_U, REC_S, n_steps=n_steps, step=step, t0=t0,

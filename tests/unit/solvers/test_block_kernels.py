@@ -97,3 +97,24 @@ def test_the_choice_of_passes(cache, tmp_path):
     assert use_generated("auto", large, o_large, d)
     with pytest.raises(ValueError, match="block_kernels must be 'auto', 'generated' or 'tables', not 'fast'"):
         use_generated("fast", small, o_small, d)
+
+
+def test_an_unwritable_cache_falls_back_to_the_table_passes(tmp_path, monkeypatch, cache):
+    """"auto" runs with the table-driven passes (the same bits) where the generated file cannot be written;
+    "generated" says which file in one line."""
+    from harmonicvesicle.model.spectral import sphere_state
+    from harmonicvesicle.solvers import FlowProtocol, max_stable_step, simulate_ensemble
+
+    P = _problem(2, 3)
+    blocked = tmp_path / "not_a_folder"
+    blocked.write_text("a file where the cache folder would be")
+    monkeypatch.setenv("HARMONICVESICLE_CACHE", str(blocked))
+    monkeypatch.setattr(block_kernels, "_LOADED", {})
+    u0 = np.repeat(sphere_state(P)[None], 8, axis=0)
+    h = max_stable_step(P, 1.0, 1.0)
+    kw = dict(t_end=20 * h, step=h, record_every=5, flow=FlowProtocol.constant(1.0, 1.0), seed=3, batched=True)
+    auto = simulate_ensemble(P, u0, block_kernels="auto", **kw)
+    ref = simulate_ensemble(P, u0, block_kernels="tables", **kw)
+    assert np.array_equal(auto.u, ref.u, equal_nan=True)
+    with pytest.raises(OSError, match="cannot write the generated batched passes"):
+        simulate_ensemble(P, u0, block_kernels="generated", **kw)
