@@ -1,4 +1,4 @@
-"""The hydrodynamic validity map as one figure, drawn from the committed results of three studies
+"""The hydrodynamic validity map as one figure, drawn from the committed results of the studies
 (nothing is recomputed):
 
 (a) the relative error of the modes' rates of the spectral model's leading and second orders against the
@@ -13,7 +13,9 @@
     beside the experiments' line 0.83 - 0.56 Lambda, and each order's TT edge;
 (d) the TT and TU edges of the three against Delta at S 10 in the mill (``exact_edges_d*_S10.csv`` in the same
     folder, each written by ``python studies/exact_tt_edge.py --delta D --lambdas ... --name ...``, the command
-    in its first line), beside the experiments' TT line 1.32 and TR/TU line 1.32 + 0.3 S^0.35.
+    in its first line), beside the experiments' TT line 1.32 and TR/TU line 1.32 + 0.3 S^0.35;
+(e) the TT and TU edges of the three in simple shear at chi = 10 with lambda moving (``exact_shear_d*_chi10*.csv``,
+    read by ``table_one.exact_rows``), beside the reduced models' Hopf line and the experiments' TT line.
 
     python studies/hydro_validity_figure.py
 
@@ -27,6 +29,7 @@ import math
 from pathlib import Path
 
 from exact_tt_edge import edge, tu_edge as study_tu_edge   # the edge rules of the study that wrote the results
+from table_one import exact_rows as shear_chi10_rows        # the chi = 10 shear windows by grid labels
 
 RES = Path(__file__).resolve().parent / "results"
 OUT = RES / "hydro_validity"
@@ -141,8 +144,9 @@ def main():
 
     OUT.mkdir(parents=True, exist_ok=True)
     rates, tt, edges, emap = rates_panel(), tt_panel(), edge_panel(), map_panel()
-    fig, axs = plt.subplots(2, 2, figsize=(12, 9.2))
+    fig, axs = plt.subplots(3, 2, figsize=(12, 13.5))
     ax = axs.ravel()
+    ax[5].axis("off")
 
     a = ax[0]
     for lam, mk in zip(sorted(rates), "os^"):
@@ -205,6 +209,26 @@ def main():
     dd.set_title("(d) edges against Delta, S 10, mill, noise free (grid step 0.1)")
     dd.set_ylim(0.85, 2.75)
     dd.legend(fontsize=7, ncol=3, loc="upper center")
+    shear = shear_chi10_rows()
+    sh = ax[4]
+    for order, col, mk, dx in (("leading", "C0", "o", -0.012), ("second", "C1", "s", 0.0), ("exact", "k", "D", 0.012)):
+        rs = sorted((r for r in shear if r["order"] == order), key=lambda r: r["delta"])
+        for key, fill in (("lo", True), ("hi", False)):
+            for r in rs:
+                if not math.isfinite(r[key]):
+                    continue
+                bound = r[key + "_bound"]
+                err = r[key + "_err"] if math.isfinite(r[key + "_err"]) else 0.1     # a bound: its arrow
+                sh.errorbar(r["delta"] + dx, r[key], yerr=err, fmt=col + mk, ms=6, capsize=3,
+                            mfc=col if fill else "white", uplims=bound == "<", lolims=bound == ">")
+        sh.plot([], [], col + mk, label=f"{order}: TT edge (filled), TU edge (open); arrows: beyond the grid")
+    sh.axhline(2 ** 0.5, color="C4", lw=1.0, ls="-.", label="LTV's Hopf line sqrt 2 (the reduced models 1.41-1.46)")
+    sh.axhline(1.32, color="C2", lw=1.0, label="experiments' TT line 1.32")
+    sh.set_xlabel("Delta")
+    sh.set_ylabel("Lambda")
+    sh.set_title("(e) edges in simple shear, chi 10 (Table I), lambda moving, noise free")
+    sh.set_ylim(0.85, 3.1)
+    ax[5].legend(*sh.get_legend_handles_labels(), fontsize=8, loc="upper left", title="(e)")   # the sixth panel
     fig.tight_layout()
     fig.savefig(OUT / "hydro_validity.png", dpi=110)
 
@@ -234,6 +258,16 @@ def main():
         md.append(f"| {d:g} | {S:g} | {'-'.join(str(x) for x in sorted({ps[0], ps[-1]})) if ps else '-'} | "
                   + " | ".join(cell(get[h][0:2]) for h in get) + " | " + " | ".join(cell(get[h][2:4]) for h in get)
                   + " |")
+    md += ["", "(e) simple shear at chi = 10 with lambda moving, q_max 4, noise free: the TT edge (lo) and the TU edge "
+           "(hi) by grid labels (studies/table_one.py's rule; < and >: beyond the grid's first or last point):", "",
+           "| Delta | order | TT edge | TU edge | grid |", "|---|---|---|---|---|"]
+
+    def win(r, k):
+        if not math.isfinite(r[k]):
+            return "-"
+        return f"{r[k + '_bound']} {r[k]:.2f}" if r[k + "_bound"] else f"{r[k]:.2f} +- {r[k + '_err']:.2f}"
+    for r in sorted(shear, key=lambda r: (r["delta"], r["order"])):
+        md.append(f"| {r['delta']:g} | {r['order']} | {win(r, 'lo')} | {win(r, 'hi')} | {r['source']} |")
     (OUT / "hydro_validity.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 
