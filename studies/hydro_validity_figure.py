@@ -206,8 +206,8 @@ def main():
     dd.axhline(1.32 + 0.3 * 10 ** 0.35, color="C2", lw=1.0, ls="--", label="experiments' TR/TU 1.32 + 0.3 S^0.35")
     dd.set_xlabel("Delta")
     dd.set_ylabel("Lambda")
-    dd.set_title("(d) edges against Delta, S 10, mill, noise free (grid step 0.1)")
-    dd.set_ylim(0.85, 2.75)
+    dd.set_title("(d) edges against Delta, S 10, mill, noise free (grid step 0.1; 0.2 at 1.5)")
+    dd.set_ylim(0.8, 2.75)
     dd.legend(fontsize=7, ncol=3, loc="upper center")
     shear = shear_chi10_rows()
     sh = ax[4]

@@ -128,9 +128,10 @@ def exact_rows() -> list[dict]:
         paths = [p for p in paths if p.exists()]
         if not paths:
             continue
-        data = [r for p in paths for r in _csv(p)]
+        data = {p: _csv(p) for p in paths}
         for order in ("leading", "second", "exact"):
-            pts = [(float(r["Lambda"]), int(r["regime"])) for r in data if r["hydrodynamics"] == order]
+            used = [p for p in paths if any(r["hydrodynamics"] == order for r in data[p])]
+            pts = [(float(r["Lambda"]), int(r["regime"])) for p in used for r in data[p] if r["hydrodynamics"] == order]
             if not pts:
                 continue
             w = grid_window([p[0] for p in pts], [p[1] for p in pts])
@@ -138,7 +139,7 @@ def exact_rows() -> list[dict]:
             rows.append(dict(delta=d, model=f"spectral q_max 4, exact geometry, {order} order" if order != "exact"
                              else "exact hydrodynamics (boundary integrals), q_max 4 read-back",
                              order=order, rule="grid labels", **w,
-                             source=" + ".join(f"exact_edges/{p.name}" for p in paths) + f" ({grid})"))
+                             source=" + ".join(f"exact_edges/{p.name}" for p in used) + f" ({grid})"))
     return rows
 
 
@@ -193,7 +194,7 @@ def write(out: Path, rows: list, ng: list):
         for r in sel:
             lines.append(f"| {r['model']} | {r['order']} | {r['rule']} | {edge(r, 'lo')} to {edge(r, 'hi')} "
                          f"| {width(r)} | {r['source']} |")
-        if d not in EXACT_FILES or not EXACT_FILES[d].exists():
+        if not any(p.exists() for p in EXACT_FILES.get(d, ())):
             lines.append("| exact hydrodynamics | exact | - | not computed | - | - |")
         lines.append("")
     lines += ["## The Noguchi-Gompper rows at the source's own settings", "",
