@@ -29,7 +29,7 @@ import math
 from pathlib import Path
 
 from exact_tt_edge import edge, tu_edge as study_tu_edge   # the edge rules of the study that wrote the results
-from table_one import exact_rows as shear_chi10_rows        # the chi = 10 shear windows by grid labels
+from table_one import exact_rows as shear_chi10_rows, window_edge   # the chi = 10 shear windows, as table_one prints
 
 RES = Path(__file__).resolve().parent / "results"
 OUT = RES / "hydro_validity"
@@ -261,13 +261,8 @@ def main():
     md += ["", "(e) simple shear at chi = 10 with lambda moving, q_max 4, noise free: the TT edge (lo) and the TU edge "
            "(hi) by grid labels (studies/table_one.py's rule; < and >: beyond the grid's first or last point):", "",
            "| Delta | order | TT edge | TU edge | grid |", "|---|---|---|---|---|"]
-
-    def win(r, k):
-        if not math.isfinite(r[k]):
-            return "-"
-        return f"{r[k + '_bound']} {r[k]:.2f}" if r[k + "_bound"] else f"{r[k]:.2f} +- {r[k + '_err']:.2f}"
     for r in sorted(shear, key=lambda r: (r["delta"], r["order"])):
-        md.append(f"| {r['delta']:g} | {r['order']} | {win(r, 'lo')} | {win(r, 'hi')} | {r['source']} |")
+        md.append(f"| {r['delta']:g} | {r['order']} | {window_edge(r, 'lo')} | {window_edge(r, 'hi')} | {r['source']} |")
     (OUT / "hydro_validity.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
 

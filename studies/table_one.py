@@ -159,6 +159,18 @@ def noguchi_gompper_rows() -> list[dict]:
     return rows
 
 
+def window_cell(x) -> str:
+    return "-" if not math.isfinite(x) else f"{x:.3f}"
+
+
+def window_edge(r: dict, k: str) -> str:
+    """One end of a row's window ("lo" or "hi") as the table prints it: the value with its error, or the bound."""
+    x, e, b = r[k], r.get(k + "_err", math.nan), r.get(k + "_bound", "")
+    if b:
+        return f"{b} {x:.2f}"
+    return window_cell(x) + (f" +- {e:.2f}" if isinstance(e, float) and math.isfinite(e) else "")
+
+
 def write(out: Path, rows: list, ng: list):
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "table_one.csv", "w", newline="") as fh:
@@ -168,14 +180,7 @@ def write(out: Path, rows: list, ng: list):
         w.writeheader()
         w.writerows(rows + ng)
 
-    def cell(x):
-        return "-" if not math.isfinite(x) else f"{x:.3f}"
-
-    def edge(r, k):
-        x, e, b = r[k], r.get(k + "_err", math.nan), r.get(k + "_bound", "")
-        if b:
-            return f"{b} {x:.2f}"
-        return cell(x) + (f" +- {e:.2f}" if isinstance(e, float) and math.isfinite(e) else "")
+    cell, edge = window_cell, window_edge
 
     def width(r):
         return "-" if r.get("lo_bound") or r.get("hi_bound") else cell(r["hi"] - r["lo"])
