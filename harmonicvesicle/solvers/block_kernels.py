@@ -25,6 +25,7 @@ passes. May import: numba, llvmlite, numpy, the kernels' cache directory, the mo
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import sys
@@ -248,7 +249,7 @@ def block_tables(problem, ordered):
 def tables_digest(tables) -> str:
     """sha256 of the tables (shapes, dtypes, bytes), this module's source and the vector width."""
     h = hashlib.sha256(f"block kernels {GENERATOR_VERSION} width {WIDTH}\n".encode())
-    h.update(Path(__file__).read_bytes())
+    h.update(_source_bytes())
     for name in sorted(tables):
         h.update(name.encode())
         for a in tables[name]:
@@ -256,6 +257,12 @@ def tables_digest(tables) -> str:
             h.update(f"{a.dtype.str}{a.shape}".encode())
             h.update(a.tobytes())
     return h.hexdigest()
+
+
+@functools.cache
+def _source_bytes() -> bytes:
+    """This module's source, read once per process (every ensemble call digests its tables with it)."""
+    return Path(__file__).read_bytes()
 
 
 _PENDING: dict[str, dict] = {}
