@@ -43,8 +43,9 @@ from harmonicvesicle.kernels.cache import notice
 from harmonicvesicle.kernels.loader import cache_directory
 
 # numba calls its first-class function types experimental; the block stepper's use of them (cfuncs passed
-# and called, nothing else) is covered by the bit-for-bit tests against the table-driven passes
-warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
+# and called, nothing else) is covered by the bit-for-bit tests against the table-driven passes (the message
+# may start with numba's terminal colour codes, hence the leading .*)
+warnings.filterwarnings("ignore", message=".*First-class function type feature is experimental",
                         category=NumbaExperimentalFeatureWarning)
 
 GENERATOR_VERSION = 1
