@@ -10,7 +10,8 @@ dask.distributed are imported only where used (in the workers, with a scheduler 
   task sends a start notice (its index, its attempt, the worker's pid) before it runs; the pool replaces a
   worker that dies, and the task it was running (known from the notice) is submitted again, up to
   ``retries`` times, as is a task that raised. The workers ignore SIGINT (the parent handles Ctrl-C) and
-  exit quietly when the parent is gone (a watch thread; no broken-pipe tracebacks).
+  exit quietly when the parent is gone (a watch thread, and a stderr that is silent once the parent is
+  gone: no broken-pipe tracebacks).
 * dask.distributed (a scheduler address): ``Client.submit(..., retries=retries)``; a task whose worker
   died is rescheduled by the scheduler (``distributed.scheduler.allowed-failures``).
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import threading
 import time
 
@@ -74,14 +76,17 @@ def _set_numba_threads(n):
         numba.set_num_threads(n)
 
 
-def _pool_init(queue, numba_threads):
+def _pool_init(queue, numba_threads, parent):
     _set_numba_threads(numba_threads)
     global _START_QUEUE, _PARENT
     _START_QUEUE = queue
-    _PARENT = os.getppid()
+    # the parent's pid as the parent knows it: a worker still starting when the parent was killed is
+    # re-parented already, and its own getppid() would not tell it
+    _PARENT = parent
     # Ctrl-C reaches the whole process group: the parent handles it (and terminates the pool); a worker
     # that raised KeyboardInterrupt would print a traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.stderr = _OrphanQuietStderr(sys.stderr)
     threading.Thread(target=_exit_with_parent, daemon=True, name="hv-parent-watch").start()
 
 
@@ -92,6 +97,37 @@ PARENT_POLL_S = 0.2
 
 def _parent_gone() -> bool:
     return _PARENT is not None and os.getppid() != _PARENT       # reparented: the parent died
+
+
+ORPHAN_GRACE_S = 1.0
+
+
+class _OrphanQuietStderr:
+    """A worker's stderr that says nothing once the parent is gone.
+
+    The pool's own plumbing writes a finished task's result into the pipe to the parent, after
+    :func:`_pool_task` has checked the parent; a parent killed in between breaks that write, and
+    ``multiprocessing`` prints the worker's broken-pipe traceback under a ``Process <name>:`` header. The
+    kernel closes a dying parent's pipes a moment before it re-parents its children, so a header is held
+    for up to ``ORPHAN_GRACE_S`` until the parent is seen gone (then it and everything after it is
+    dropped); with the parent alive, every write goes through unchanged."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        if _parent_gone():
+            return len(text)
+        if text.startswith("Process ") and text.rstrip().endswith(":"):
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < ORPHAN_GRACE_S:
+                if _parent_gone():
+                    return len(text)
+                time.sleep(0.01)
+        return self._stream.write(text)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def _exit_with_parent():
@@ -245,7 +281,7 @@ def _run_pool(fn, tasks, report, workers, retries, raise_errors, stop, numba_thr
             e = errors.get(i, "failed")
             report(i, None, error_message(e) if isinstance(e, BaseException) else e)
 
-    pool = ctx.Pool(processes=workers, initializer=_pool_init, initargs=(q, numba_threads))
+    pool = ctx.Pool(processes=workers, initializer=_pool_init, initargs=(q, numba_threads, os.getpid()))
     try:
         for i, t in enumerate(tasks):
             pending[i, 0] = pool.apply_async(_pool_task, (fn, i, 0, t))
