@@ -42,7 +42,8 @@ DEFAULT_FILE = HERE / "results" / "spectral_phase_diagram" / "spectral_phase_dia
 DEFAULT_OUT = HERE / "results" / "spectral_phase_diagram"
 COMMAND = "python studies/headline_edges.py"
 EDGE_STATISTICS_CSV = HERE / "results" / "edge_statistics" / "edge_statistics.csv"
-STATED_SETS = {"tt": "tt_a", "tu": "tu_c+tu_d"}     # the edge statistics' stated sets (their longest runs)
+# the edge statistics' stated sets (their longest runs) per q_max: the second route to a diagram of that q_max
+STATED_SETS = {6: {"tt": "tt_a", "tu": "tu_c+tu_d"}, 8: {"tu": "tu_q8_40+tu_q8_40b"}}
 
 
 def edges_per_S(ds, resamples: int = es.RESAMPLES, seed: int = es.BOOT_SEED) -> list:
@@ -67,16 +68,16 @@ def edges_per_S(ds, resamples: int = es.RESAMPLES, seed: int = es.BOOT_SEED) -> 
     return rows
 
 
-def edge_statistics_rows(path: Path = EDGE_STATISTICS_CSV) -> dict:
-    """(edge, S) -> (value, se) of the edge statistics' stated sets, if its csv is there."""
-    if not path.exists():
+def edge_statistics_rows(path: Path = EDGE_STATISTICS_CSV, q_max: int = 6) -> dict:
+    """(edge, S) -> (value, se) of the edge statistics' stated sets at ``q_max``, if its csv is there."""
+    if not path.exists() or q_max not in STATED_SETS:
         return {}
     with open(path) as fh:
         next(fh)                                          # the command line
         rows = list(csv.DictReader(fh))
     out = {}
     for r in rows:
-        for edge, name in STATED_SETS.items():
+        for edge, name in STATED_SETS[q_max].items():
             if r["set"] == name and r["edge"] == edge:
                 out[(edge, float(r["S"]))] = (float(r["value"]), float(r["se"]))
     return out
@@ -95,12 +96,44 @@ def linear_fit(S, y, se):
     return float(a), float(b), float(math.sqrt(cov[1, 1])), chi2 / max(1, x.size - 2)
 
 
+def model_of(ds) -> dict:
+    """The sweep's base scene's model table."""
+    return json.loads(ds.attrs.get("base_scene", "{}")).get("model", {})
+
+
 def hydrodynamics_of(ds) -> str:
     """The sweep's model.hydrodynamics (its base scene), "leading" when not given."""
-    return json.loads(ds.attrs.get("base_scene", "{}")).get("model", {}).get("hydrodynamics", "leading")
+    return model_of(ds).get("hydrodynamics", "leading")
 
 
-def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = COMMAND):
+def q_max_of(ds) -> int:
+    return int(model_of(ds)["q_max"])
+
+
+def differences(rows: list, ref: list) -> dict:
+    """Per S the edges' differences from a reference diagram on the same S grid (errors in quadrature: the two
+    diagrams are independent ensembles), and their weighted means over S with the error of the mean."""
+    if [r["S"] for r in rows] != [r["S"] for r in ref]:
+        raise SystemExit("headline_edges: --against: the two diagrams have different S grids")
+    out = {"rows": []}
+    for r, q in zip(rows, ref):
+        d = {"S": r["S"]}
+        for edge in ("tt", "tu"):
+            d[edge] = r[f"{edge}_edge"] - q[f"{edge}_edge"]
+            d[f"{edge}_error"] = math.hypot(r[f"{edge}_error"], q[f"{edge}_error"])
+        out["rows"].append(d)
+    for edge in ("tt", "tu"):
+        v = np.array([d[edge] for d in out["rows"]])
+        e = np.array([d[f"{edge}_error"] for d in out["rows"]])
+        ok = np.isfinite(v) & np.isfinite(e) & (e > 0)
+        w = 1.0 / e[ok] ** 2
+        mean = float(np.sum(w * v[ok]) / np.sum(w))
+        chi2 = float(np.sum(w * (v[ok] - mean) ** 2)) / max(1, int(ok.sum()) - 1)
+        out[edge] = (mean, float(math.sqrt(1.0 / np.sum(w)) * math.sqrt(max(1.0, chi2))), chi2, int(ok.sum()))
+    return out
+
+
+def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = COMMAND, against=None):
     F = ss.fmt
     hydro = hydrodynamics_of(ds)
     if hydro != "leading":
@@ -116,7 +149,7 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
              f"From `{source.relative_to(HERE.parent) if source.is_relative_to(HERE.parent) else source.name}` "
              f"({ds.sizes['S']} x {ds.sizes['Lambda']} points, {ds.sizes['realization']} realisations of "
              f"{periods} flow periods per point, the first 20 % left out, windows of one flow period; "
-             f"hydrodynamics: {hydro} order). Edges by "
+             f"q_max {q_max_of(ds)}; hydrodynamics: {hydro} order). Edges by "
              "the rule of studies/study_sweeps.py (TT: the TT time fraction falls through 1/2; TU: the TU fraction "
              "rises through 1/2; linear between grid points 0.16 apart); standard errors by a bootstrap over the "
              f"realisations ({es.RESAMPLES} resamples, each point resampled on its own; studies/edge_statistics.py). "
@@ -175,6 +208,20 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
             he = math.sqrt(((1 - f) * ye[k]) ** 2 + (f * ye[k + 1]) ** 2)
             lines.append(f"| {edge.upper()} | {s:g} | {v:.3f} +- {e:.3f} | {h:.3f} +- {he:.3f} "
                          f"| {(h - v) / math.hypot(he, e):+.1f} |")
+    if against is not None:
+        name, ref_ds, diff = against
+        lines += ["", f"## Against `{name}` (q_max {q_max_of(ref_ds)})", "",
+                  f"This diagram's edges minus those of `{name}` read by the same rule, per S; the two are "
+                  "independent ensembles, so the errors add in quadrature. The mean: weighted by the errors, its "
+                  "error scaled by sqrt(chi^2/dof) where that exceeds 1.", "",
+                  "| S | TT difference | error | TU difference | error |", "|---:|---:|---:|---:|---:|"]
+        for d in diff["rows"]:
+            lines.append(f"| {d['S']:.3g} | {F(d['tt'], '{:+.3f}')} | {F(d['tt_error'], '{:.3f}')} "
+                         f"| {F(d['tu'], '{:+.3f}')} | {F(d['tu_error'], '{:.3f}')} |")
+        for edge in ("tt", "tu"):
+            m, e, c, n = diff[edge]
+            lines.append(f"* {edge.upper()} edge: mean difference {m:+.3f} +- {e:.3f} over {n} S "
+                         f"(chi^2 per degree of freedom {c:.2f}); {abs(m) / e:.1f} errors from none.")
     wall = float(np.nansum(ds["point_wall_s"].values))
     lines += ["", f"The points' own wall times add up to {wall:.0f} s (the sweep file's `point_wall_s`)."]
     (out / "headline_edges.md").write_text("\n".join(lines) + "\n")
@@ -189,6 +236,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--file", default=str(DEFAULT_FILE))
     ap.add_argument("--out", default=str(DEFAULT_OUT))
+    ap.add_argument("--against", default=None,
+                    help="a diagram on the same S grid (another q_max, say): the per-S differences of the edges")
     a = ap.parse_args(argv)
     source = Path(a.file).resolve()
     root = HERE.parent
@@ -198,7 +247,14 @@ def main(argv=None):
     with xr.open_dataset(source) as ds:
         ds.load()
     rows = edges_per_S(ds)
-    write(Path(a.out), ds, rows, edge_statistics_rows(), source, command)
+    against = None
+    if a.against:
+        ref_path = Path(a.against).resolve()
+        command += f" --against {ref_path.relative_to(root) if ref_path.is_relative_to(root) else ref_path.name}"
+        with xr.open_dataset(ref_path) as ref_ds:
+            ref_ds.load()
+        against = (ref_path.name, ref_ds, differences(rows, edges_per_S(ref_ds)))
+    write(Path(a.out), ds, rows, edge_statistics_rows(q_max=q_max_of(ds)), source, command, against)
     print((Path(a.out) / "headline_edges.md").read_text())
 
 

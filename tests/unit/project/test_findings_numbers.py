@@ -196,3 +196,25 @@ def test_the_exact_edge_at_table_ones_setting_is_the_results_file():
         text = f"{edge:.2f} +- {half:.2f}"
         assert f"TT to {text}" in _table_row(FINDINGS, '| TR band "too narrow"'), (name, text)
         assert stokes_text.format(text) in STOKES.read_text(encoding="utf-8"), (name, text)
+
+
+def test_no_negative_inclination_of_exact_hydrodynamics_is_the_results_files():
+    """The "no negative inclination" row: no exact TT run of the committed exact studies tilts negative (nor is
+    any classified steady-negative, regime 3), and the smallest TT angles it quotes (exact at q_max 4 and 6, the
+    leading order at q_max 4) are the files' minima."""
+    import glob
+
+    smallest = {}
+    for f in glob.glob(str(RESULTS / "exact_edges" / "exact_*.csv")):
+        for r in _rows(Path(f)):
+            if r["regime"] not in ("0", "3") or "theta_mean" not in r:
+                continue
+            key = (r["hydrodynamics"], int(r["q_max"]))
+            th = float(r["theta_mean"])
+            if r["hydrodynamics"] == "exact":
+                assert r["regime"] == "0" and th > 0, (f, r["Lambda"], th)
+            smallest[key] = min(smallest.get(key, math.inf), th)
+    row = _table_row(FINDINGS, "| no negative inclination")
+    assert f"the smallest TT angle {smallest['exact', 4]:.4f} rad" in row
+    assert f"{smallest['exact', 6]:.4f} at q_max 6" in row
+    assert f"none either, its smallest {smallest['leading', 4]:.4f}" in row
