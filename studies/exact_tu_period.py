@@ -1,0 +1,140 @@
+"""The tumbling period of exact hydrodynamics against the spectral model's leading and second orders, noise free,
+by the same scene and the same rule: the exact reference of the findings' "TU periods -> 2 pi/omega" row.
+
+At each Lambda of a four-roll-mill grid at fixed S the three scenes of :mod:`exact_tt_edge` (they differ in
+model.hydrodynamics alone; Delta, lambda 1, kappa 25 kT, r0 10 um, q_max, noise free, exact geometry, the prolate
+start along x, one segment of --t-kappa t_kappa) are run (or their files in studies/results/exact_edges/runs/
+reused: the same names as exact_tt_edge's) and, where a run tumbles, its period is read two ways:
+
+* rule: the run's own analysis (the file's ``period``: one revolution of the major axis from the winding of theta,
+  2 x the analysed duration / the half turns; the first 20 % of the segment left out), the same rule the noisy
+  studies quote;
+* slope: an independent estimate from the same theta(t): the least-squares slope of the unwrapped 2 theta over
+  the analysed part, period = 4 pi / |slope| (a mean rotation rate rather than a count of turns).
+
+Each is divided by the flow period 2 pi/omega of the segment (omega from the file's
+``segment_vorticity_per_s``). The number of revolutions analysed is given with each ratio.
+
+    python studies/exact_tu_period.py [--delta 0.64] [--S 10] [--lambdas 1.7 1.8 1.9 2.0 2.2 3.0 4.0] [--q-max 4]
+
+writes studies/results/exact_edges/NAME.md and NAME.csv (default NAME exact_tu_period_d<Delta>_S<S>; the csv's
+first line is the command).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import exact_tt_edge as ete
+
+ANALYSED_FROM = 0.2         # the run analysis leaves out the first 20 % of a segment
+
+
+def periods_of(path: Path) -> dict:
+    """The regime, the rule's and the slope's periods over 2 pi/omega, and the revolutions analysed, of one run."""
+    import xarray as xr
+
+    with xr.open_dataset(path) as ds:
+        regime = int(ds["regime"].values.ravel()[0])
+        omega = float(ds["segment_vorticity_per_s"].values.ravel()[0])
+        t0 = float(ds["segment_start_s"].values.ravel()[0])
+        t1 = float(ds["segment_end_s"].values.ravel()[0])
+        T = 2.0 * math.pi / abs(omega)
+        rule = float(ds["period"].values.ravel()[0])
+        t = ds["time"].values
+        th = ds["theta"].values.reshape(-1, t.size)[0]
+    keep = (t >= t0 + ANALYSED_FROM * (t1 - t0)) & np.isfinite(th)
+    slope = math.nan
+    if regime == 2 and keep.sum() > 3:
+        phase = np.unwrap(2.0 * th[keep])
+        rate = np.polyfit(t[keep], phase, 1)[0]
+        slope = 4.0 * math.pi / abs(rate) if rate != 0 else math.nan
+    analysed = (1.0 - ANALYSED_FROM) * (t1 - t0)
+    return {"regime": regime, "flow_period_s": T, "rule_ratio": rule / T if regime == 2 else math.nan,
+            "slope_ratio": slope / T, "revolutions": analysed / rule if regime == 2 and rule > 0 else math.nan}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--delta", type=float, default=0.64)
+    ap.add_argument("--S", type=float, default=10.0)
+    ap.add_argument("--lambdas", type=float, nargs="+", default=[1.7, 1.8, 1.9, 2.0, 2.2, 3.0, 4.0])
+    ap.add_argument("--q-max", type=int, default=4)
+    ap.add_argument("--t-kappa", type=float, default=15.0, help="length of each run (t_kappa)")
+    ap.add_argument("--tolerance", type=float, default=1e-2, help="model.stokes_tolerance of the exact runs")
+    ap.add_argument("--step-tk", type=float, default=0.1, help="the exact runs' step and every run's sample interval")
+    ap.add_argument("--orders", nargs="+", default=list(ete.ORDERS), choices=ete.ORDERS)
+    ap.add_argument("--name", default=None)
+    ap.add_argument("--overwrite", action="store_true")
+    ap.add_argument("--out", default=str(ete.OUT))
+    a = ap.parse_args(argv)
+    command = "python studies/exact_tu_period.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    name = a.name or f"exact_tu_period_d{a.delta:g}_S{a.S:g}"
+    rows = []
+    for Lam in sorted(a.lambdas):
+        for h in a.orders:
+            tag = f"_tol{a.tolerance:g}" if h == "exact" else ""
+            if a.t_kappa != 15.0:
+                tag += f"_t{a.t_kappa:g}"
+            run = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + tag
+            d = ete.scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, run)
+            path = ete.OUT / "runs" / (run + ".nc")
+            try:
+                r = ete.run_point(d, path, a.overwrite)
+                r.update(periods_of(path))
+            except Exception as exc:           # a failed run is a result, not the study's end
+                r = {"regime": -2, "hydrodynamics_attr": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:300],
+                     "rule_ratio": math.nan, "slope_ratio": math.nan, "revolutions": math.nan, "wall_s": math.nan}
+            rows.append({"delta": a.delta, "S": a.S, "Lambda": round(Lam, 6), "q_max": a.q_max, "hydrodynamics": h,
+                         "regime": r["regime"], "rule_ratio": r["rule_ratio"], "slope_ratio": r["slope_ratio"],
+                         "revolutions": r["revolutions"], "hydrodynamics_attr": r.get("hydrodynamics_attr", ""),
+                         "wall_s": r.get("wall_s", math.nan)})
+            print(json.dumps(rows[-1]), flush=True)
+    write(rows, a, name, command)
+
+
+def write(rows, a, name, command):
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / (name + ".csv"), "w", newline="") as fh:
+        fh.write(f"# {command}\n")
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
+    lines = ["# The tumbling period: exact hydrodynamics against the leading and second orders", "",
+             f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
+             f"lambda 1, q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: the "
+             "run's regime and, in TU, its period over 2 pi/omega by the run's rule / by the slope of the unwrapped "
+             "2 theta, and the revolutions analysed.", "",
+             "| Lambda | " + " | ".join(a.orders) + " |", "|---|" + "---|" * len(a.orders)]
+    for L in sorted({r["Lambda"] for r in rows}):
+        cells = []
+        for h in a.orders:
+            r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
+            c = names.get(r["regime"], str(r["regime"]))
+            if r["regime"] == 2:
+                c += f" {r['rule_ratio']:.3f} / {r['slope_ratio']:.3f} ({r['revolutions']:.1f} rev.)"
+            cells.append(c)
+        lines.append(f"| {L:g} | " + " | ".join(cells) + " |")
+    both = [(r["rule_ratio"], r["slope_ratio"]) for r in rows if r["regime"] == 2]
+    if both:
+        dev = max(abs(x - y) for x, y in both)
+        lines += ["", f"The two readings differ by at most {dev:.4f} over the {len(both)} tumbling runs."]
+    failed = [x for x in rows if x["regime"] == -2]
+    if failed:
+        lines += ["", "Failed runs: " + "; ".join(f"Lambda {x['Lambda']:g} {x['hydrodynamics']}: "
+                                                  f"{x['hydrodynamics_attr']}" for x in failed)]
+    with open(out / (name + ".md"), "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()
