@@ -13,7 +13,11 @@ reused: the same names as exact_tt_edge's) and, where a run tumbles, its period 
   the analysed part, period = 4 pi / |slope| (a mean rotation rate rather than a count of turns).
 
 Each is divided by the flow period 2 pi/omega of the segment (omega from the file's
-``segment_vorticity_per_s``). The number of revolutions analysed is given with each ratio.
+``segment_vorticity_per_s``). The number of revolutions analysed is given with each ratio; a run with fewer than
+4 samples per half turn of the axis is marked undersampled instead (the records are --step-tk t_kappa apart). The
+exact runs step at the sample interval (first order in time), so a tumbling period, unlike a steady TT shape,
+depends on --step-tk: rerun with a smaller step (and a shorter --t-kappa, the same number of steps) to see by how
+much; runs of another --t-kappa or --step-tk are other files.
 
     python studies/exact_tu_period.py [--delta 0.64] [--S 10] [--lambdas 1.7 1.8 1.9 2.0 2.2 3.0 4.0] [--q-max 4]
 
@@ -35,6 +39,9 @@ import numpy as np
 import exact_tt_edge as ete
 
 ANALYSED_FROM = 0.2         # the run analysis leaves out the first 20 % of a segment
+# theta is pi-periodic: its winding is read only when a half turn of the axis spans several samples (at fewer the
+# unwrap and the rule alias); such a cell says "undersampled" and the sample interval (--step-tk) must shrink
+MIN_SAMPLES_PER_HALF_TURN = 4.0
 
 
 def periods_of(path: Path) -> dict:
@@ -57,8 +64,10 @@ def periods_of(path: Path) -> dict:
         rate = np.polyfit(t[keep], phase, 1)[0]
         slope = 4.0 * math.pi / abs(rate) if rate != 0 else math.nan
     analysed = (1.0 - ANALYSED_FROM) * (t1 - t0)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else math.nan
     return {"regime": regime, "flow_period_s": T, "rule_ratio": rule / T if regime == 2 else math.nan,
-            "slope_ratio": slope / T, "revolutions": analysed / rule if regime == 2 and rule > 0 else math.nan}
+            "slope_ratio": slope / T, "revolutions": analysed / rule if regime == 2 and rule > 0 else math.nan,
+            "samples_per_half_turn": 0.5 * rule / dt if regime == 2 and rule > 0 else math.nan}
 
 
 def main(argv=None):
@@ -82,7 +91,9 @@ def main(argv=None):
         for h in a.orders:
             tag = f"_tol{a.tolerance:g}" if h == "exact" else ""
             if a.t_kappa != 15.0:
-                tag += f"_t{a.t_kappa:g}"
+                tag += f"_t{a.t_kappa:g}"            # runs of another length or sampling are other files
+            if a.step_tk != 0.1:
+                tag += f"_dt{a.step_tk:g}"
             run = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + tag
             d = ete.scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, run)
             path = ete.OUT / "runs" / (run + ".nc")
@@ -91,10 +102,12 @@ def main(argv=None):
                 r.update(periods_of(path))
             except Exception as exc:           # a failed run is a result, not the study's end
                 r = {"regime": -2, "hydrodynamics_attr": f"failed: {type(exc).__name__}: {exc}".splitlines()[0][:300],
-                     "rule_ratio": math.nan, "slope_ratio": math.nan, "revolutions": math.nan, "wall_s": math.nan}
+                     "rule_ratio": math.nan, "slope_ratio": math.nan, "revolutions": math.nan,
+                     "samples_per_half_turn": math.nan, "wall_s": math.nan}
             rows.append({"delta": a.delta, "S": a.S, "Lambda": round(Lam, 6), "q_max": a.q_max, "hydrodynamics": h,
                          "regime": r["regime"], "rule_ratio": r["rule_ratio"], "slope_ratio": r["slope_ratio"],
-                         "revolutions": r["revolutions"], "hydrodynamics_attr": r.get("hydrodynamics_attr", ""),
+                         "revolutions": r["revolutions"], "samples_per_half_turn": r["samples_per_half_turn"],
+                         "hydrodynamics_attr": r.get("hydrodynamics_attr", ""),
                          "wall_s": r.get("wall_s", math.nan)})
             print(json.dumps(rows[-1]), flush=True)
     write(rows, a, name, command)
@@ -120,11 +133,14 @@ def write(rows, a, name, command):
         for h in a.orders:
             r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
             c = names.get(r["regime"], str(r["regime"]))
-            if r["regime"] == 2:
+            if r["regime"] == 2 and r["samples_per_half_turn"] < MIN_SAMPLES_PER_HALF_TURN:
+                c += f" undersampled ({r['samples_per_half_turn']:.1f} samples per half turn)"
+            elif r["regime"] == 2:
                 c += f" {r['rule_ratio']:.3f} / {r['slope_ratio']:.3f} ({r['revolutions']:.1f} rev.)"
             cells.append(c)
         lines.append(f"| {L:g} | " + " | ".join(cells) + " |")
-    both = [(r["rule_ratio"], r["slope_ratio"]) for r in rows if r["regime"] == 2]
+    both = [(r["rule_ratio"], r["slope_ratio"]) for r in rows
+            if r["regime"] == 2 and r["samples_per_half_turn"] >= MIN_SAMPLES_PER_HALF_TURN]
     if both:
         dev = max(abs(x - y) for x, y in both)
         lines += ["", f"The two readings differ by at most {dev:.4f} over the {len(both)} tumbling runs."]

@@ -44,6 +44,8 @@ COMMAND = "python studies/headline_edges.py"
 EDGE_STATISTICS_CSV = HERE / "results" / "edge_statistics" / "edge_statistics.csv"
 # the edge statistics' stated sets (their longest runs) per q_max: the second route to a diagram of that q_max
 STATED_SETS = {6: {"tt": "tt_a", "tu": "tu_c+tu_d"}, 8: {"tu": "tu_q8_40+tu_q8_40b"}}
+STATED_RUNS = {6: "32 realisations of 40 flow periods for TU, 16 of 20 for TT",
+               8: "64 realisations of 40 flow periods (two independent sets of 32) for TU; no TT set at q_max 8"}
 
 
 def edges_per_S(ds, resamples: int = es.RESAMPLES, seed: int = es.BOOT_SEED) -> list:
@@ -192,9 +194,8 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
                   f"order, this diagram of the {hydro} order."]
     else:
         lines += ["", "## The second route at S 10 and 30", "",
-                  "studies/edge_statistics.py (other seeds, 32 realisations of 40 flow periods for TU, 16 of 20 for "
-                  "TT, a grid 0.1 apart) against the headline diagram's nearest S, interpolated linearly in log S "
-                  "between its two neighbours:", "",
+                  f"studies/edge_statistics.py (other seeds, {STATED_RUNS[q_max_of(ds)]}, a grid 0.1 apart) against "
+                  "the headline diagram's nearest S, interpolated linearly in log S between its two neighbours:", "",
                   "| edge | S | edge statistics (se) | headline (interpolated, error) | difference / combined |",
                   "|---|---:|---:|---:|---:|"]
         for (edge, s), (v, e) in sorted(other.items()):
@@ -218,6 +219,7 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
         for d in diff["rows"]:
             lines.append(f"| {d['S']:.3g} | {F(d['tt'], '{:+.3f}')} | {F(d['tt_error'], '{:.3f}')} "
                          f"| {F(d['tu'], '{:+.3f}')} | {F(d['tu_error'], '{:.3f}')} |")
+        lines.append("")
         for edge in ("tt", "tu"):
             m, e, c, n = diff[edge]
             lines.append(f"* {edge.upper()} edge: mean difference {m:+.3f} +- {e:.3f} over {n} S "
