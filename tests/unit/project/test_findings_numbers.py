@@ -218,3 +218,62 @@ def test_no_negative_inclination_of_exact_hydrodynamics_is_the_results_files():
     assert f"the smallest TT angle {smallest['exact', 4]:.4f} rad" in row
     assert f"{smallest['exact', 6]:.4f} at q_max 6" in row
     assert f"none either, its smallest {smallest['leading', 4]:.4f}" in row
+
+
+def test_the_q_max_8_headline_edges_are_the_sweep_file():
+    """The q_max 8 headline diagram: its edges per S recomputed from its sweep file by the rule written in
+    test_the_headline_edges_are_the_sweep_file (mean realisation fractions, first crossing of 1/2, linear) equal
+    its csv; the ranges and the mean q_max 6 -> 8 differences that the findings, physics and sweeps notes quote
+    are those of the two csvs (differences by the study's own weighting)."""
+    xr = pytest.importorskip("xarray")
+    import headline_edges
+
+    base = RESULTS / "spectral_phase_diagram_q8"
+    with xr.open_dataset(base / "spectral_phase_diagram_q8.nc") as ds:
+        L = ds["Lambda"].values
+        fr = ds["realization_time_fraction"].values.mean(axis=2)
+
+    def cross(y, rising):
+        s = (y - 0.5) if rising else (0.5 - y)
+        for i in range(1, y.size):
+            if s[i - 1] < 0 <= s[i]:
+                return L[i - 1] + (L[i] - L[i - 1]) * (-s[i - 1]) / (s[i] - s[i - 1])
+        return math.nan
+
+    rows = _rows(base / "headline_edges.csv")
+    for i, r in enumerate(rows):
+        assert float(r["tt_edge"]) == pytest.approx(cross(fr[i, :, 0], False), abs=1e-9)
+        assert float(r["tu_edge"]) == pytest.approx(cross(fr[i, :, 2], True), abs=1e-9)
+    tt = [float(r["tt_edge"]) for r in rows]
+    tu = [float(r["tu_edge"]) for r in rows]
+    findings = FINDINGS.read_text(encoding="utf-8")
+    assert f"at q_max 8 over the same diagram (same seeds) {min(tt):.3f}-{max(tt):.3f}" in findings
+    assert f"{tu[0]:.2f} at S 4 to {tu[-1]:.2f} at S 60" in _table_row(FINDINGS, "| TR/TU divider")
+    num = lambda rs: [{k: float(v) for k, v in r.items()} for r in rs]          # noqa: E731
+    d = headline_edges.differences(num(rows), num(_rows(RESULTS / "spectral_phase_diagram" / "headline_edges.csv")))
+    tt_d, tu_d = (f"{d[e][0]:+.3f} +- {d[e][1]:.3f}" for e in ("tt", "tu"))
+    for doc in ("findings.md", "physics.md", "sweeps.md"):
+        text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
+        assert tt_d in text and tu_d in text, (doc, tt_d, tu_d)
+
+
+def test_the_regime_rows_in_the_findings_are_the_results_file():
+    """The A_2, A_3, A_5 ratios of the findings' shape rows are regime_rows.csv's, per diagram."""
+    rows = [r for r in _rows(RESULTS / "regime_rows" / "regime_rows.csv") if r["kind"] == "ratio"]
+
+    def val(diagram, what, regime):
+        r = next(x for x in rows if x["diagram"] == diagram and x["what"] == what and x["regime"] == regime)
+        return float(r["value"]), float(r["se"])
+
+    a3 = _table_row(FINDINGS, "| A_3, A_5 several times smaller")
+    for diagram in ("leading, q_max 6", "leading, q_max 8"):
+        for regime in ("TR/TT", "TU/TT"):
+            v, e = val(diagram, "A_3", regime)
+            assert f"{v:.2f} +- {e:.2f}" in a3, (diagram, regime, v, e)
+    v, e = val("second, q_max 6", "A_3", "TR/TT")
+    assert f"TR/TT {v:.2f} +- {e:.2f} (second order with noise)" in a3
+    a2 = _table_row(FINDINGS, "| A_2, A_4 regime independent")
+    for diagram, regime in (("leading, q_max 6", "TR/TT"), ("leading, q_max 6", "TU/TT"), ("leading, q_max 8", "TR/TT"),
+                            ("leading, q_max 8", "TU/TT"), ("second, q_max 6", "TR/TT")):
+        v, e = val(diagram, "A_2", regime)
+        assert f"{v:.3f} +- {e:.3f}" in a2, (diagram, regime, v, e)
