@@ -148,6 +148,15 @@ def test_the_edges_map_in_the_stokes_notes_is_the_results_files():
         assert got == cells, f"{path.name}: docs {got}, results {cells}"
 
 
+def _first_crossing(L, y, rising):
+    """The first crossing of 1/2 along Lambda, linear between grid points (the findings tests' own rule)."""
+    s = (y - 0.5) if rising else (0.5 - y)
+    for i in range(1, y.size):
+        if s[i - 1] < 0 <= s[i]:
+            return L[i - 1] + (L[i] - L[i - 1]) * (-s[i - 1]) / (s[i] - s[i - 1])
+    return math.nan
+
+
 def test_the_headline_edges_are_the_sweep_file():
     """The headline diagram's edges per S, recomputed from the committed sweep file by a rule written here (the
     mean of the realisations' time fractions, the first crossing of 1/2 along Lambda, linear), equal the study's
@@ -161,18 +170,11 @@ def test_the_headline_edges_are_the_sweep_file():
         fr = ds["realization_time_fraction"].values.mean(axis=2)       # (S, Lambda, class)
         S = ds["S"].values
 
-    def cross(y, rising):
-        s = (y - 0.5) if rising else (0.5 - y)
-        for i in range(1, y.size):
-            if s[i - 1] < 0 <= s[i]:
-                return L[i - 1] + (L[i] - L[i - 1]) * (-s[i - 1]) / (s[i] - s[i - 1])
-        return math.nan
-
     rows = _rows(base / "headline_edges.csv")
     assert [float(r["S"]) for r in rows] == pytest.approx(list(S))
     for i, r in enumerate(rows):
-        assert float(r["tt_edge"]) == pytest.approx(cross(fr[i, :, 0], False), abs=1e-9)
-        assert float(r["tu_edge"]) == pytest.approx(cross(fr[i, :, 2], True), abs=1e-9)
+        assert float(r["tt_edge"]) == pytest.approx(_first_crossing(L, fr[i, :, 0], False), abs=1e-9)
+        assert float(r["tu_edge"]) == pytest.approx(_first_crossing(L, fr[i, :, 2], True), abs=1e-9)
     tt = [float(r["tt_edge"]) for r in rows]
     tu = [float(r["tu_edge"]) for r in rows]
     tt_range = f"{min(tt):.3f}-{max(tt):.3f}"
@@ -233,17 +235,10 @@ def test_the_q_max_8_headline_edges_are_the_sweep_file():
         L = ds["Lambda"].values
         fr = ds["realization_time_fraction"].values.mean(axis=2)
 
-    def cross(y, rising):
-        s = (y - 0.5) if rising else (0.5 - y)
-        for i in range(1, y.size):
-            if s[i - 1] < 0 <= s[i]:
-                return L[i - 1] + (L[i] - L[i - 1]) * (-s[i - 1]) / (s[i] - s[i - 1])
-        return math.nan
-
     rows = _rows(base / "headline_edges.csv")
     for i, r in enumerate(rows):
-        assert float(r["tt_edge"]) == pytest.approx(cross(fr[i, :, 0], False), abs=1e-9)
-        assert float(r["tu_edge"]) == pytest.approx(cross(fr[i, :, 2], True), abs=1e-9)
+        assert float(r["tt_edge"]) == pytest.approx(_first_crossing(L, fr[i, :, 0], False), abs=1e-9)
+        assert float(r["tu_edge"]) == pytest.approx(_first_crossing(L, fr[i, :, 2], True), abs=1e-9)
     tt = [float(r["tt_edge"]) for r in rows]
     tu = [float(r["tu_edge"]) for r in rows]
     findings = FINDINGS.read_text(encoding="utf-8")
