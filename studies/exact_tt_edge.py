@@ -19,7 +19,8 @@ neither; the run loop halves the step if a record interval fails.
 
 writes studies/results/exact_edges/NAME.md and NAME.csv (or --out DIR/, for probes; the csv's first line is the
 command) and keeps the runs' files in studies/results/exact_edges/runs/ (a finished file is reused; --overwrite
-recomputes).
+recomputes). The files are named by Delta, S, Lambda (or the contrast), q_max, the order, the exact runs'
+tolerance or degree and a --t-kappa other than 15, not by --step-tk: a run at another step needs --run-tag.
 """
 
 from __future__ import annotations
@@ -125,6 +126,9 @@ def main(argv=None):
                          "each; --lambdas is then ignored)")
     ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
     ap.add_argument("--name", default="exact_tt_edge")
+    ap.add_argument("--run-tag", default="",
+                    help="appended to every run's file name: runs that differ in a setting the names do not carry "
+                         "(--step-tk, say) are then other files, not reused")
     ap.add_argument("--overwrite", action="store_true")
     ap.add_argument("--out", default=str(OUT),
                     help="folder of NAME.md and NAME.csv (default: the committed results; the runs' files stay in "
@@ -140,7 +144,7 @@ def main(argv=None):
             where = f"L{Lam:g}" if contrast is None else f"shear_lam{contrast:g}"
             if a.t_kappa != 15.0:
                 tag += f"_t{a.t_kappa:g}"            # runs of another length are other files
-            name = f"d{a.delta:g}_S{a.S:g}_{where}_q{a.q_max}_{h}" + tag
+            name = f"d{a.delta:g}_S{a.S:g}_{where}_q{a.q_max}_{h}" + tag + (f"_{a.run_tag}" if a.run_tag else "")
             d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree,
                            contrast)
             try:

@@ -23,6 +23,13 @@ much; runs of another --t-kappa or --step-tk are other files.
 
 writes studies/results/exact_edges/NAME.md and NAME.csv (default NAME exact_tu_period_d<Delta>_S<S>; the csv's
 first line is the command).
+
+    python studies/exact_tu_period.py --summary
+
+reads every exact_tu_period_*.csv there and writes exact_tu_period_summary.md: per (S, Lambda) the exact ratio at
+each step, its first-order extrapolation to a zero step from the two finest (2 P(dt) - P(2 dt), with the last
+change as its uncertainty) and the leading and second orders' ratios (their own accuracy-chosen steps; the mean
+over the files of each run length, which agree to 0.001-0.006 where the length is the same).
 """
 
 from __future__ import annotations
@@ -83,7 +90,12 @@ def main(argv=None):
     ap.add_argument("--name", default=None)
     ap.add_argument("--overwrite", action="store_true")
     ap.add_argument("--out", default=str(ete.OUT))
+    ap.add_argument("--summary", action="store_true",
+                    help="only the step series of the committed runs: exact_tu_period_summary.md")
     a = ap.parse_args(argv)
+    if a.summary:
+        print(summary(Path(a.out)))
+        return
     command = "python studies/exact_tu_period.py " + " ".join(sys.argv[1:] if argv is None else argv)
     name = a.name or f"exact_tu_period_d{a.delta:g}_S{a.S:g}"
     rows = []
@@ -111,6 +123,79 @@ def main(argv=None):
                          "wall_s": r.get("wall_s", math.nan)})
             print(json.dumps(rows[-1]), flush=True)
     write(rows, a, name, command)
+
+
+def step_series(folder: Path) -> dict:
+    """(S, Lambda) -> {"exact": {step_tk: rule ratio}, "leading": [...], "second": [...]} from the csvs in folder
+    (the step of each file read from its command line; 0.1 where it gives none)."""
+    out = {}
+    for f in sorted(folder.glob("exact_tu_period_*.csv")):
+        with open(f) as fh:
+            cmd = next(fh)
+            rows = list(csv.DictReader(fh))
+        words = cmd.split()
+        step = float(words[words.index("--step-tk") + 1]) if "--step-tk" in words else 0.1
+        length = float(words[words.index("--t-kappa") + 1]) if "--t-kappa" in words else 15.0
+        for r in rows:
+            if int(r["regime"]) != 2 or not float(r["samples_per_half_turn"]) >= MIN_SAMPLES_PER_HALF_TURN:
+                continue
+            key = (float(r["S"]), float(r["Lambda"]))
+            cell = out.setdefault(key, {"exact": {}, "leading": [], "second": []})
+            if r["hydrodynamics"] == "exact":
+                cell["exact"][step] = float(r["rule_ratio"])
+            else:
+                cell[r["hydrodynamics"]].append((length, float(r["rule_ratio"])))
+    return out
+
+
+def extrapolated(exact: dict) -> tuple:
+    """First order in the step: from the two finest steps dt < dt2, P0 = P(dt) + (P(dt) - P(dt2)) dt/(dt2 - dt),
+    with |P0 - P(dt)| as its uncertainty; NaN with fewer than two steps."""
+    steps = sorted(exact)
+    if len(steps) < 2:
+        return math.nan, math.nan
+    dt, dt2 = steps[0], steps[1]
+    p0 = exact[dt] + (exact[dt] - exact[dt2]) * dt / (dt2 - dt)
+    return p0, abs(p0 - exact[dt])
+
+
+def summary(folder: Path) -> str:
+    """Write exact_tu_period_summary.md in folder (from its csvs) and return its text."""
+    text = render_summary(folder)
+    (folder / "exact_tu_period_summary.md").write_text(text)
+    return text
+
+
+def render_summary(folder: Path) -> str:
+    series = step_series(folder)
+    lines = ["`python studies/exact_tu_period.py --summary`", "",
+             "# The tumbling period of exact hydrodynamics: the step series", "",
+             "TU period over 2 pi/omega by the run's rule (Delta 0.64, mill, lambda 1, q_max 4, noise free, exact "
+             "geometry), from every `exact_tu_period_*.csv` here. The exact runs step at the sample interval "
+             "(first order in time): their ratio at each step (t_kappa), and the first-order extrapolation to "
+             "a zero step from the two finest (uncertainty: its distance from the finest). The spectral orders "
+             "choose their own steps; their ratios are the mean over the files of each run length (spread in "
+             "round brackets, the run length in square brackets: a deterministic run may settle elsewhere later).", "",
+             "| S | Lambda | exact at step (t_kappa): ratio | exact, step -> 0 | leading | second |",
+             "|---:|---:|---|---:|---:|---:|"]
+    for (S, L), c in sorted(series.items()):
+        ex = ", ".join(f"{dt:g}: {v:.4f}" for dt, v in sorted(c["exact"].items(), reverse=True))
+        p0, u = extrapolated(c["exact"])
+
+        def mean(v):            # per run length: a deterministic run of another length may end elsewhere
+            by = {}
+            for length, x in v:
+                by.setdefault(length, []).append(x)
+            return "-" if not v else ", ".join(
+                f"{np.mean(x):.4f}" + (f" ({np.ptp(x):.4f})" if len(x) > 1 else "") + f" [{length:g} t_kappa]"
+                for length, x in sorted(by.items()))
+        lines.append(f"| {S:g} | {L:g} | {ex or '-'} | {'-' if not math.isfinite(p0) else f'{p0:.3f} +- {u:.3f}'} "
+                     f"| {mean(c['leading'])} | {mean(c['second'])} |")
+    lines += ["", "The runs, one command per file:", ""]
+    for f in sorted(folder.glob("exact_tu_period_*.csv")):
+        with open(f) as fh:
+            lines.append(f"* `{next(fh)[2:].strip()}` ({f.name})")
+    return "\n".join(lines) + "\n"
 
 
 def write(rows, a, name, command):

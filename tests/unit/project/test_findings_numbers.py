@@ -272,3 +272,21 @@ def test_the_regime_rows_in_the_findings_are_the_results_file():
                             ("leading, q_max 8", "TU/TT"), ("second, q_max 6", "TR/TT")):
         v, e = val(diagram, "A_2", regime)
         assert f"{v:.3f} +- {e:.3f}" in a2, (diagram, regime, v, e)
+
+
+def test_the_exact_tu_periods_in_the_findings_are_the_step_series():
+    """The findings' exact TU periods are the first-order zero-step extrapolations of the committed step series
+    (recomputed here from the csvs by the study's own reading), and the spectral orders' ratios beside them the
+    files' values at the same run length."""
+    import exact_tu_period as etp
+
+    series = etp.step_series(RESULTS / "exact_edges")
+    row = _table_row(FINDINGS, "| TR periods scatter")
+    for (S, L) in ((30.0, 3.0), (30.0, 4.0), (10.0, 3.0), (10.0, 2.2)):
+        p0, u = etp.extrapolated(series[S, L]["exact"])
+        assert len(series[S, L]["exact"]) >= 2
+        assert f"{p0:.3f} +- {u:.3f}" in row, (S, L, p0, u)
+    lead = {(S, L): [v for t, v in series[S, L]["leading"] if t == 3.0] for S, L in ((30.0, 3.0), (30.0, 4.0))}
+    assert f"leading order's {lead[30.0, 3.0][0]:.3f} / {lead[30.0, 4.0][0]:.3f}" in row
+    committed = (RESULTS / "exact_edges" / "exact_tu_period_summary.md").read_text()
+    assert committed == etp.render_summary(RESULTS / "exact_edges")
