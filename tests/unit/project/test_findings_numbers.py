@@ -247,8 +247,8 @@ def test_the_q_max_8_headline_edges_are_the_sweep_file():
     num = lambda rs: [{k: float(v) for k, v in r.items()} for r in rs]          # noqa: E731
     d = headline_edges.differences(num(rows), num(_rows(RESULTS / "spectral_phase_diagram" / "headline_edges.csv")))
     tt_d, tu_d = (f"{d[e][0]:+.3f} +- {d[e][1]:.3f}" for e in ("tt", "tu"))
-    for doc in ("findings.md", "physics.md", "sweeps.md"):
-        text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
+    for doc in ("docs/findings.md", "docs/physics.md", "docs/sweeps.md", "README.md"):
+        text = (ROOT / doc).read_text(encoding="utf-8")
         assert tt_d in text and tu_d in text, (doc, tt_d, tu_d)
 
 
