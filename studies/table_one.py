@@ -48,7 +48,8 @@ LITERATURE = (("14-ODE model, Farutin et al. (l = 2, 4, second order)", 0.43, 1.
 # per Delta the exact-edge studies at chi = 10, the main grid first, then its extensions (their points merged)
 EXACT_FILES = {0.2: (RESULTS / "exact_edges" / "exact_shear_d0.2_chi10.csv",
                      RESULTS / "exact_edges" / "exact_shear_d0.2_chi10_tu.csv"),
-               0.43: (RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",),
+               0.43: (RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",
+                      RESULTS / "exact_edges" / "exact_shear_d0.43_chi10_tu.csv"),
                1.0: (RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv",)}
 TREMBLING = {"LTV": "LTV", "KFM": "KFM", "DBPVM": "DBPVM",
              "spectral q_max 2, leading order": "spectral q_max 2, leading order",
