@@ -227,7 +227,9 @@ def main():
     sh.set_xlabel("Delta")
     sh.set_ylabel("Lambda")
     sh.set_title("(e) edges in simple shear, chi 10 (Table I), lambda moving, noise free")
-    sh.set_ylim(0.85, 3.1)
+    tops = [r[k] + (r[k + "_err"] if math.isfinite(r[k + "_err"]) else 0.1) for r in shear for k in ("lo", "hi")
+            if math.isfinite(r[k])]
+    sh.set_ylim(0.85, max([3.1] + [t + 0.1 for t in tops]))            # every edge and its bar inside the panel
     ax[5].legend(*sh.get_legend_handles_labels(), fontsize=8, loc="upper left", title="(e)")   # the sixth panel
     fig.tight_layout()
     fig.savefig(OUT / "hydro_validity.png", dpi=110)
