@@ -50,7 +50,8 @@ EXACT_FILES = {0.2: (RESULTS / "exact_edges" / "exact_shear_d0.2_chi10.csv",
                      RESULTS / "exact_edges" / "exact_shear_d0.2_chi10_tu.csv"),
                0.43: (RESULTS / "exact_edges" / "exact_shear_d0.43_chi10.csv",
                       RESULTS / "exact_edges" / "exact_shear_d0.43_chi10_tu.csv"),
-               1.0: (RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv",)}
+               1.0: (RESULTS / "exact_edges" / "exact_shear_d1_chi10.csv",
+                     RESULTS / "exact_edges" / "exact_shear_d1_chi10_tu.csv")}
 TREMBLING = {"LTV": "LTV", "KFM": "KFM", "DBPVM": "DBPVM",
              "spectral q_max 2, leading order": "spectral q_max 2, leading order",
              "spectral l = 2, 4 (14 modes), noise free": "spectral l = 2, 4, leading order"}
