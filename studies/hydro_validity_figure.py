@@ -201,7 +201,8 @@ def main():
         for k, ls, lab in ((0, "-", "TT edge"), (2, "--", "TU edge")):
             xs = [d for d in deltas if hydro in s10[d] and math.isfinite(s10[d][hydro][k])]
             dd.errorbar(xs, [s10[d][hydro][k] for d in xs], yerr=[s10[d][hydro][k + 1] for d in xs],
-                        fmt=col + mk + ls, ms=5, capsize=3, label=f"{hydro}, {lab}")
+                        fmt=col + mk + ls, ms=5, capsize=3,
+                        label=f"{hydro}, {lab}" + (" (step 0.1: lower bound)" if (hydro, k) == ("exact", 2) else ""))
     dd.axhline(1.32, color="C2", lw=1.0, label="experiments' TT line 1.32")
     dd.axhline(1.32 + 0.3 * 10 ** 0.35, color="C2", lw=1.0, ls="--", label="experiments' TR/TU 1.32 + 0.3 S^0.35")
     dd.set_xlabel("Delta")
