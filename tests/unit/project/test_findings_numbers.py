@@ -290,3 +290,22 @@ def test_the_exact_tu_periods_in_the_findings_are_the_step_series():
     assert f"leading order's {lead[30.0, 3.0][0]:.3f} / {lead[30.0, 4.0][0]:.3f}" in row
     committed = (RESULTS / "exact_edges" / "exact_tu_period_summary.md").read_text()
     assert committed == etp.render_summary(RESULTS / "exact_edges")
+
+
+def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
+    """The exact TU edges at Delta 0.64 that the stokes notes' step checks and the findings' TU row quote, per step,
+    read from the committed step-check files (and, at 0.1 t_kappa, the map's files) by the grid-label rule."""
+    def edge(name):
+        rows = _rows(RESULTS / "exact_edges" / f"{name}.csv")
+        e, _ = _tu_edge([(float(r["Lambda"]), int(r["regime"])) for r in rows if r["hydrodynamics"] == "exact"])
+        return round(e, 3)
+
+    assert [edge("exact_edges_d0.64_S10"), edge("exact_stepcheck_d0.64_S10_dt0.02"),
+            edge("exact_stepcheck_d0.64_S10_dt0.01")] == [1.55, 1.75, 1.85]
+    assert [edge("exact_edges_d0.64_S30"), edge("exact_stepcheck_d0.64_S30_dt0.01"),
+            edge("exact_stepcheck_d0.64_S30_dt0.005")] == [1.65, 1.65, 1.75]
+    assert [int(r["regime"]) for r in _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.64_S10_dt0.005.csv")] == [2]
+    stokes = STOKES.read_text(encoding="utf-8")
+    assert "the TU edge 1.55, 1.75, 1.85 +- 0.05" in stokes and "TU edge 1.65, 1.65, 1.75" in stokes
+    row = _table_row(FINDINGS, "| TR/TU divider")
+    assert "they rise to 1.75 and 1.85 (S 10) at 0.02 and 0.01 t_kappa" in row and "to 1.75 at 0.005" in row
