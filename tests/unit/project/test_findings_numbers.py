@@ -309,3 +309,5 @@ def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
     assert "the TU edge 1.55, 1.75, 1.85 +- 0.05" in stokes and "TU edge 1.65, 1.65, 1.75" in stokes
     row = _table_row(FINDINGS, "| TR/TU divider")
     assert "they rise to 1.75 and 1.85 (S 10) at 0.02 and 0.01 t_kappa" in row and "to 1.75 at 0.005" in row
+    half = _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.43_chi10_dt0.0025.csv")   # chi = 10: the bracket holds
+    assert [(round(float(r["Lambda"]), 2), int(r["regime"])) for r in half] == [(2.99, 1), (3.38, 2)]
