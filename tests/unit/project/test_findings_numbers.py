@@ -304,7 +304,7 @@ def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
             edge("exact_stepcheck_d0.64_S10_dt0.01")] == [1.55, 1.75, 1.85]
     assert [edge("exact_edges_d0.64_S30"), edge("exact_stepcheck_d0.64_S30_dt0.01"),
             edge("exact_stepcheck_d0.64_S30_dt0.005")] == [1.65, 1.65, 1.75]
-    assert [int(r["regime"]) for r in _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.64_S10_dt0.005.csv")] == [2]
+    assert edge("exact_stepcheck_d0.64_S10_dt0.005") == 1.85
     stokes = STOKES.read_text(encoding="utf-8")
     assert "the TU edge 1.55, 1.75, 1.85 +- 0.05" in stokes and "TU edge 1.65, 1.65, 1.75" in stokes
     row = _table_row(FINDINGS, "| TR/TU divider")
