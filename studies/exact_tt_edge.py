@@ -70,6 +70,19 @@ def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, d
             "model": model, "run": run, "output": {"path": name + ".nc"}}
 
 
+REGIME_NAMES = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
+
+
+def run_name(delta, S, where, q_max, hydro, tolerance, t_kappa, degree=None, run_tag="") -> str:
+    """The file name of one run (without .nc): Delta, S, where (L<Lambda> or shear_lam<contrast>), q_max, the
+    order, the exact runs' degree or tolerance, a run length other than 15 t_kappa and the --run-tag. A finished
+    file of that name is reused, so every study that reuses these runs names them here."""
+    tag = (f"_p{degree}" if degree is not None else f"_tol{tolerance:g}") if hydro == "exact" else ""
+    if t_kappa != 15.0:
+        tag += f"_t{t_kappa:g}"            # runs of another length are other files
+    return f"d{delta:g}_S{S:g}_{where}_q{q_max}_{hydro}" + tag + (f"_{run_tag}" if run_tag else "")
+
+
 def run_point(d: dict, path: Path, overwrite: bool) -> dict:
     import xarray as xr
 
@@ -140,11 +153,8 @@ def main(argv=None):
             else [(Lam, None) for Lam in sorted(a.lambdas)])
     for Lam, contrast in grid:
         for h in a.orders:
-            tag = (f"_p{a.degree}" if a.degree is not None else f"_tol{a.tolerance:g}") if h == "exact" else ""
             where = f"L{Lam:g}" if contrast is None else f"shear_lam{contrast:g}"
-            if a.t_kappa != 15.0:
-                tag += f"_t{a.t_kappa:g}"            # runs of another length are other files
-            name = f"d{a.delta:g}_S{a.S:g}_{where}_q{a.q_max}_{h}" + tag + (f"_{a.run_tag}" if a.run_tag else "")
+            name = run_name(a.delta, a.S, where, a.q_max, h, a.tolerance, a.t_kappa, a.degree, a.run_tag)
             d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree,
                            contrast)
             try:
@@ -167,7 +177,6 @@ def write(rows, a, command):
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
     lams = sorted({r["Lambda"] for r in rows})
     lines = ["# Tank-treading edge and angle: exact hydrodynamics against the leading and second orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, "
@@ -179,7 +188,7 @@ def write(rows, a, command):
         cells = []
         for h in a.orders:
             r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
-            cells.append(names.get(r["regime"], str(r["regime"])) + (f" {r['theta_mean']:.4f}" if r["regime"] == 0 else ""))
+            cells.append(REGIME_NAMES.get(r["regime"], str(r["regime"])) + (f" {r['theta_mean']:.4f}" if r["regime"] == 0 else ""))
         lines.append(f"| {L:g} | " + " | ".join(cells) + " |")
     for title, rule in (("TT edges (midpoint between the last TT point and the next, +- half the step):", edge),
                         ("TU edges (midpoint between the first TU point after a TT or TR point and that point, "

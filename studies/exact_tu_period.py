@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 import exact_tt_edge as ete
+import study_sweeps as ss
 
 ANALYSED_FROM = 0.2         # the run analysis leaves out the first 20 % of a segment
 # theta is pi-periodic: its winding is read only when a half turn of the axis spans several samples (at fewer the
@@ -77,7 +78,7 @@ def periods_of(path: Path) -> dict:
             "samples_per_half_turn": 0.5 * rule / dt if regime == 2 and rule > 0 else math.nan}
 
 
-def main(argv=None):
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--delta", type=float, default=0.64)
     ap.add_argument("--S", type=float, default=10.0)
@@ -92,7 +93,11 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ete.OUT))
     ap.add_argument("--summary", action="store_true",
                     help="only the step series of the committed runs: exact_tu_period_summary.md")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
     if a.summary:
         print(summary(Path(a.out)))
         return
@@ -101,12 +106,9 @@ def main(argv=None):
     rows = []
     for Lam in sorted(a.lambdas):
         for h in a.orders:
-            tag = f"_tol{a.tolerance:g}" if h == "exact" else ""
-            if a.t_kappa != 15.0:
-                tag += f"_t{a.t_kappa:g}"            # runs of another length or sampling are other files
-            if a.step_tk != 0.1:
-                tag += f"_dt{a.step_tk:g}"
-            run = f"d{a.delta:g}_S{a.S:g}_L{Lam:g}_q{a.q_max}_{h}" + tag
+            # runs at another step are other files (exact_tt_edge's --run-tag dt<step>)
+            run = ete.run_name(a.delta, a.S, f"L{Lam:g}", a.q_max, h, a.tolerance, a.t_kappa,
+                               run_tag="" if a.step_tk == 0.1 else f"dt{a.step_tk:g}")
             d = ete.scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, run)
             path = ete.OUT / "runs" / (run + ".nc")
             try:
@@ -126,16 +128,15 @@ def main(argv=None):
 
 
 def step_series(folder: Path) -> dict:
-    """(S, Lambda) -> {"exact": {step_tk: rule ratio}, "leading": [...], "second": [...]} from the csvs in folder
-    (the step of each file read from its command line; 0.1 where it gives none)."""
-    out = {}
+    """(S, Lambda) -> {"exact": {step_tk: rule ratio}, "leading": [(t_kappa, ratio)], "second": [...]} from the
+    csvs in folder, and under "commands" each file's (name, command); a file's step and run length are its
+    command line read by this script's own parser (its defaults where the line gives none)."""
+    out = {"commands": []}
     for f in sorted(folder.glob("exact_tu_period_*.csv")):
-        with open(f) as fh:
-            cmd = next(fh)
-            rows = list(csv.DictReader(fh))
-        words = cmd.split()
-        step = float(words[words.index("--step-tk") + 1]) if "--step-tk" in words else 0.1
-        length = float(words[words.index("--t-kappa") + 1]) if "--t-kappa" in words else 15.0
+        cmd, rows = ss.commented_csv(f)
+        out["commands"].append((f.name, cmd))
+        given = parser().parse_args(cmd.split()[2:])
+        step, length = given.step_tk, given.t_kappa
         for r in rows:
             if int(r["regime"]) != 2 or not float(r["samples_per_half_turn"]) >= MIN_SAMPLES_PER_HALF_TURN:
                 continue
@@ -178,6 +179,7 @@ def render_summary(folder: Path) -> str:
              "round brackets, the run length in square brackets: a deterministic run may settle elsewhere later).", "",
              "| S | Lambda | exact at step (t_kappa): ratio | exact, step -> 0 | leading | second |",
              "|---:|---:|---|---:|---:|---:|"]
+    commands = series.pop("commands")
     for (S, L), c in sorted(series.items()):
         ex = ", ".join(f"{dt:g}: {v:.4f}" for dt, v in sorted(c["exact"].items(), reverse=True))
         p0, u = extrapolated(c["exact"])
@@ -192,9 +194,7 @@ def render_summary(folder: Path) -> str:
         lines.append(f"| {S:g} | {L:g} | {ex or '-'} | {'-' if not math.isfinite(p0) else f'{p0:.3f} +- {u:.3f}'} "
                      f"| {mean(c['leading'])} | {mean(c['second'])} |")
     lines += ["", "The runs, one command per file:", ""]
-    for f in sorted(folder.glob("exact_tu_period_*.csv")):
-        with open(f) as fh:
-            lines.append(f"* `{next(fh)[2:].strip()}` ({f.name})")
+    lines += [f"* `{cmd}` ({name})" for name, cmd in commands]
     return "\n".join(lines) + "\n"
 
 
@@ -206,7 +206,6 @@ def write(rows, a, name, command):
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    names = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
     lines = ["# The tumbling period: exact hydrodynamics against the leading and second orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
              f"lambda 1, q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: the "
@@ -217,7 +216,7 @@ def write(rows, a, name, command):
         cells = []
         for h in a.orders:
             r = next(x for x in rows if x["Lambda"] == L and x["hydrodynamics"] == h)
-            c = names.get(r["regime"], str(r["regime"]))
+            c = ete.REGIME_NAMES.get(r["regime"], str(r["regime"]))
             if r["regime"] == 2 and r["samples_per_half_turn"] < MIN_SAMPLES_PER_HALF_TURN:
                 c += f" undersampled ({r['samples_per_half_turn']:.1f} samples per half turn)"
             elif r["regime"] == 2:

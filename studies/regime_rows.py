@@ -102,8 +102,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if not 0.5 < a.purity <= 1.0:
         raise SystemExit(f"regime_rows: --purity {a.purity:g} out of range; allowed: 0.5 < purity <= 1")
-    command = "python studies/regime_rows.py" + ("" if argv is None and len(sys.argv) == 1 else
-                                                 " " + " ".join(sys.argv[1:] if argv is None else argv))
+    command = " ".join(["python studies/regime_rows.py", *(sys.argv[1:] if argv is None else argv)])
     rows, lines, missing = [], [], []
     for label, rel in DIAGRAMS:
         path = RESULTS / rel

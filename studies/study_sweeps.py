@@ -19,6 +19,7 @@ uncertainty, for the rule on theta (``regime_empirical``) and for the dynamical 
 from __future__ import annotations
 
 import copy
+import csv
 import math
 import os
 from pathlib import Path
@@ -210,6 +211,15 @@ def default_out_dir(out, default, quick: bool) -> str:
     if out:
         return str(out)
     return str(Path(default) / "quick") if quick else str(default)
+
+
+def commented_csv(path) -> tuple[str, list[dict]]:
+    """(the command, the rows) of a study's csv whose first line is ``# <command>``."""
+    with open(path, newline="") as fh:
+        lines = fh.readlines()
+    if lines and lines[0].startswith("#"):
+        return lines[0][1:].strip(), list(csv.DictReader(lines[1:]))
+    return "", list(csv.DictReader(lines))
 
 
 def fmt(x, f="{:.3f}") -> str:

@@ -1,20 +1,18 @@
 """studies/headline_edges.py reproduces its committed tables from the committed headline sweep file (the
 bootstrap is seeded), and its errors hold the two ingredients it states (bootstrap, grid reading)."""
 
-import csv
 import math
 from pathlib import Path
 
 import headline_edges
+import study_sweeps
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE = ROOT / "studies" / "results" / "spectral_phase_diagram"
 
 
 def _rows(path):
-    with open(path) as fh:
-        next(fh)
-        return list(csv.DictReader(fh))
+    return study_sweeps.commented_csv(path)[1]
 
 
 def test_headline_edges_reproduce_the_committed_csv(tmp_path):

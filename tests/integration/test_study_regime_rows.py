@@ -1,18 +1,16 @@
 """studies/regime_rows.py reproduces its committed table from the committed headline sweep files."""
 
-import csv
 import math
 from pathlib import Path
 
 import regime_rows
+import study_sweeps
 
 RESULTS = Path(__file__).resolve().parents[2] / "studies" / "results"
 
 
 def _rows(path):
-    with open(path) as fh:
-        next(fh)
-        return list(csv.DictReader(fh))
+    return study_sweeps.commented_csv(path)[1]
 
 
 def test_regime_rows_reproduce_the_committed_csv(tmp_path):
