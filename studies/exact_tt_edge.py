@@ -47,9 +47,12 @@ def shear_lambda(delta: float, contrast: float) -> float:
     return (23.0 * contrast + 32.0) * math.sqrt(delta) / (8.0 * math.sqrt(30.0 * math.pi))
 
 
-def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, degree=None, contrast=None):
+def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, degree=None, contrast=None,
+               time_tolerance=0.0):
     """The scene of one point: the mill at (S, Lambda) with lambda 1, or, with ``contrast``, simple shear at S
-    with that viscosity contrast (Lambda is then the contrast's)."""
+    with that viscosity contrast (Lambda is then the contrast's). With ``time_tolerance`` > 0 the exact runs
+    choose their step by accuracy (model.stokes_time_tolerance, time order 2) from the stability step, step_tk
+    being the sample interval only."""
     sample = step_tk * T_KAPPA_S
     n = max(2, round(t_kappa / step_tk))
     model = {"q_max": q_max, "noise": False, "hydrodynamics": hydro, "energy": "exact"}
@@ -58,8 +61,11 @@ def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, d
         model["stokes_tolerance"] = tolerance
         if degree is not None:
             model["stokes_degree"] = degree      # the grid degree given, not chosen by the tolerance
-        model["stokes_time_order"] = 1       # a steady shape does not depend on the step: the cheaper first order
-        run["step_s"] = sample
+        if time_tolerance > 0:               # the step of every record interval chosen by accuracy
+            model["stokes_time_order"], model["stokes_time_tolerance"] = 2, float(time_tolerance)
+        else:
+            model["stokes_time_order"] = 1   # a steady shape does not depend on the step: the cheaper first order
+            run["step_s"] = sample
     return {"name": name,
             "vesicle": {"radius_um": 10.0, "excess_area": delta,
                         "viscosity_contrast": 1.0 if contrast is None else float(contrast),
@@ -73,11 +79,13 @@ def scene_dict(delta, S, Lam, q_max, hydro, t_kappa, tolerance, step_tk, name, d
 REGIME_NAMES = {0: "TT", 1: "TR", 2: "TU", -1: "undetermined", -2: "failed", 3: "TT-"}
 
 
-def run_name(delta, S, where, q_max, hydro, tolerance, t_kappa, degree=None, run_tag="") -> str:
+def run_name(delta, S, where, q_max, hydro, tolerance, t_kappa, degree=None, run_tag="", time_tolerance=0.0) -> str:
     """The file name of one run (without .nc): Delta, S, where (L<Lambda> or shear_lam<contrast>), q_max, the
     order, the exact runs' degree or tolerance, a run length other than 15 t_kappa and the --run-tag. A finished
     file of that name is reused, so every study that reuses these runs names them here."""
     tag = (f"_p{degree}" if degree is not None else f"_tol{tolerance:g}") if hydro == "exact" else ""
+    if hydro == "exact" and time_tolerance > 0:
+        tag += f"_dt-tol{time_tolerance:g}"   # the step chosen by accuracy: other files than the fixed step's
     if t_kappa != 15.0:
         tag += f"_t{t_kappa:g}"            # runs of another length are other files
     return f"d{delta:g}_S{S:g}_{where}_q{q_max}_{hydro}" + tag + (f"_{run_tag}" if run_tag else "")
@@ -132,6 +140,9 @@ def main(argv=None):
     ap.add_argument("--t-kappa", type=float, default=15.0, help="length of each run (t_kappa)")
     ap.add_argument("--tolerance", type=float, default=1e-2, help="model.stokes_tolerance of the exact runs")
     ap.add_argument("--step-tk", type=float, default=0.1, help="the exact runs' step and every run's sample interval")
+    ap.add_argument("--time-tolerance", type=float, default=0.0,
+                    help="> 0: the exact runs' step chosen by accuracy (model.stokes_time_tolerance, time order 2, "
+                         "from the stability step; --step-tk is then the sample interval only)")
     ap.add_argument("--degree", type=int, default=None,
                     help="the exact runs' grid degree p (model.stokes_degree; default: chosen by --tolerance)")
     ap.add_argument("--shear-contrasts", type=float, nargs="+", default=None,
@@ -154,9 +165,10 @@ def main(argv=None):
     for Lam, contrast in grid:
         for h in a.orders:
             where = f"L{Lam:g}" if contrast is None else f"shear_lam{contrast:g}"
-            name = run_name(a.delta, a.S, where, a.q_max, h, a.tolerance, a.t_kappa, a.degree, a.run_tag)
+            name = run_name(a.delta, a.S, where, a.q_max, h, a.tolerance, a.t_kappa, a.degree, a.run_tag,
+                            a.time_tolerance)
             d = scene_dict(a.delta, a.S, Lam, a.q_max, h, a.t_kappa, a.tolerance, a.step_tk, name, a.degree,
-                           contrast)
+                           contrast, a.time_tolerance)
             try:
                 r = run_point(d, OUT / "runs" / (name + ".nc"), a.overwrite)
             except Exception as exc:              # a failed run is a result (regime -2), not the study's end

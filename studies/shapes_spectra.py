@@ -36,6 +36,12 @@ Usage::
 
     python studies/shapes_spectra.py --quick     # q_max 4, Delta 0.64 only, short runs: well under a minute
     nice -n 10 python studies/shapes_spectra.py  # the committed results (about 10 minutes on a shared 2-core machine)
+    nice -n 10 python studies/shapes_spectra.py --hydrodynamics second   # the same at second order with noise
+
+``--hydrodynamics second`` runs the same scenes with second-order hydrodynamics (the shape-dependent mobility
+with its noise, the strain x shape terms and the spin), keeping the vesicles that the mobility validity map
+admits at q_max 6 (excess area <= 1.0: Delta 0.64 and 0.71, the intermittent point at 0.64); its results go
+to studies/results/shapes_spectra_second.
 
 Writes ``shapes_spectra.md``, ``shapes_spectra.csv``, ``shapes_spectra.nc`` (the per-run numbers, xarray) and
 ``shapes_spectra_{modes,fluctuations,contours,tr_intermittency}.png`` to ``--out`` (default
@@ -95,12 +101,25 @@ class Config:
     intermittent_periods: float
     seed: int = 4
     q_fit: tuple = field(default=Q_FIT)
+    hydrodynamics: str = "leading"
 
 
-def config(quick: bool) -> Config:
+def config(quick: bool, hydrodynamics: str = "leading") -> Config:
+    """The study's settings; at second order only the vesicles inside the mobility validity map (with noise the
+    second-order mobility is trusted up to an excess area that falls with q_max: model.mobility)."""
     if quick:
-        return Config(True, 4, (0.64,), {"TT": 3, "TR": 8, "TU": 8}, 2, False, 0, (), 0, q_fit=(3, 4))
-    return Config(False, 6, EXAMPLE_VESICLES, {"TT": 8, "TR": 20, "TU": 20}, 4, True, 30.0, (0.64, 1.16), 40.0)
+        cfg = Config(True, 4, (0.64,), {"TT": 3, "TR": 8, "TU": 8}, 2, False, 0, (), 0, q_fit=(3, 4))
+    else:
+        cfg = Config(False, 6, EXAMPLE_VESICLES, {"TT": 8, "TR": 20, "TU": 20}, 4, True, 30.0, (0.64, 1.16), 40.0)
+    if hydrodynamics == "leading":
+        return cfg
+    from dataclasses import replace
+
+    from harmonicvesicle.model.mobility import mobility_valid_excess_area
+
+    top = mobility_valid_excess_area(cfg.q_max)
+    return replace(cfg, hydrodynamics=hydrodynamics, vesicles=tuple(D for D in cfg.vesicles if D <= top),
+                   intermittent=tuple(D for D in cfg.intermittent if D <= top))
 
 
 def lambda_of(excess_area: float, omega_over_s: float) -> float:
@@ -127,7 +146,8 @@ def make_scene(name: str, excess_area: float, segments: list, cfg: Config, path:
                     "bending_rigidity_kT": KAPPA_KT},
         "medium": {"viscosity_mPa_s": ETA_MPA_S, "temperature_K": TEMPERATURE_K},
         "flow": segments,
-        "model": {"q_max": cfg.q_max, "odd_modes": True, "out_of_plane": True, "noise": True, "energy": "auto"},
+        "model": {"q_max": cfg.q_max, "odd_modes": True, "out_of_plane": True, "noise": True, "energy": "auto",
+                  "hydrodynamics": cfg.hydrodynamics},
         "run": {"ensemble": cfg.ensemble, "seed": cfg.seed, "regime_window_periods": float(window_periods)},
         "output": {"path": str(path), "q_obs": Q_OBS},
     })
@@ -582,7 +602,9 @@ def write_md(c, rows, tr, cfg, timing, out: Path, runs):
     L = []
     mode = "quick" if cfg.quick else "full"
     L.append("# Study 4: shapes and fluctuation spectra per regime\n")
-    L.append(f"`python studies/shapes_spectra.py{' --quick' if cfg.quick else ''}` ({mode} mode). "
+    flag = "" if cfg.hydrodynamics == "leading" else f" --hydrodynamics {cfg.hydrodynamics}"
+    L.append(f"`python studies/shapes_spectra.py{' --quick' if cfg.quick else ''}{flag}` ({mode} mode, "
+             f"{cfg.hydrodynamics}-order hydrodynamics). "
              f"Run time **{timing['total']:.0f} s** wall (time.perf_counter, whole script; runs "
              f"{timing['runs']:.0f} s) on a shared 2-core machine (other jobs running, `nice -n 10`).\n")
     L.append(f"Vesicles lambda = 1, r0 = {R0_UM:g} um, kappa = {KAPPA_KT:g} kT, eta = {ETA_MPA_S:g} mPa s, "
@@ -805,10 +827,10 @@ def make_verdicts(c, cfg):
     return V
 
 
-def run(quick: bool, out: str, log=print, keep_runs: bool = False) -> dict:
+def run(quick: bool, out: str, log=print, keep_runs: bool = False, hydrodynamics: str = "leading") -> dict:
     """Run the study; ``keep_runs`` keeps the run files in ``out``/runs (otherwise a temporary folder, removed)."""
     t_start = time.perf_counter()
-    cfg = config(quick)
+    cfg = config(quick, hydrodynamics)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = None
@@ -865,9 +887,13 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="output folder (default studies/results/shapes_spectra; with --quick "
                     "its quick/, so that a quick run never replaces the committed results)")
     ap.add_argument("--keep-runs", action="store_true", help="keep the run files in OUT/runs")
+    ap.add_argument("--hydrodynamics", choices=("leading", "second"), default="leading",
+                    help="the runs' model.hydrodynamics (second: the vesicles inside the mobility validity map; "
+                         "default folder studies/results/shapes_spectra_second)")
     a = ap.parse_args(argv)
-    out = a.out or str(Path(DEFAULT_OUT) / "quick" if a.quick else DEFAULT_OUT)
-    run(a.quick, out, keep_runs=a.keep_runs)
+    base = DEFAULT_OUT if a.hydrodynamics == "leading" else HERE / "results" / f"shapes_spectra_{a.hydrodynamics}"
+    out = a.out or str(Path(base) / "quick" if a.quick else base)
+    run(a.quick, out, keep_runs=a.keep_runs, hydrodynamics=a.hydrodynamics)
 
 
 if __name__ == "__main__":

@@ -51,6 +51,13 @@ Usage::
 
     python studies/transients.py --quick        # q_max 4, one switch (TT -> TR), stored sweeps: < 60 s
     nice -n 10 python studies/transients.py     # the committed results (about 5 min on a shared 2-core machine)
+    nice -n 10 python studies/transients.py --hydrodynamics second   # the spectral runs at second order
+
+``--hydrodynamics second`` runs every spectral scene (the switches, with and without noise, and the period runs)
+with second-order hydrodynamics (the shape-dependent mobility with its noise, strain x shape, the spin) and
+reads the second-order headline diagram (``studies/results/spectral_phase_diagram_second``) as the stored
+noisy sweep; LTV, DBPVM and the noise-free l = 2, 4 sweeps of both orders are as above. Results go to
+studies/results/transients_second.
 
 Writes ``transients.md``, ``transients.nc`` (per model, switch and realisation: the settling times),
 ``transient_traces.nc`` (theta / psi across the switches), ``periods.nc`` (per run and sweep point: the
@@ -99,6 +106,9 @@ MODELS = ("spectral_noise", "spectral_nonoise", "LTV", "DBPVM")
 NAMES = {UNDETERMINED: "-", TT: "TT", TR: "TR", TU: "TU"}
 
 PHASE_FILE = os.path.join(HERE, "results", "spectral_phase_diagram", "spectral_phase_diagram.nc")
+PHASE_FILES = {"leading": PHASE_FILE,
+               "second": os.path.join(HERE, "results", "spectral_phase_diagram_second",
+                                      "spectral_phase_diagram_second.nc")}
 HYDRO_FILES = {"leading": os.path.join(HERE, "results", "hydrodynamics_order", "q4_leading.nc"),
                "second": os.path.join(HERE, "results", "hydrodynamics_order", "q4_second.nc")}
 
@@ -191,13 +201,15 @@ def settling_times(theta, dt: float, period: float, final: int | None = None, ba
 
 
 # ------------------------------------------------------------------ the runs
-def scene_dict(flows, q_max, noise, ensemble, seed, path, excess_area=EXCESS_AREA, sample_s=SAMPLE_S):
+def scene_dict(flows, q_max, noise, ensemble, seed, path, excess_area=EXCESS_AREA, sample_s=SAMPLE_S,
+               hydrodynamics="leading"):
     d = {"name": "study 5: transients",
          "vesicle": {"radius_um": RADIUS_UM, "excess_area": excess_area, "viscosity_contrast": VISCOSITY_CONTRAST,
                      "bending_rigidity_kT": KAPPA_KT},
          "medium": {"viscosity_mPa_s": ETA_MPA_S, "temperature_K": TEMPERATURE_K},
          "flow": flows,
-         "model": {"q_max": int(q_max), "odd_modes": True, "out_of_plane": True, "noise": bool(noise)},
+         "model": {"q_max": int(q_max), "odd_modes": True, "out_of_plane": True, "noise": bool(noise),
+                   "hydrodynamics": hydrodynamics},
          "run": {"ensemble": int(ensemble), "seed": int(seed)},
          "output": {"path": path, "modes": False}}
     if sample_s is not None:
@@ -221,13 +233,13 @@ def run_spectral(d):
     return ds, wall
 
 
-def spectral_switch_run(order, noise, q_max, ensemble, seed, seg_periods, workdir):
+def spectral_switch_run(order, noise, q_max, ensemble, seed, seg_periods, workdir, hydrodynamics="leading"):
     """theta (realization, time) of a switch scene, the segment starts and the run's own segment regimes."""
     durs = segment_durations(order, seg_periods)
     flows = [{"duration_s": dur, "S": S_SWITCH, "Lambda": LAMBDA_OF[k], "label": k} for k, dur in zip(order, durs)]
     tag = f"{'-'.join(order)}_{'noise' if noise else 'nonoise'}_q{q_max}"
     ds, wall = run_spectral(scene_dict(flows, q_max, noise, ensemble if noise else 1, seed,
-                                       os.path.join(workdir, tag + ".nc")))
+                                       os.path.join(workdir, tag + ".nc"), hydrodynamics=hydrodynamics))
     t = ds["time"].values
     th = ds["theta"].values
     a2 = ds["A"].sel(q=2).values if "q" in ds["A"].coords else ds["A"].values[..., 2]
@@ -335,13 +347,13 @@ PERIOD_RUNS_FULL = (  # (S, Lambda, Delta)
 )
 
 
-def period_run(S, Lam, Delta, q_max, ensemble, seed, n_periods, workdir):
+def period_run(S, Lam, Delta, q_max, ensemble, seed, n_periods, workdir, hydrodynamics="leading"):
     P = flow_period(S, Lam, Delta)
     dur = float(round(n_periods * P))
     flows = [{"duration_s": dur, "S": S, "Lambda": Lam}]
     ds, wall = run_spectral(scene_dict(flows, q_max, True, ensemble, seed,
                                        os.path.join(workdir, f"period_S{S:g}_L{Lam:g}_D{Delta:g}.nc"),
-                                       excess_area=Delta, sample_s=None))
+                                       excess_area=Delta, sample_s=None, hydrodynamics=hydrodynamics))
     t = ds["time"].values
     dt = float(t[1] - t[0])
     skip = 0.2 * dur
@@ -367,13 +379,14 @@ def period_run(S, Lam, Delta, q_max, ensemble, seed, n_periods, workdir):
                 wall=wall, regimes="".join(NAMES[int(x)][-1] if x >= 0 else "-" for x in reg))
 
 
-def stored_periods():
-    """Rows from the stored sweeps: noisy phase diagram (q_max 6) and the noise-free l = 2, 4 sweeps."""
+def stored_periods(phase_file=PHASE_FILE):
+    """Rows from the stored sweeps: noisy phase diagram (q_max 6; ``phase_file``) and the noise-free l = 2, 4
+    sweeps."""
     import xarray as xr
 
     rows = []
-    if os.path.exists(PHASE_FILE):
-        with xr.open_dataset(PHASE_FILE) as ds:
+    if os.path.exists(phase_file):
+        with xr.open_dataset(phase_file) as ds:
             for i, S in enumerate(ds["S"].values):
                 for j, L in enumerate(ds["Lambda"].values):
                     reg = int(ds["regime"].values[i, j])
@@ -627,7 +640,8 @@ def tr_baseline(runs):
     return out
 
 
-def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: int | None = None) -> dict:
+def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: int | None = None,
+        hydrodynamics: str = "leading") -> dict:
     import xarray as xr
 
     w0, c0 = time.perf_counter(), time.process_time()
@@ -641,7 +655,7 @@ def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: in
         for oname, order in orders.items():
             for m in MODELS:
                 if m.startswith("spectral"):
-                    r = spectral_switch_run(order, m == "spectral_noise", q, ens, 5, seg, work)
+                    r = spectral_switch_run(order, m == "spectral_noise", q, ens, 5, seg, work, hydrodynamics)
                 else:
                     r = reduced_switch_run(m, order, seg)
                 r["order"] = order
@@ -649,10 +663,10 @@ def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: in
                 walls[(m, oname)] = r["wall"]
                 rows += analyse_switches(r, order, m, oname)
                 log(f"{oname} {m}: {r['wall']:.1f} s, steps {r['steps']}")
-        prows = stored_periods()
+        prows = stored_periods(PHASE_FILES[hydrodynamics])
         if not quick:
             for (S, L, D) in PERIOD_RUNS_FULL:
-                pr = period_run(S, L, D, q, 3, 11, 16.0, work)
+                pr = period_run(S, L, D, q, 3, 11, 16.0, work, hydrodynamics)
                 prows.append(pr)
                 log(f"period run S {S:g} Lambda {L:g} Delta {D:g}: {pr['regimes']} ratio {pr['ratio']:.3f} "
                     f"cv {pr['cv_cycles']:.3f} ({pr['wall']:.1f} s)")
@@ -669,6 +683,7 @@ def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: in
     ds = _annotate(_rows_to_dataset(rows, "record"))
     ds.attrs.update(title="study 5: settling after abrupt flow changes (studies/transients.py)",
                     S=S_SWITCH, excess_area=EXCESS_AREA, q_max=q, ensemble=ens, segment_periods=seg,
+                    hydrodynamics=hydrodynamics,
                     Lambda_TT=LAMBDA_OF["TT"], Lambda_TR=LAMBDA_OF["TR"], Lambda_TU=LAMBDA_OF["TU"],
                     tau_s=tau_of(S_SWITCH, 1.0), chi=chi_of(S_SWITCH), mode="quick" if quick else "full",
                     wall_s=wall, settling_rules=__doc__.split("What is computed")[1].split("2. **Periods")[0])
@@ -689,6 +704,7 @@ def run(quick: bool, out: str, log=print, q_max: int | None = None, ensemble: in
     plot_periods(prows, ltv_curve, os.path.join(out, "periods.png"))
 
     res = dict(rows=rows, prows=prows, ltv_curve=ltv_curve, wall=wall, cpu=cpu, q_max=q, ensemble=ens,
+               hydrodynamics=hydrodynamics,
                seg_periods=seg, walls=walls, runs=runs, baseline=baseline, b_null=b_null)
     res["conclusion"] = conclusion(rows, prows)
     write_md(out, res, quick)
@@ -920,8 +936,10 @@ def write_md(out, res, quick):
     rows, prows = res["rows"], res["prows"]
     L = []
     L.append("# Study 5: transients after abrupt flow changes, and the TR / TU periods\n")
-    L.append(("**Quick mode** (" if quick else "") + f"`python studies/transients.py{' --quick' if quick else ''}`"
-             + (")" if quick else "") + f": wall {res['wall']:.0f} s, CPU {res['cpu']:.0f} s (time.perf_counter / "
+    hydro = res.get("hydrodynamics", "leading")
+    flag = "" if hydro == "leading" else f" --hydrodynamics {hydro}"
+    L.append(("**Quick mode** (" if quick else "") + f"`python studies/transients.py{' --quick' if quick else ''}{flag}`"
+             + (")" if quick else "") + f" ({hydro}-order hydrodynamics in the spectral runs)" + f": wall {res['wall']:.0f} s, CPU {res['cpu']:.0f} s (time.perf_counter / "
              "process_time) on a shared 2-core machine (other jobs running), kernels cached.\n")
     L.append(f"Vesicle Delta = {EXCESS_AREA}, lambda = 1, r0 = 10 um, kappa = 25 kT, eta = 10 mPa s; four-roll mill at "
              f"S = {S_SWITCH:g} (s = {strain_rate(S_SWITCH):.4f} 1/s, chi = {chi_of(S_SWITCH):.2f}, tau = "
@@ -979,8 +997,9 @@ def write_md(out, res, quick):
                      f"{_f(r['cv_realizations'], 3)} | {_f(r['cv_cycles'], 3)} ({r['n_cycles']}) | "
                      f"{_f(r['cv_cycles_h4'], 3)} | {_f(r['ratio_cycles'], 3)} | {_f(r['wall'], 1)} |")
         L.append("")
-    L.append("Stored noisy sweep (`studies/results/spectral_phase_diagram/spectral_phase_diagram.nc`, q_max 6, 6 "
-             "realisations, S = 4..60), aggregated over S; the points are in `periods.nc`:\n")
+    phase = os.path.relpath(PHASE_FILES[hydro], os.path.dirname(HERE))
+    L.append(f"Stored noisy sweep (`{phase}`, q_max 6, S = 4..60), aggregated over S; the points are in "
+             "`periods.nc`:\n")
     L += _sweep_lines(prows)
     L.append("")
     for name in ("leading", "second"):
@@ -1005,9 +1024,13 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="q_max 4, one switch, stored sweeps only (< 60 s)")
     ap.add_argument("--out", default=None, help="output folder (default studies/results/transients; with --quick its "
                     "quick/, so that a quick run never replaces the committed results)")
+    ap.add_argument("--hydrodynamics", choices=("leading", "second"), default="leading",
+                    help="the spectral runs' model.hydrodynamics (default folder studies/results/transients_second "
+                         "for second)")
     a = ap.parse_args(argv)
-    a.out = a.out or os.path.join(HERE, "results", "transients", *(("quick",) if a.quick else ()))
-    res = run(a.quick, a.out)
+    folder = "transients" if a.hydrodynamics == "leading" else f"transients_{a.hydrodynamics}"
+    a.out = a.out or os.path.join(HERE, "results", folder, *(("quick",) if a.quick else ()))
+    res = run(a.quick, a.out, hydrodynamics=a.hydrodynamics)
     print(f"wrote {a.out} in {res['wall']:.1f} s")
 
 

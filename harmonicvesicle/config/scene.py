@@ -72,6 +72,11 @@ class ModelOptions:
     stokes_time_order: int = option(2, "int", "model.hydrodynamics = \"exact\": 2, each record interval the Richardson "
                                     "combination of the steps h and h/2 (second order in time, three times the "
                                     "steps), or 1, the first-order step h alone", lower=1, lower_open=False, upper=2)
+    stokes_time_tolerance: float = option(0.0, "float", "model.hydrodynamics = \"exact\", time order 2: > 0, the "
+                                          "step of every record interval chosen by accuracy (halved from the "
+                                          "stability step until the steps h and h/2 give modes within this "
+                                          "tolerance, in units of the radius); 0: the fixed step",
+                                          lower=0.0, lower_open=False, upper=0.1)
     energy_order: int = option(3, "int", "order of the expanded energy and area", lower=3, lower_open=False,
                                upper=4)
     energy: str = option("auto", "choice", "\"exact\" (area, volume and Helfrich energy by quadrature), "
@@ -353,6 +358,12 @@ def _check_exact_hydrodynamics(model: ModelOptions, eta_m: float) -> None:
                              f"{model.q_max + 1} .. 32")
     if model.stokes_tolerance <= 0:
         raise ParameterError("model.stokes_tolerance", model.stokes_tolerance, "0 < tolerance <= 0.1")
+    if model.stokes_time_tolerance > 0 and model.stokes_time_order != 2:
+        raise ParameterError("model.stokes_time_tolerance", model.stokes_time_tolerance,
+                             "0 with model.stokes_time_order = 1",
+                             f"model.stokes_time_tolerance = {model.stokes_time_tolerance:g}: the step chosen by "
+                             "accuracy compares the steps h and h/2 of time order 2; allowed: 0 with "
+                             "model.stokes_time_order = 1, or model.stokes_time_order = 2")
     if eta_m > 0:
         raise ParameterError("vesicle.membrane_viscosity_Pa_s_m", eta_m, "0 with model.hydrodynamics = \"exact\"",
                              f"vesicle.membrane_viscosity_Pa_s_m = {eta_m:g}: the boundary integrals have no membrane "

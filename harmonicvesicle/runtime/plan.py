@@ -107,7 +107,8 @@ def _bind_boundary_integrals(scene: Scene, problem):
                                                  seg.vorticity_per_s * tk, scene.vesicle.viscosity_contrast,
                                                  m.stokes_tolerance)
     return boundary_integral.bind(problem, p=p, viscosity_contrast=scene.vesicle.viscosity_contrast,
-                                  degree_error=err, time_order=m.stokes_time_order)
+                                  degree_error=err, time_order=m.stokes_time_order,
+                                  time_tolerance=m.stokes_time_tolerance)
 
 
 def _choose_steps(scene: Scene, tk: float, problem, flow: FlowProtocol, stepper: str, dt: float,
@@ -188,6 +189,10 @@ def _hydrodynamics_attr(scene: Scene, problem) -> str:
            f"those at p + 2 by {err:.2g} relative" if math.isfinite(err) else "model.stokes_degree")
     order = ("second order in time (Richardson, steps h and h/2)" if problem.time_order == 2
              else "first order in time")
+    tol = getattr(problem, "time_tolerance", 0.0)
+    if tol > 0:
+        order += (f", the step of each record interval halved from the stability step until h and h/2 agree within "
+                  f"model.stokes_time_tolerance = {tol:g}")
     return (f"exact: boundary integrals on a grid of degree p = {problem.p} ({how}), {order}, the modes read back "
             "at every record")
 

@@ -18,6 +18,12 @@ and a record interval is a function of the modes alone: a resumed run continues 
 Time: the semi-implicit step is of first order; by default (time order 2) every record interval is integrated
 with the step h and with h/2 from the same modes and the record is 2 u(h/2) - u(h), projected onto the area
 (Richardson extrapolation: second order, three times the steps; a steady shape is the same for both).
+With a time tolerance (``model.stokes_time_tolerance`` > 0, time order 2) the step of every record interval is
+chosen by accuracy: the interval is integrated at h, h/2, h/4, ... from the same modes until two successive
+levels differ by at most the tolerance in every mode (the first-order error estimate of the finer one), and the
+record is the Richardson combination of those two; h starts at the stability step each interval, so the choice
+is again a function of the modes alone (a resumed run continues as an uninterrupted one). A record interval that
+does not meet the tolerance within MAX_HALVINGS halvings stops the realisation (``step_size_underflow``).
 
 A realisation stops as the spectral steppers stop: ``left_small_deformation`` when max |r/r0 - 1 - u00|
 over the monitor's directions exceeds ``max_deformation``, ``non_finite`` when the solve fails (GMRES not
@@ -33,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from harmonicvesicle.model import SpectralProblem, exact_evaluate, model_drift, onto_area, single_thread_blas
-from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, NON_FINITE, OK, SolverResult, Stepper,
-                                     monitor_harmonics, register)
+from harmonicvesicle.solvers import (LEFT_SMALL_DEFORMATION, NON_FINITE, OK, STEP_SIZE_UNDERFLOW, SolverResult,
+                                     Stepper, monitor_harmonics, register)
 from harmonicvesicle.stokes.harmonics import SphereGrid
 from harmonicvesicle.stokes.surface import Surface
 from harmonicvesicle.stokes.tank_treading import restore_excess_area, solve_on_parameter
@@ -44,6 +50,7 @@ NAME = "boundary_integral"
 GMRES_TOL = 1e-9             # relative residual of each step's solve
 MAX_STEP = 0.1               # t_kappa: the step's stability limit measured in tank-treading (docs/stokes.md)
 FLOW_STEP = 0.05             # the step times s + |omega| at most (the flow's terms are explicit)
+MAX_HALVINGS = 8             # a step chosen by accuracy: at most h/2^8 below the stability step
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,7 @@ class BoundaryIntegralProblem:
     viscosity_contrast: float
     degree_error: float = math.nan     # the rates' relative difference to p + 2 where p was chosen by accuracy
     time_order: int = 2                # 2: Richardson extrapolation of the steps h and h/2; 1: the step h alone
+    time_tolerance: float = 0.0        # > 0 (time order 2): each interval's step halved until the estimate meets it
 
     def __getattr__(self, name):            # modes, n_modes, exact, geometry, area0, ... of the spectral problem
         if name == "spectral":
@@ -68,7 +76,7 @@ class BoundaryIntegralProblem:
 
 
 def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float, degree_error: float = math.nan,
-         time_order: int = 2) -> BoundaryIntegralProblem:
+         time_order: int = 2, time_tolerance: float = 0.0) -> BoundaryIntegralProblem:
     """The problem of the boundary-integral stepper; p must hold the modes' star shapes exactly (>= q_max + 1)."""
     from harmonicvesicle.errors import ParameterError
 
@@ -80,7 +88,13 @@ def bind(problem: SpectralProblem, *, p: int, viscosity_contrast: float, degree_
         raise ParameterError("model.stokes_degree", p, f"an integer >= q_max + 1 = {l_max + 1}")
     if time_order not in (1, 2):
         raise ParameterError("model.stokes_time_order", time_order, "1 or 2")
-    return BoundaryIntegralProblem(problem, int(p), float(viscosity_contrast), float(degree_error), int(time_order))
+    if not (math.isfinite(time_tolerance) and 0.0 <= time_tolerance <= 0.1):
+        raise ParameterError("model.stokes_time_tolerance", time_tolerance, "0 (the fixed step) .. 0.1")
+    if time_tolerance > 0 and time_order != 2:
+        raise ParameterError("model.stokes_time_tolerance", time_tolerance, "0 with model.stokes_time_order = 1 "
+                             "(the error estimate is the difference of the steps h and h/2 of time order 2)")
+    return BoundaryIntegralProblem(problem, int(p), float(viscosity_contrast), float(degree_error), int(time_order),
+                                   float(time_tolerance))
 
 
 def mode_rates(problem: SpectralProblem, surface: Surface, s: float, w: float, lam: float, read: SphereGrid,
@@ -193,10 +207,36 @@ def _interval(problem, grid, read, u, t_start, n_sub, h, flow, guess):
     return u_new, float(surf.integrate(sigma)) / surf.area, guess
 
 
+class _Underflow(Exception):
+    """A record interval whose error estimate did not meet the time tolerance within MAX_HALVINGS halvings."""
+
+
+def _controlled_interval(problem, grid, read, u, t_start, every, step, flow, guesses):
+    """One record interval with the step chosen by accuracy: levels h, h/2, h/4, ... (h = ``step``, ``every``
+    steps of it per interval) from the same modes until two successive levels differ by at most
+    ``problem.time_tolerance`` in every mode; returns (Richardson record of those two, its tension, steps taken,
+    the finer level's step, the estimate). ``guesses`` holds a GMRES guess per level."""
+    a, sig_a, guesses[0] = _interval(problem, grid, read, u, t_start, every, step, flow, guesses.get(0))
+    n = every
+    for level in range(1, MAX_HALVINGS + 1):
+        m = every * 2 ** level
+        b, sig_b, guesses[level] = _interval(problem, grid, read, u, t_start, m, step / 2 ** level, flow,
+                                             guesses.get(level))
+        n += m
+        est = float(np.max(np.abs(b - a)))
+        if not math.isfinite(est):
+            raise FloatingPointError("non-finite modes")
+        if est <= problem.time_tolerance:
+            return onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a, n, step / 2 ** level, est
+        a, sig_a = b, sig_b
+    raise _Underflow(n)
+
+
 def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, step, Y):
-    """One realisation over n_records records: (records u, mean tensions, status row, steps taken). Time order 2:
-    each interval is integrated with the step h and with h/2 from the same modes, and the records are the
-    Richardson combination 2 u(h/2) - u(h) (then the area projection), of second order in h."""
+    """One realisation over n_records records: (records u, mean tensions, status row, steps taken, the step of
+    each record). Time order 2: each interval is integrated with the step h and with h/2 from the same modes, and
+    the records are the Richardson combination 2 u(h/2) - u(h) (then the area projection), of second order in h;
+    with a time tolerance the pair (h/2^k, h/2^(k+1)) is the first whose difference meets it."""
     grid, read = SphereGrid(problem.p), SphereGrid(2 * problem.p)
     if not math.isfinite(step):          # a caller without the plan's step (the attractor search): the default
         step = stable_step(problem.excess_area, *_flow_at(flow, t0), record_dt)
@@ -204,27 +244,38 @@ def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, st
     step = record_dt / every
     rec_u = np.full((n_records, u.shape[0]), np.nan)
     rec_s = np.full(n_records, np.nan)
-    guesses, n = [None, None], 0
+    rec_h = np.full(n_records, np.nan)
+    guesses, n = {}, 0
     for k in range(n_records):
         t_start = t0 + k * record_dt
+        h = step
         try:
-            a, sig_a, guesses[0] = _interval(problem, grid, read, u, t_start, every, step, flow, guesses[0])
-            n += every
-            if problem.time_order == 2:
-                b, sig_b, guesses[1] = _interval(problem, grid, read, u, t_start, 2 * every, 0.5 * step, flow,
-                                                 guesses[1])
-                n += 2 * every
-                a, sig_a = onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a
-                if not np.all(np.isfinite(a)):
-                    raise FloatingPointError("non-finite modes")
+            if problem.time_tolerance > 0:
+                a, sig_a, used, h, _ = _controlled_interval(problem, grid, read, u, t_start, every, step, flow,
+                                                            guesses)
+                n += used
+            else:
+                a, sig_a, guesses[0] = _interval(problem, grid, read, u, t_start, every, step, flow,
+                                                 guesses.get(0))
+                n += every
+                if problem.time_order == 2:
+                    b, sig_b, guesses[1] = _interval(problem, grid, read, u, t_start, 2 * every, 0.5 * step, flow,
+                                                     guesses.get(1))
+                    n += 2 * every
+                    a, sig_a, h = onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a, 0.5 * step
+            if not np.all(np.isfinite(a)):
+                raise FloatingPointError("non-finite modes")
+        except _Underflow as exc:
+            n += exc.args[0]
+            return rec_u, rec_s, np.array([STEP_SIZE_UNDERFLOW, (k + 1) * every - 1, math.nan]), n, rec_h
         except (FloatingPointError, RuntimeError, ValueError, np.linalg.LinAlgError):
-            return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n
+            return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n, rec_h
         dev = float(np.max(np.abs(Y @ a)))
         if dev > max_deformation:
-            return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n
+            return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n, rec_h
         u = a
-        rec_u[k], rec_s[k] = u, sig_a
-    return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n
+        rec_u[k], rec_s[k], rec_h[k] = u, sig_a, h
+    return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n, rec_h
 
 
 def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
@@ -241,7 +292,7 @@ def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_
         for e in range(n_real):
             if st[e, 0] != OK:
                 continue
-            rec_u[e], rec_s[e], row, steps[e] = _advance_one(problem, U[e].copy(), t0, record_dt, n_records, flow,
+            rec_u[e], rec_s[e], row, steps[e], _ = _advance_one(problem, U[e].copy(), t0, record_dt, n_records, flow,
                                                              max_deformation, step, Y)
             st[e] = row
             good = np.all(np.isfinite(rec_u[e]), axis=-1)

@@ -67,6 +67,25 @@ def test_an_exact_run_writes_the_same_file_and_resumes_exactly(tmp_path, cache):
             assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
 
 
+def test_a_run_with_the_step_chosen_by_accuracy_resumes_exactly(tmp_path, cache):
+    """model.stokes_time_tolerance: the step of each record interval is chosen from the modes alone (halved
+    from the stability step), so a run stopped after one chunk and resumed gives the uninterrupted records
+    exactly, and the file says the tolerance. (Its accuracy: tests/unit/stokes/test_stokes_stepper.py.)"""
+    _scene(tmp_path, duration=40.0)
+    text = (tmp_path / "scene.toml").read_text().replace("stokes_degree = 4\n",
+                                                         "stokes_degree = 4\nstokes_time_tolerance = 1e-3\n")
+    (tmp_path / "tol.toml").write_text(text)
+    tol = load_scene(tmp_path / "tol.toml")
+    full = run_scene(with_output(tol, str(tmp_path / "full.nc")), cache_dir=cache)
+    run_scene(with_output(tol, str(tmp_path / "cut.nc")), cache_dir=cache, stop_after_chunks=1)
+    resumed = run_scene(with_output(tol, str(tmp_path / "cut.nc")), cache_dir=cache, resume=True)
+    with xr.open_dataset(full) as a, xr.open_dataset(resumed) as b:
+        assert int(a.attrs["complete"]) == 1 and "model.stokes_time_tolerance = 0.001" in a.attrs["hydrodynamics"]
+        assert np.all(np.isfinite(a["theta"].values))
+        for v in a.data_vars:
+            assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
+
+
 @pytest.mark.slow
 def test_the_exact_runs_tank_treading_angle_is_the_free_solvers(tmp_path, cache):
     """At q_max 4 the run (its shapes read back as modes at every record) settles (600 s = 6.1 t_kappa) to the
@@ -90,9 +109,12 @@ def test_the_exact_runs_tank_treading_angle_is_the_free_solvers(tmp_path, cache)
     ("noise = true\n", "model.noise"),
     ("energy = \"expanded\"\n", "model.energy"),
     ("stokes_degree = 2\n", "model.stokes_degree"),
+    ("stokes_time_order = 1\nstokes_time_tolerance = 1e-3\n", "model.stokes_time_tolerance"),
+    ("stokes_time_tolerance = 0.5\n", "model.stokes_time_tolerance"),
 ])
 def test_exact_hydrodynamics_refuses_what_it_cannot_do(tmp_path, extra, field):
-    """Noise, the expanded energy and a grid below q_max + 1 are refused, in one line naming the field."""
+    """Noise, the expanded energy, a grid below q_max + 1 and a time tolerance without time order 2 (or above
+    0.1) are refused, in one line naming the field."""
     text = textwrap.dedent(EXACT.format(duration=60.0, degree="")).replace("noise = false\n", "") \
         .replace("[model]\n", "[model]\n" + extra + ("" if "noise" in extra else "noise = false\n"))
     p = tmp_path / "bad.toml"

@@ -103,6 +103,41 @@ def test_the_default_step_divides_the_record_and_respects_every_limit():
     assert bi.stable_step(0.02, 0.0, 0.0, 1.0) == pytest.approx(0.01)
 
 
+def _record(P, flow, order, h, tol=0.0):
+    from harmonicvesicle.model.spectral import sphere_state
+
+    B = bi.bind(P, p=4, viscosity_contrast=1.0, time_order=order, time_tolerance=tol)
+    U = sphere_state(P)[None].copy()
+    return bi.advance(B, U, t0=0.0, record_dt=0.2, n_records=1, flow=flow, streams=None, status=np.zeros((1, 3)),
+                      max_deformation=0.8, step=h)
+
+
+def test_the_step_chosen_by_accuracy_meets_its_tolerance(cache):
+    """model.stokes_time_tolerance on the interval of the Richardson test below (0.2 t_kappa of the transient
+    from the prolate start, q_max 2, Delta 0.1, shear chi 1, p 4), from the step 0.1: at tolerance 3e-3 the
+    levels 0.1 and 0.05 already agree (6 steps), at 1e-3 it halves down to 0.0125 (2 + 4 + 8 + 16 = 30 steps);
+    the record's error is below the tolerance in
+    both (measured 2.0e-3 and 8.2e-5 against the reference at 0.00625; here the reference is the one at
+    0.0125, itself 2e-5 off by the fourfold fall of the Richardson error). With one halving allowed and a
+    tolerance no level can meet, the realisation stops as step_size_underflow (its records NaN)."""
+    from harmonicvesicle.solvers import OK, STEP_SIZE_UNDERFLOW, FlowProtocol
+
+    P = _problem(2, 0.1, cache=cache)
+    flow = FlowProtocol.constant(0.5, 0.5)
+    ref = _record(P, flow, 2, 0.0125).u[0, 0]
+    for tol, steps in ((3e-3, 6), (1e-3, 30)):
+        r = _record(P, flow, 2, 0.1, tol)
+        assert r.status[0, 0] == OK and int(r.n_steps[0]) == steps, (tol, r.n_steps)
+        assert np.max(np.abs(r.u[0, 0] - ref)) < tol - 2e-5, tol
+    saved = bi.MAX_HALVINGS
+    try:
+        bi.MAX_HALVINGS = 1
+        r = _record(P, flow, 2, 0.1, 1e-12)
+    finally:
+        bi.MAX_HALVINGS = saved
+    assert r.status[0, 0] == STEP_SIZE_UNDERFLOW and np.all(np.isnan(r.u))
+
+
 @pytest.mark.slow
 def test_the_richardson_record_is_second_order_in_the_step(cache):
     """(Slow: 124 steps, 62 s on a loaded 2-core machine.) One record interval (0.2 t_kappa of the transient from the prolate start, q_max 2, Delta 0.1, shear
