@@ -36,12 +36,14 @@ Usage::
 
     python studies/shapes_spectra.py --quick     # q_max 4, Delta 0.64 only, short runs: well under a minute
     nice -n 10 python studies/shapes_spectra.py  # the committed results (about 10 minutes on a shared 2-core machine)
-    nice -n 10 python studies/shapes_spectra.py --hydrodynamics second   # the same at second order with noise
+    nice -n 10 python studies/shapes_spectra.py --hydrodynamics second --lambda-tr 2.0 --lambda-tu 4.0
 
 ``--hydrodynamics second`` runs the same scenes with second-order hydrodynamics (the shape-dependent mobility
 with its noise, the strain x shape terms and the spin), keeping the vesicles that the mobility validity map
 admits at q_max 6 (excess area <= 1.0: Delta 0.64 and 0.71, the intermittent point at 0.64); its results go
-to studies/results/shapes_spectra_second.
+to studies/results/shapes_spectra_second. ``--lambda-tr`` / ``--lambda-tu`` move the TR and TU segments: the
+defaults sit mid-regime in the leading order's diagram, while with noise the second order's edges at S 10.7 are
+1.37 (TT) and 2.67 (TU), so the committed second-order run takes 2.0 and 4.0.
 
 Writes ``shapes_spectra.md``, ``shapes_spectra.csv``, ``shapes_spectra.nc`` (the per-run numbers, xarray) and
 ``shapes_spectra_{modes,fluctuations,contours,tr_intermittency}.png`` to ``--out`` (default
@@ -102,18 +104,27 @@ class Config:
     seed: int = 4
     q_fit: tuple = field(default=Q_FIT)
     hydrodynamics: str = "leading"
+    regime_flows: tuple = REGIME_FLOWS
 
 
-def config(quick: bool, hydrodynamics: str = "leading") -> Config:
+def config(quick: bool, hydrodynamics: str = "leading", lambda_tr: float | None = None,
+           lambda_tu: float | None = None) -> Config:
     """The study's settings; at second order only the vesicles inside the mobility validity map (with noise the
-    second-order mobility is trusted up to an excess area that falls with q_max: model.mobility)."""
+    second-order mobility is trusted up to an excess area that falls with q_max: model.mobility). ``lambda_tr``,
+    ``lambda_tu``: the TR and TU segments' Lambda (default REGIME_FLOWS')."""
     if quick:
         cfg = Config(True, 4, (0.64,), {"TT": 3, "TR": 8, "TU": 8}, 2, False, 0, (), 0, q_fit=(3, 4))
     else:
         cfg = Config(False, 6, EXAMPLE_VESICLES, {"TT": 8, "TR": 20, "TU": 20}, 4, True, 30.0, (0.64, 1.16), 40.0)
+    from dataclasses import replace
+
+    flows = dict(REGIME_FLOWS)
+    for k, v in (("TR", lambda_tr), ("TU", lambda_tu)):
+        if v is not None:
+            flows[k] = {"Lambda": float(v)}
+    cfg = replace(cfg, regime_flows=tuple(flows.items()))
     if hydrodynamics == "leading":
         return cfg
-    from dataclasses import replace
 
     from harmonicvesicle.model.mobility import mobility_valid_excess_area
 
@@ -157,7 +168,7 @@ def plan_runs(cfg: Config) -> list:
     """[(run name, excess area, segments, window periods)]."""
     runs = []
     for D in cfg.vesicles:
-        segs = [segment(D, S_REGIMES, fl, cfg.periods[lab], lab) for lab, fl in REGIME_FLOWS]
+        segs = [segment(D, S_REGIMES, fl, cfg.periods[lab], lab) for lab, fl in cfg.regime_flows]
         runs.append((f"regimes_D{D:g}", D, segs, 2.0))
     if cfg.spectra_run:
         runs.append(("spectra_D0.64_S114", 0.64, [segment(0.64, S_SPECTRA, {"omega_over_s": 1.0},
@@ -603,6 +614,8 @@ def write_md(c, rows, tr, cfg, timing, out: Path, runs):
     mode = "quick" if cfg.quick else "full"
     L.append("# Study 4: shapes and fluctuation spectra per regime\n")
     flag = "" if cfg.hydrodynamics == "leading" else f" --hydrodynamics {cfg.hydrodynamics}"
+    flag += "".join(f" --lambda-{k.lower()} {fl['Lambda']:g}" for (k, fl), (_, d) in zip(cfg.regime_flows, REGIME_FLOWS)
+                    if fl != d)
     L.append(f"`python studies/shapes_spectra.py{' --quick' if cfg.quick else ''}{flag}` ({mode} mode, "
              f"{cfg.hydrodynamics}-order hydrodynamics). "
              f"Run time **{timing['total']:.0f} s** wall (time.perf_counter, whole script; runs "
@@ -717,10 +730,12 @@ def write_md(c, rows, tr, cfg, timing, out: Path, runs):
     L.append(f"* Sampling: {cfg.ensemble} realisations per run, {cfg.periods['TT']} (TT) or {cfg.periods['TR']} "
              "(TR, TU) flow periods per segment, the first 20 % left out; the 'sd of A_3' column gives the spread "
              "of the realisations' means (the standard error of a mean is that over sqrt(n)).")
+    lam = dict(cfg.regime_flows)
     L.append(f"* Flows: the regime runs are at S = {S_REGIMES:g} (TT in shear, TR and TU in a four-roll mill at "
-             "Lambda 1.45 and 3.0), chosen from the project's phase diagram, not the experiments' own S for each "
-             "vesicle. The rule-TR realisations at Lambda 1.45 include flips of the axis (turns per period in "
-             "section 3), as README 'Findings' reports for the rule-TR band with noise.")
+             f"Lambda {lam['TR']['Lambda']:g} and {lam['TU']['Lambda']:g}), chosen from the project's phase diagram "
+             f"({cfg.hydrodynamics} order), not the experiments' own S for each "
+             f"vesicle. The rule-TR realisations at Lambda {lam['TR']['Lambda']:g} include flips of the axis (turns "
+             "per period in section 3), as README 'Findings' reports for the rule-TR band with noise.")
     L.append("* Tension: the run's tension (the area constraint's multiplier) is negative in TR and TU and small "
              "in TT at S = 10, against the experiments' large-S estimate 0.77 S sqrt(Delta); at S = 114.11 in TT it "
              "is close to it (first table). eps(q) with a negative tension lies above the zero-tension law.")
@@ -827,10 +842,11 @@ def make_verdicts(c, cfg):
     return V
 
 
-def run(quick: bool, out: str, log=print, keep_runs: bool = False, hydrodynamics: str = "leading") -> dict:
+def run(quick: bool, out: str, log=print, keep_runs: bool = False, hydrodynamics: str = "leading",
+        lambda_tr: float | None = None, lambda_tu: float | None = None) -> dict:
     """Run the study; ``keep_runs`` keeps the run files in ``out``/runs (otherwise a temporary folder, removed)."""
     t_start = time.perf_counter()
-    cfg = config(quick, hydrodynamics)
+    cfg = config(quick, hydrodynamics, lambda_tr, lambda_tu)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = None
@@ -890,10 +906,15 @@ def main(argv=None):
     ap.add_argument("--hydrodynamics", choices=("leading", "second"), default="leading",
                     help="the runs' model.hydrodynamics (second: the vesicles inside the mobility validity map; "
                          "default folder studies/results/shapes_spectra_second)")
+    for k, fl in REGIME_FLOWS[1:]:
+        ap.add_argument(f"--lambda-{k.lower()}", type=float, default=None,
+                        help=f"Lambda of the {k} segments (default {fl['Lambda']:g}: mid-regime in the leading order's "
+                             "diagram)")
     a = ap.parse_args(argv)
     base = DEFAULT_OUT if a.hydrodynamics == "leading" else HERE / "results" / f"shapes_spectra_{a.hydrodynamics}"
     out = a.out or str(Path(base) / "quick" if a.quick else base)
-    run(a.quick, out, keep_runs=a.keep_runs, hydrodynamics=a.hydrodynamics)
+    run(a.quick, out, keep_runs=a.keep_runs, hydrodynamics=a.hydrodynamics, lambda_tr=a.lambda_tr,
+        lambda_tu=a.lambda_tu)
 
 
 if __name__ == "__main__":

@@ -51,13 +51,16 @@ Usage::
 
     python studies/transients.py --quick        # q_max 4, one switch (TT -> TR), stored sweeps: < 60 s
     nice -n 10 python studies/transients.py     # the committed results (about 5 min on a shared 2-core machine)
-    nice -n 10 python studies/transients.py --hydrodynamics second   # the spectral runs at second order
+    nice -n 10 python studies/transients.py --hydrodynamics second --lambda-tr 2.0 --lambda-tu 4.0
 
 ``--hydrodynamics second`` runs every spectral scene (the switches, with and without noise, and the period runs)
 with second-order hydrodynamics (the shape-dependent mobility with its noise, strain x shape, the spin) and
 reads the second-order headline diagram (``studies/results/spectral_phase_diagram_second``) as the stored
 noisy sweep; LTV, DBPVM and the noise-free l = 2, 4 sweeps of both orders are as above. Results go to
-studies/results/transients_second.
+studies/results/transients_second. ``--lambda-tr`` / ``--lambda-tu`` move the switches' TR and TU flows (the
+defaults sit mid-regime in the leading order's diagram; with noise the second order's TT edge is 1.34 and its
+TU edge 2.67 at S 28.7, so its TR flow 1.45 would sit at its TT edge and 3.0 near its TU edge: the committed
+second-order run takes 2.0 and 4.0).
 
 Writes ``transients.md``, ``transients.nc`` (per model, switch and realisation: the settling times),
 ``transient_traces.nc`` (theta / psi across the switches), ``periods.nc`` (per run and sweep point: the
@@ -94,7 +97,8 @@ ETA_MPA_S = 10.0
 TEMPERATURE_K = 295.0
 K_B = 1.380649e-23
 S_SWITCH = 30.0
-LAMBDA_OF = {"TT": 0.7, "TR": 1.45, "TU": 3.0}
+DEFAULT_LAMBDA_OF = {"TT": 0.7, "TR": 1.45, "TU": 3.0}
+LAMBDA_OF = dict(DEFAULT_LAMBDA_OF)       # the switch flows (--lambda-tr / --lambda-tu change them for a run)
 ORDERS = {"forward": ("TT", "TR", "TU", "TT"), "reverse": ("TT", "TU", "TR", "TT")}
 QUICK_ORDERS = {"forward": ("TT", "TR")}
 SAMPLE_S = 1.0
@@ -922,12 +926,16 @@ def verdicts(res):
         txt += "The period in seconds scales with 1/s at fixed Lambda, trivially."
         out.append(txt)
     hl, hd = hopf_points("ltv", S_SWITCH), hopf_points("dbpvm", S_SWITCH)
+    near = LAMBDA_OF["TR"] - max(hl + hd, default=math.nan)
+    where = ("lies just above" if 0.0 <= near <= 0.1 else
+             f"lies {near:+.2f} from the highest of") if math.isfinite(near) else "is compared with"
     out.append("\nWhat is not solid: a few noisy realisations per switch (one realisation is a "
                f"{100 / max(1, res['ensemble']):.0f} % step); one S, one vesicle, one Lambda per regime (the TR flow "
-               f"{LAMBDA_OF['TR']} lies just above the Hopf points, LTV {', '.join(f'{x:.3f}' for x in hl)}, DBPVM "
-               f"{', '.join(f'{x:.3f}' for x in hd)} at S = {S_SWITCH:g}, which may be why the noise-free "
-               "approach to the cycle is slow; LTV trembles only up to about 1.52 there (README findings), so every "
-               "TR flow of LTV is close to a bifurcation); the settling rules are resolved to "
+               f"{LAMBDA_OF['TR']} {where} the Hopf points, LTV {', '.join(f'{x:.3f}' for x in hl)}, DBPVM "
+               f"{', '.join(f'{x:.3f}' for x in hd)} at S = {S_SWITCH:g}; LTV trembles only up to about 1.52 "
+               "there (README findings), so every TR flow of LTV is close to a bifurcation, and the regimes' edges "
+               "differ between the models, so one Lambda per regime sits at a different distance from each "
+               "model's edges); the settling rules are resolved to "
                "P/10, and rule A inherits the rule's coarseness (a window is TR once part of it trembles).")
     return out
 
@@ -938,6 +946,8 @@ def write_md(out, res, quick):
     L.append("# Study 5: transients after abrupt flow changes, and the TR / TU periods\n")
     hydro = res.get("hydrodynamics", "leading")
     flag = "" if hydro == "leading" else f" --hydrodynamics {hydro}"
+    flag += "".join(f" --lambda-{k.lower()} {LAMBDA_OF[k]:g}" for k in ("TR", "TU")
+                    if LAMBDA_OF[k] != DEFAULT_LAMBDA_OF[k])
     L.append(("**Quick mode** (" if quick else "") + f"`python studies/transients.py{' --quick' if quick else ''}{flag}`"
              + (")" if quick else "") + f" ({hydro}-order hydrodynamics in the spectral runs)" + f": wall {res['wall']:.0f} s, CPU {res['cpu']:.0f} s (time.perf_counter / "
              "process_time) on a shared 2-core machine (other jobs running), kernels cached.\n")
@@ -1027,7 +1037,12 @@ def main(argv=None):
     ap.add_argument("--hydrodynamics", choices=("leading", "second"), default="leading",
                     help="the spectral runs' model.hydrodynamics (default folder studies/results/transients_second "
                          "for second)")
+    for k in ("TR", "TU"):
+        ap.add_argument(f"--lambda-{k.lower()}", type=float, default=LAMBDA_OF[k],
+                        help=f"Lambda of the {k} segments (default {LAMBDA_OF[k]:g}: mid-regime of the leading "
+                             "order's diagram; another order's edges call for its own)")
     a = ap.parse_args(argv)
+    LAMBDA_OF.update(TR=a.lambda_tr, TU=a.lambda_tu)      # the switch flows of this run (written in the results)
     folder = "transients" if a.hydrodynamics == "leading" else f"transients_{a.hydrodynamics}"
     a.out = a.out or os.path.join(HERE, "results", folder, *(("quick",) if a.quick else ()))
     res = run(a.quick, a.out, hydrodynamics=a.hydrodynamics)
