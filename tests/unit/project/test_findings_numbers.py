@@ -311,3 +311,25 @@ def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
     assert "they rise to 1.75 and 1.85 (S 10) at 0.02 and 0.01 t_kappa" in row and "to 1.75 at 0.005" in row
     half = _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.43_chi10_dt0.0025.csv")   # chi = 10: the bracket holds
     assert [(round(float(r["Lambda"]), 2), int(r["regime"])) for r in half] == [(2.99, 1), (3.38, 2)]
+
+
+def test_the_second_order_shape_and_spectrum_numbers_are_the_results_files():
+    """Study 4 at second order with noise (studies/results/shapes_spectra_second): the spectra's fitted
+    exponents and the fluctuation contrasts that the findings quote are the ones its report generated from its
+    runs; study 5 at second order: the share of noisy switch-realisations settled within one period."""
+    text = (RESULTS / "shapes_spectra_second" / "shapes_spectra.md").read_text(encoding="utf-8")
+    assert "--hydrodynamics second --lambda-tr 2 --lambda-tu 4" in text
+    spec = _table_row(FINDINGS, "| spectrum q^-4")
+    for label, where in (("TR at S = 10", "TR"), ("TU at S = 10", "TU"), ("TT at S = 10", "TT"),
+                         ("TT at S = 114", "S 114")):
+        m = re.search(r"Spectrum " + re.escape(label) + r" .*?fitted exponent (-?\d+\.\d+)", text)
+        assert m, label
+        quoted = f"{m.group(1)} (S 114.11)" if where == "S 114" else (
+            f"{m.group(1)} (S 10)" if where == "TT" else f"{where} {m.group(1)}")
+        assert quoted in spec.split("second order with noise")[1], (label, quoted)
+    m = re.search(r"fluctuation of A_2 TT/TR and TT/TU = (\S+), of A_3 (\S+?) ", text)
+    assert m and f"A_2 {m.group(1)}, A_3 {m.group(2)}" in _table_row(FINDINGS, "| low modes fluctuate")
+    t5 = (RESULTS / "transients_second" / "transients.md").read_text(encoding="utf-8")
+    m = re.search(r"rule A settles within 1 P in (\d+) % of the (\d+) switch-realisations", t5)
+    n = round(int(m.group(1)) / 100 * int(m.group(2)))
+    assert f"within 1 P in {n} of {m.group(2)}" in (ROOT / "docs" / "studies.md").read_text(encoding="utf-8")
