@@ -96,7 +96,7 @@ def main(argv=None):
     ap.add_argument("--overwrite", action="store_true")
     ap.add_argument("--out", default=str(OUT))
     a = ap.parse_args(argv)
-    command = "python studies/exact_transient.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = " ".join(["python studies/exact_transient.py", *(sys.argv[1:] if argv is None else argv)])
     rows = []
     for h in a.orders:
         name = run_name(h, a.tt_periods, a.tr_periods, a.sample_s, a.tolerance, a.time_tolerance)

@@ -13,14 +13,17 @@ A run that fails (the shape is no longer a star shape, GMRES) is written as regi
 The exact runs use model.stokes_tolerance = --tolerance (the grid degree p it chooses is in the table) or the
 degree --degree (model.stokes_degree: the resolution check of an edge), the
 step --step-tk t_kappa and the first-order step (model.stokes_time_order = 1): a steady shape depends on
-neither; the run loop halves the step if a record interval fails.
+neither; the run loop halves the step if a record interval fails. With --time-tolerance TOL the exact runs step by
+accuracy instead (model.stokes_time_tolerance = TOL, time order 2, from the stability step; --step-tk is then the
+sample interval only): what a dynamic quantity such as the TU edge needs.
 
     python studies/exact_tt_edge.py [--delta 0.64] [--S 10] [--lambdas 0.8 1.0 1.1 1.2 1.3 1.4] [--q-max 4]
 
 writes studies/results/exact_edges/NAME.md and NAME.csv (or --out DIR/, for probes; the csv's first line is the
 command) and keeps the runs' files in studies/results/exact_edges/runs/ (a finished file is reused; --overwrite
 recomputes). The files are named by Delta, S, Lambda (or the contrast), q_max, the order, the exact runs'
-tolerance or degree and a --t-kappa other than 15, not by --step-tk: a run at another step needs --run-tag.
+tolerance or degree, their time tolerance and a --t-kappa other than 15, not by --step-tk: a run at another step
+needs --run-tag.
 """
 
 from __future__ import annotations
