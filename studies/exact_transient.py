@@ -15,7 +15,7 @@ switch started from TT.
 
     python studies/exact_transient.py [--tt-periods 3] [--tr-periods 12] [--time-tolerance 1e-3]
 
-writes studies/results/exact_edges/exact_transient.md and .csv (the csv's first line is the command); the runs'
+writes studies/results/exact_edges/switch_transient.md and .csv (the csv's first line is the command); the runs'
 files go to studies/results/exact_edges/runs/ (not committed; a finished file is reused, --overwrite reruns).
 """
 
@@ -92,7 +92,7 @@ def main(argv=None):
     ap.add_argument("--tolerance", type=float, default=1e-2, help="model.stokes_tolerance of the exact run")
     ap.add_argument("--time-tolerance", type=float, default=1e-3, help="model.stokes_time_tolerance of the exact run")
     ap.add_argument("--orders", nargs="+", default=list(ORDERS), choices=ORDERS)
-    ap.add_argument("--name", default="exact_transient")
+    ap.add_argument("--name", default="switch_transient")
     ap.add_argument("--overwrite", action="store_true")
     ap.add_argument("--out", default=str(OUT))
     a = ap.parse_args(argv)

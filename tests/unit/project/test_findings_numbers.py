@@ -333,3 +333,22 @@ def test_the_second_order_shape_and_spectrum_numbers_are_the_results_files():
     m = re.search(r"rule A settles within 1 P in (\d+) % of the (\d+) switch-realisations", t5)
     n = round(int(m.group(1)) / 100 * int(m.group(2)))
     assert f"within 1 P in {n} of {m.group(2)}" in (ROOT / "docs" / "studies.md").read_text(encoding="utf-8")
+
+
+def test_the_exact_transient_is_the_results_file():
+    """The noise-free switch into TR by the three orders (studies/exact_transient.py): the rule A and rule B times
+    the stokes notes' table and the findings' transients row quote are the committed csv's, and every run started
+    from TT and reached TR."""
+    rows = {r["hydrodynamics"]: r for r in _rows(RESULTS / "exact_edges" / "switch_transient.csv")}
+    assert set(rows) == {"leading", "second", "exact"}
+    assert all(r["tt_final"] == "TT" and r["tr_final"] == "TR" for r in rows.values())
+    stokes = _section(STOKES, "A transient: the switch into trembling")
+    for h, r in rows.items():
+        cells = (f"| {h} | {float(r['settle_P']):.2f} | {float(r['flicker']):.2f} | {float(r['band_P']):.2f} | "
+                 f"{float(r['theta_rms_late']):.3f} |")
+        assert cells in stokes, cells
+    row = _table_row(FINDINGS, "| new regime within about one period")
+    a = {h: f"{float(r['settle_P']):.2f}" for h, r in rows.items()}
+    b = {h: f"{float(r['band_P']):.2f}" for h, r in rows.items()}
+    assert f"rule A {a['exact']} P exact, {a['leading']} P leading, {a['second']} P second" in row
+    assert f"rule B {b['exact']} / {b['leading']} / {b['second']} P" in row
