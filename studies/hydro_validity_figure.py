@@ -123,6 +123,19 @@ def map_panel() -> dict:
     return dict(sorted(out.items()))
 
 
+def converged_tu_edges(S: float) -> dict:
+    """{Delta: (TU edge, +-)} of the exact runs with the step chosen by accuracy (exact_steptol_d*_S*.csv, the
+    study's own TU rule) at this S; the coarse-step map's exact TU edges are lower bounds beside them."""
+    out = {}
+    for path in sorted((RES / "exact_edges").glob("exact_steptol_d*_S*_tol*.csv")):
+        rows = [r for r in read_csv(path) if r["hydrodynamics"] == "exact" and float(r["S"]) == S]
+        if rows:
+            e = tu_edge(sorted((float(r["Lambda"]), int(r["regime"]), math.nan) for r in rows))
+            if e is not None:
+                out[float(rows[0]["delta"])] = e
+    return dict(sorted(out.items()))
+
+
 def tt_edge(points) -> tuple[float, float] | None:
     """The TT edge of (Lambda, regime, theta) points by the study's own rule (exact_tt_edge.edge); None if the
     grid does not bracket it."""
@@ -203,12 +216,15 @@ def main():
             dd.errorbar(xs, [s10[d][hydro][k] for d in xs], yerr=[s10[d][hydro][k + 1] for d in xs],
                         fmt=col + mk + ls, ms=5, capsize=3,
                         label=f"{hydro}, {lab}" + (" (step 0.1: lower bound)" if (hydro, k) == ("exact", 2) else ""))
+    conv = converged_tu_edges(10.0)
+    dd.errorbar(list(conv), [v[0] for v in conv.values()], yerr=[v[1] for v in conv.values()], fmt="k*", ms=9,
+                capsize=3, label="exact, TU edge (step chosen by accuracy)")
     dd.axhline(1.32, color="C2", lw=1.0, label="experiments' TT line 1.32")
     dd.axhline(1.32 + 0.3 * 10 ** 0.35, color="C2", lw=1.0, ls="--", label="experiments' TR/TU 1.32 + 0.3 S^0.35")
     dd.set_xlabel("Delta")
     dd.set_ylabel("Lambda")
     dd.set_title("(d) edges against Delta, S 10, mill, noise free (grid step 0.1; 0.2 at 1.5)")
-    dd.set_ylim(0.8, 2.75)
+    dd.set_ylim(0.8, 2.95)
     dd.legend(fontsize=7, ncol=3, loc="upper center")
     shear = shear_chi10_rows()
     sh = ax[4]

@@ -311,6 +311,15 @@ def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
     assert "they rise to 1.75 and 1.85 (S 10) at 0.02 and 0.01 t_kappa" in row and "to 1.75 at 0.005" in row
     half = _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.43_chi10_dt0.0025.csv")   # chi = 10: the bracket holds
     assert [(round(float(r["Lambda"]), 2), int(r["regime"])) for r in half] == [(2.99, 1), (3.38, 2)]
+    # the step chosen by accuracy: the converged edges the stokes notes and the findings' TU row quote, and the
+    # first-order step 0.0025 at S 30 (Lambda 1.8 trembles, as with the controlled step)
+    assert edge("exact_steptol_d0.64_S10_tol0.001") == 1.85 and edge("exact_steptol_d0.64_S30_tol0.001") == 1.95
+    assert [int(r["regime"]) for r in _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.64_S30_dt0.0025.csv")] == [1]
+    assert "**TU edge 1.85 +- 0.05**" in stokes and "**TU edge 1.95 +- 0.05**" in stokes
+    assert "**1.85 +- 0.05 (S 10) and 1.95 +- 0.05 (S 30)**" in row
+    for name in ("exact_steptol_d0.64_S10_tol0.001", "exact_steptol_d0.64_S30_tol0.001"):
+        attrs = {r["hydrodynamics_attr"] for r in _rows(RESULTS / "exact_edges" / f"{name}.csv")}
+        assert all("model.stokes_time_tolerance = 0.001" in a for a in attrs), name
 
 
 def test_the_second_order_shape_and_spectrum_numbers_are_the_results_files():
