@@ -233,9 +233,9 @@ def _controlled_interval(problem, grid, read, u, t_start, every, step, flow, gue
 
 
 def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, step, Y):
-    """One realisation over n_records records: (records u, mean tensions, status row, steps taken, the step of
-    each record). Time order 2: each interval is integrated with the step h and with h/2 from the same modes, and
-    the records are the Richardson combination 2 u(h/2) - u(h) (then the area projection), of second order in h;
+    """One realisation over n_records records: (records u, mean tensions, status row, steps taken). Time order
+    2: each interval is integrated with the step h and with h/2 from the same modes, and the records are the
+    Richardson combination 2 u(h/2) - u(h) (then the area projection), of second order in h;
     with a time tolerance the pair (h/2^k, h/2^(k+1)) is the first whose difference meets it."""
     grid, read = SphereGrid(problem.p), SphereGrid(2 * problem.p)
     if not math.isfinite(step):          # a caller without the plan's step (the attractor search): the default
@@ -244,14 +244,12 @@ def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, st
     step = record_dt / every
     rec_u = np.full((n_records, u.shape[0]), np.nan)
     rec_s = np.full(n_records, np.nan)
-    rec_h = np.full(n_records, np.nan)
     guesses, n = {}, 0
     for k in range(n_records):
         t_start = t0 + k * record_dt
-        h = step
         try:
             if problem.time_tolerance > 0:
-                a, sig_a, used, h, _ = _controlled_interval(problem, grid, read, u, t_start, every, step, flow,
+                a, sig_a, used, _, _ = _controlled_interval(problem, grid, read, u, t_start, every, step, flow,
                                                             guesses)
                 n += used
             else:
@@ -262,20 +260,20 @@ def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, st
                     b, sig_b, guesses[1] = _interval(problem, grid, read, u, t_start, 2 * every, 0.5 * step, flow,
                                                      guesses.get(1))
                     n += 2 * every
-                    a, sig_a, h = onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a, 0.5 * step
+                    a, sig_a = onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a
             if not np.all(np.isfinite(a)):
                 raise FloatingPointError("non-finite modes")
         except _Underflow as exc:
             n += exc.args[0]
-            return rec_u, rec_s, np.array([STEP_SIZE_UNDERFLOW, (k + 1) * every - 1, math.nan]), n, rec_h
+            return rec_u, rec_s, np.array([STEP_SIZE_UNDERFLOW, (k + 1) * every - 1, math.nan]), n
         except (FloatingPointError, RuntimeError, ValueError, np.linalg.LinAlgError):
-            return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n, rec_h
+            return rec_u, rec_s, np.array([NON_FINITE, (k + 1) * every - 1, math.nan]), n
         dev = float(np.max(np.abs(Y @ a)))
         if dev > max_deformation:
-            return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n, rec_h
+            return rec_u, rec_s, np.array([LEFT_SMALL_DEFORMATION, (k + 1) * every - 1, dev]), n
         u = a
-        rec_u[k], rec_s[k], rec_h[k] = u, sig_a, h
-    return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n, rec_h
+        rec_u[k], rec_s[k] = u, sig_a
+    return rec_u, rec_s, np.array([OK, 0.0, math.nan]), n
 
 
 def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_deformation, step,
@@ -292,7 +290,7 @@ def advance(problem, U, *, t0, record_dt, n_records, flow, streams, status, max_
         for e in range(n_real):
             if st[e, 0] != OK:
                 continue
-            rec_u[e], rec_s[e], row, steps[e], _ = _advance_one(problem, U[e].copy(), t0, record_dt, n_records, flow,
+            rec_u[e], rec_s[e], row, steps[e] = _advance_one(problem, U[e].copy(), t0, record_dt, n_records, flow,
                                                              max_deformation, step, Y)
             st[e] = row
             good = np.all(np.isfinite(rec_u[e]), axis=-1)
