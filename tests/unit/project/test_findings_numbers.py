@@ -316,6 +316,8 @@ def test_the_step_checks_of_the_exact_tu_edge_are_the_results_files():
     assert edge("exact_steptol_d0.64_S10_tol0.001") == 1.85 and edge("exact_steptol_d0.64_S30_tol0.001") == 1.95
     assert [int(r["regime"]) for r in _rows(RESULTS / "exact_edges" / "exact_stepcheck_d0.64_S30_dt0.0025.csv")] == [1]
     assert "**TU edge 1.85 +- 0.05**" in stokes and "**TU edge 1.95 +- 0.05**" in stokes
+    p9 = _rows(RESULTS / "exact_edges" / "exact_steptol_d0.64_S30_tol0.001_p9.csv")     # the TU point at p 9
+    assert [(float(r["Lambda"]), int(r["regime"])) for r in p9] == [(2.0, 2)] and "p = 9" in p9[0]["hydrodynamics_attr"]
     d1 = _rows(RESULTS / "exact_edges" / "exact_steptol_d1_S10_tol0.001.csv")       # Delta 1: 1.8 still trembles
     assert [(float(r["Lambda"]), int(r["regime"])) for r in d1] == [(1.8, 1)] and "its TU edge lies above 1.85" in stokes
     assert "**1.85 +- 0.05 (S 10) and 1.95 +- 0.05 (S 30)**" in row
