@@ -22,10 +22,7 @@ files go to studies/results/exact_edges/runs/ (not committed; a finished file is
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +32,7 @@ sys.path.insert(0, str(HERE))
 
 import exact_tt_edge as ete  # noqa: E402
 import transients as tr  # noqa: E402
+from study_sweeps import write_commented_csv  # noqa: E402
 
 OUT = ete.OUT
 ORDERS = ete.ORDERS
@@ -102,10 +100,9 @@ def main(argv=None):
         name = run_name(h, a.tt_periods, a.tr_periods, a.sample_s, a.tolerance, a.time_tolerance)
         d = scene_dict(h, a.tt_periods, a.tr_periods, a.sample_s, a.tolerance, a.time_tolerance, name)
         path = OUT / "runs" / (name + ".nc")
-        t0 = time.perf_counter()
-        r = ete.run_point(d, path, a.overwrite)
+        r = ete.run_point(d, path, a.overwrite)         # its wall_s: NaN for a reused file
         rows.append({"hydrodynamics": h, **settle(path, d), "hydrodynamics_attr": r["hydrodynamics_attr"],
-                     "wall_s": time.perf_counter() - t0 if math.isfinite(r["wall_s"]) else math.nan})
+                     "wall_s": r["wall_s"]})
         print(rows[-1], flush=True)
     write(rows, a, command)
 
@@ -113,11 +110,7 @@ def main(argv=None):
 def write(rows, a, command):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / (a.name + ".csv"), "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_commented_csv(out / (a.name + ".csv"), rows, command)
     P = tr.flow_period(S, tr.LAMBDA_OF["TR"])
     lines = ["# The noise-free transient into trembling: exact hydrodynamics against the two orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {tr.EXCESS_AREA:g}, mill at S "

@@ -29,16 +29,15 @@ needs --run-tag.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
-import os
 import re
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from study_sweeps import write_commented_csv  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "exact_edges"
 T_KAPPA_S = 98.20976970901584        # eta r0^3/kappa of the scene below (r0 10 um, 10 mPa s, 25 kT at 295 K)
@@ -187,11 +186,7 @@ def main(argv=None):
 def write(rows, a, command):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / (a.name + ".csv"), "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_commented_csv(out / (a.name + ".csv"), rows, command)
     lams = sorted({r["Lambda"] for r in rows})
     lines = ["# Tank-treading edge and angle: exact hydrodynamics against the leading and second orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, "

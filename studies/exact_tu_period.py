@@ -35,7 +35,6 @@ over the files of each run length, which agree to 0.001-0.006 where the length i
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -201,11 +200,7 @@ def render_summary(folder: Path) -> str:
 def write(rows, a, name, command):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / (name + ".csv"), "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    ss.write_commented_csv(out / (name + ".csv"), rows, command)
     lines = ["# The tumbling period: exact hydrodynamics against the leading and second orders", "",
              f"Written by `{command}` (protocol in the script's docstring): Delta {a.delta:g}, S {a.S:g}, mill, "
              f"lambda 1, q_max {a.q_max}, noise free, exact geometry, {a.t_kappa:g} t_kappa per run. Each cell: the "

@@ -141,11 +141,7 @@ def write(out: Path, ds, rows: list, other: dict, source: Path, command: str = C
     if hydro != "leading":
         other = {}              # the edge statistics are of the leading order: no second route to these edges
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "headline_edges.csv", "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    ss.write_commented_csv(out / "headline_edges.csv", rows, command)
     periods = json_duration(ds)
     lines = [f"`{command}`", "", "# The headline diagram's edges per S", "",
              f"From `{source.relative_to(HERE.parent) if source.is_relative_to(HERE.parent) else source.name}` "

@@ -28,12 +28,12 @@ file is missing is left out with a line saying so.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
+from study_sweeps import write_commented_csv  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -147,11 +147,8 @@ def main(argv=None):
             lines += ["", f"No point tumbles for at least {a.purity:g} of its time: no TU periods."]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "regime_rows.csv", "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=["diagram", "kind", "what", "regime", "value", "se", "points"])
-        w.writeheader()
-        w.writerows(rows)
+    write_commented_csv(out / "regime_rows.csv", rows, command,
+                        ["diagram", "kind", "what", "regime", "value", "se", "points"])
     head = [f"`{command}`", "", "# Shape and period rows from the headline diagrams, one rule for every model", "",
             f"A point belongs to a regime when that regime holds at least {a.purity:g} of its time; a regime's <A_q> "
             "is the mean over its points with the standard error of that mean; ratios carry both errors (first "

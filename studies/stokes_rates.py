@@ -21,12 +21,12 @@ writes studies/results/stokes_rates/stokes_rates.md and .csv (the csv's first li
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import sys
 import time
 
 import numpy as np
+from study_sweeps import write_commented_csv  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "stokes_rates")
 
@@ -83,11 +83,7 @@ def main(argv=None):
                              second_error=sec, exact_p_plus_2_difference=res, wall_s=wall))
             print(rows[-1], flush=True)
     os.makedirs(OUT, exist_ok=True)
-    with open(os.path.join(OUT, a.name + ".csv"), "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
+    write_commented_csv(os.path.join(OUT, a.name + ".csv"), rows, command)
     lines = ["# Rates of the modes: the spectral model's hydrodynamics against the boundary integrals", "",
              f"Written by `{command}` (protocol in the script's docstring); simple shear chi = {a.chi:g}, q_max = "
              f"{a.q_max}, grid degree p = {a.p}. Errors relative to max |du/dt| of the boundary integrals; "

@@ -56,6 +56,7 @@ import time
 import warnings
 
 import numpy as np
+from study_sweeps import write_commented_csv  # noqa: E402
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "stokes_tt")
 
@@ -326,17 +327,9 @@ def refit(a, command):
     write(out, history, a, f"{first}; limits refitted by {command}")
 
 
-def _csv(path, rows, command):
-    with open(path, "w", newline="") as fh:
-        fh.write(f"# {command}\n")
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
 def write(rows, history, a, command):
-    _csv(os.path.join(OUT, a.name + ".csv"), rows, command)
-    _csv(os.path.join(OUT, a.name + "_history.csv"), history, command)
+    write_commented_csv(os.path.join(OUT, a.name + ".csv"), rows, command)
+    write_commented_csv(os.path.join(OUT, a.name + "_history.csv"), history, command)
     refs = [("leading formula", "theta_leading_formula")] + [(f"{h} q_max {q}", f"theta_{h}_q{q}") for h, q in SPECTRAL]
     lines = ["# Tank-treading inclination: boundary integrals against the spectral model", "",
              f"Written by `{command}` (protocol in the script's docstring): simple shear, chi = {a.chi:g}, "

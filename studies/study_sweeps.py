@@ -213,6 +213,15 @@ def default_out_dir(out, default, quick: bool) -> str:
     return str(Path(default) / "quick") if quick else str(default)
 
 
+def write_commented_csv(path, rows, command: str, fieldnames=None) -> None:
+    """A study's csv with its command as the first line, ``# <command>`` (what ``commented_csv`` reads back)."""
+    with open(path, "w", newline="") as fh:
+        fh.write(f"# {command}\n")
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]) if fieldnames is None else fieldnames)
+        w.writeheader()
+        w.writerows(rows)
+
+
 def commented_csv(path) -> tuple[str, list[dict]]:
     """(the command, the rows) of a study's csv whose first line is ``# <command>``."""
     with open(path, newline="") as fh:
