@@ -214,8 +214,8 @@ class _Underflow(Exception):
 def _controlled_interval(problem, grid, read, u, t_start, every, step, flow, guesses):
     """One record interval with the step chosen by accuracy: levels h, h/2, h/4, ... (h = ``step``, ``every``
     steps of it per interval) from the same modes until two successive levels differ by at most
-    ``problem.time_tolerance`` in every mode; returns (Richardson record of those two, its tension, steps taken,
-    the finer level's step, the estimate). ``guesses`` holds a GMRES guess per level."""
+    ``problem.time_tolerance`` in every mode; returns (Richardson record of those two, its tension, steps
+    taken). ``guesses`` holds a GMRES guess per level."""
     a, sig_a, guesses[0] = _interval(problem, grid, read, u, t_start, every, step, flow, guesses.get(0))
     n = every
     for level in range(1, MAX_HALVINGS + 1):
@@ -227,7 +227,7 @@ def _controlled_interval(problem, grid, read, u, t_start, every, step, flow, gue
         if not math.isfinite(est):
             raise FloatingPointError("non-finite modes")
         if est <= problem.time_tolerance:
-            return onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a, n, step / 2 ** level, est
+            return onto_area(problem.spectral, 2.0 * b - a), 2.0 * sig_b - sig_a, n
         a, sig_a = b, sig_b
     raise _Underflow(n)
 
@@ -249,7 +249,7 @@ def _advance_one(problem, u, t0, record_dt, n_records, flow, max_deformation, st
         t_start = t0 + k * record_dt
         try:
             if problem.time_tolerance > 0:
-                a, sig_a, used, _, _ = _controlled_interval(problem, grid, read, u, t_start, every, step, flow,
+                a, sig_a, used = _controlled_interval(problem, grid, read, u, t_start, every, step, flow,
                                                             guesses)
                 n += used
             else:
